@@ -28,8 +28,8 @@ from lurecert.criteria import certify_criterion
 from lurecert.errors import VerificationError
 from lurecert.lure import LureSystem, hurwitz_limit
 from lurecert.pipeline import certify_case
+from lurecert import registry
 from lurecert.verify import (
-    VERIFIERS,
     VerifyOutcome,
     format_k,
     load_certificate,
@@ -438,7 +438,7 @@ def test_unreadable_files(tmp_path: Path, paper: dict[str, Any]):
 
 
 def test_registry_covers_the_criteria():
-    assert {"circle", "popov"} <= set(VERIFIERS)
+    assert {"circle", "popov", "zames-falb"} <= set(registry.certificate_kinds())
 
 
 def test_registry_dispatch(paper: dict[str, Any], monkeypatch: pytest.MonkeyPatch):
@@ -449,12 +449,13 @@ def test_registry_dispatch(paper: dict[str, Any], monkeypatch: pytest.MonkeyPatc
         seen.append(doc["criterion"])
         return VerifyOutcome(True, "made-up", Fraction(1), "N/rad")
 
-    monkeypatch.setitem(VERIFIERS, "made-up", sloppy)
+    monkeypatch.setitem(registry._entries, "made-up",
+                        registry.Entry("made-up", None, sloppy))
     d = copy.deepcopy(paper["docs"]["popov"])
     d["criterion"] = "made-up"
     out = verify_certificate(d)
     assert seen == ["made-up"]
-    assert not out.passed and "not the stored bound" in out.reason
+    assert not out.passed and "another sector than the stored one" in out.reason
 
 
 # ----------------------------------------------------------------------------
@@ -581,14 +582,17 @@ def test_cli_all_pass(paper: dict[str, Any], tmp_path: Path):
     assert len(lines) == 2
     for f, line, (name, doc) in zip(files, lines, paper["docs"].items(), strict=True):
         k = format_k(Fraction(doc["sector"]["upper_exact"]))
-        assert line == f"PASS {f}: {name} sector [0, {k}] N/rad"
+        assumes = {"circle": "any nonlinearity in the sector, even time-varying",
+                   "popov": "time-invariant nonlinearity in the sector"}[name]
+        assert line == f"PASS {f}: {name} sector [0, {k}] N/rad ({assumes})"
 
 
 def test_cli_unbounded_line(second_order_unbounded: dict[str, Any], tmp_path: Path):
     f = _write(tmp_path, "u.json", second_order_unbounded)
     res = cli(str(f))
     assert res.exit_code == 0
-    assert res.stdout.strip() == f"PASS {f}: popov sector [0, inf)"
+    assert res.stdout.strip() == (f"PASS {f}: popov sector [0, inf) (time-invariant "
+                                  "nonlinearity in the sector)")
 
 
 def test_cli_any_fail_exits_3(paper: dict[str, Any], tmp_path: Path):

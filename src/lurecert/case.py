@@ -129,6 +129,7 @@ class LureCase:
     stiffness: float | None
     odd: bool = False
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    lower: float = 0.0  # the sector [lower, k]; the loop closed with `lower` must be stable
 
     kind: Literal["lure"] = "lure"
 
@@ -525,12 +526,18 @@ def _parse_uncertainty(t: dict | None, n: int, m: int) -> UncertaintySpec:
 def _parse_lure(doc: dict, name: str, title: str, path: str, digest: str) -> LureCase:
     t = _table(doc, "lure")
     assert t is not None
-    _no_unknown(t, {"num", "den", "A", "B", "C", "D", "stiffness", "odd"}, "lure")
+    _no_unknown(t, {"num", "den", "A", "B", "C", "D", "stiffness", "odd", "lower", "mat",
+                    "mat_names"}, "lure")
     has_tf = "num" in t or "den" in t
     has_ss = any(k in t for k in ("A", "B", "C", "D"))
-    if has_tf and has_ss:
-        raise CaseError("lure", "give either num/den or A, B, C (D), not both")
-    if has_tf:
+    has_mat = "mat" in t
+    if has_tf + has_ss + has_mat > 1:
+        raise CaseError("lure", "give exactly one of num/den, A, B, C (D), or mat")
+    if "mat_names" in t and not has_mat:
+        raise CaseError("lure.mat_names", "needs lure.mat")
+    if has_mat:
+        A, B, C, D = _mat_system(t, path)
+    elif has_tf:
         A, B, C, D = _tf_to_ss(t)
     elif has_ss:
         A = _matrix(_require(t, "A", "lure"), "lure.A")
@@ -553,25 +560,59 @@ def _parse_lure(doc: dict, name: str, title: str, path: str, digest: str) -> Lur
     odd = t.get("odd", False)
     if not isinstance(odd, bool):
         raise CaseError("lure.odd", f"expected true or false, got {_describe(odd)}")
+    lower = _number(t["lower"], "lure.lower") if "lower" in t else 0.0
+    if stiffness is not None and stiffness < lower:
+        raise CaseError("lure.stiffness", f"{stiffness!r} lies below lure.lower = {lower!r}")
     simulation = _parse_simulation(_table(doc, "simulation", required=False), A.shape[0])
     return LureCase(name=name, title=title, path=path, sha256=digest, A=A, B=B, C=C, D=D,
-                    stiffness=stiffness, odd=odd, simulation=simulation)
+                    stiffness=stiffness, odd=odd, simulation=simulation, lower=lower)
+
+
+def _mat_system(t: dict, path: str) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    from lurecert.matfile import read_mat_system
+
+    mat = t["mat"]
+    if not isinstance(mat, str) or not mat:
+        raise CaseError("lure.mat", f"expected a file name, got {_describe(mat)}")
+    names = t.get("mat_names", {})
+    if not isinstance(names, dict) or any(k not in ("A", "B", "C", "D") or not isinstance(v, str)
+                                          for k, v in names.items()):
+        raise CaseError("lure.mat_names", "expected a table of variable names for A, B, C, D")
+    base = Path(path).parent if path not in ("", "<string>") else Path.cwd()
+    m = read_mat_system(base / mat, key="lure.mat", **names)
+    return m.A, m.B, m.C, m.D
 
 
 def _tf_to_ss(t: dict) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     num = np.array(_vector(_require(t, "num", "lure"), "lure.num"))
     den = np.array(_vector(_require(t, "den", "lure"), "lure.den"))
-    num = np.trim_zeros(num, "f")
-    den = np.trim_zeros(den, "f")
+    return tf_realisation(num, den, key="lure")
+
+
+def tf_realisation(num: Any, den: Any, *, key: str) -> tuple[FloatArray, FloatArray, FloatArray,
+                                                              FloatArray]:
+    """Controllable canonical form of ``num(s)/den(s)`` (coefficients highest power first).
+
+    Raises
+    ------
+    CaseError
+        Naming ``<key>.num`` or ``<key>.den`` for a zero, static or improper transfer
+        function.
+    """
+    num = np.trim_zeros(np.asarray(num, dtype=float).ravel(), "f")
+    den = np.trim_zeros(np.asarray(den, dtype=float).ravel(), "f")
+    for nm, v in (("num", num), ("den", den)):
+        if not np.all(np.isfinite(v)):
+            raise CaseError(f"{key}.{nm}", "must be finite numbers")
     if den.size == 0:
-        raise CaseError("lure.den", "must not be all zeros")
+        raise CaseError(f"{key}.den", "must not be all zeros")
     if num.size == 0:
-        raise CaseError("lure.num", "must not be all zeros")
+        raise CaseError(f"{key}.num", "must not be all zeros")
     if den.size < 2:
-        raise CaseError("lure.den", "must have degree >= 1 (a static gain has no dynamics)")
+        raise CaseError(f"{key}.den", "must have degree >= 1 (a static gain has no dynamics)")
     if num.size > den.size:
         raise CaseError(
-            "lure.num", f"improper transfer function (numerator degree {num.size - 1} > "
+            f"{key}.num", f"improper transfer function (numerator degree {num.size - 1} > "
             f"denominator degree {den.size - 1})"
         )
     # Controllable canonical form, normalised by the leading coefficient.

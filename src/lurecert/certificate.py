@@ -23,9 +23,7 @@ from flint import fmpq, fmpq_mat
 from lurecert import __version__, exact
 from lurecert._util import atomic_write_text
 from lurecert.lure import LureSystem
-
-FORMAT = "lurecert-certificate"
-FORMAT_VERSION = 1
+from lurecert.trusted.schema import FORMAT, FORMAT_VERSION
 
 
 @dataclass(frozen=True)
@@ -135,15 +133,28 @@ class Certificate:
             doc.update(extra)
         return cls(criterion=criterion, k=k, data=doc)
 
+    @property
+    def filename(self) -> str:
+        """The conventional file name ``<case>-<criterion>.json``."""
+        return certificate_filename(str(self.data["case"]["name"]), self.criterion)
+
     def to_json(self) -> str:
+        """The certificate document as JSON text (what ``lurecert verify`` reads)."""
         return json.dumps(self.data, indent=2, allow_nan=False) + "\n"
 
-    def write(self, directory: str | Path) -> Path:
-        """Write ``<directory>/<case>-<criterion>.json`` atomically and return the path."""
-        path = Path(directory) / certificate_filename(str(self.data["case"]["name"]),
-                                                      self.criterion)
-        atomic_write_text(path, self.to_json())
-        return path
+    def write(self, path: str | Path) -> Path:
+        """Write the certificate to the file ``path`` atomically and return the path.
+
+        The parent directory must exist (nothing is created on a typo).
+        """
+        p = Path(path)
+        if p.is_dir():
+            raise ValueError(f"path={str(p)!r} must be a file path, not a directory "
+                             f"(for example {str(p / self.filename)!r})")
+        if not p.parent.is_dir():
+            raise ValueError(f"path={str(p)!r}: the directory {str(p.parent)!r} does not exist")
+        atomic_write_text(p, self.to_json())
+        return p
 
 
 def certificate_filename(case_name: str, criterion: str) -> str:

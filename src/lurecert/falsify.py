@@ -47,14 +47,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from lurecert import registry
 from lurecert.case import ImpedanceCase
-from lurecert.criteria import CRITERIA
+from lurecert.criteria.base import CriterionResult
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import assemble
@@ -217,6 +218,7 @@ def falsify(
     rtol: float = DEFAULT_RTOL,
     scan_points: int = 16,
     progress: Callable[[str], None] | None = None,
+    proven: Mapping[str, CriterionResult] | None = None,
 ) -> FalsifyResult:
     """Search for the smallest stiffness with a non-converging trajectory.
 
@@ -235,6 +237,10 @@ def falsify(
         Relative resolution of the bisection.
     scan_points : int
         Points of the geometric scan before the bisection.
+    proven : Mapping of str to CriterionResult, optional
+        Results already certified for this case (``certify --falsify`` passes its own);
+        default: every registered criterion valid for the contact is run. The search
+        starts at the best proven bound among them.
     progress : callable, optional
         Called with a short message after each tested stiffness.
     """
@@ -251,8 +257,12 @@ def falsify(
     # The sandwich's lower end is the best proven sector, so use the tightest criteria.
     k_cert: float | None = None
     cert_name: str | None = None
-    for name in ("popov", "zames-falb"):
-        r = CRITERIA[name](asm.lure, hurwitz=asm.hurwitz)
+    if proven is None:
+        crits = [c for c in registry.criteria().values() if c.applies_to_contact]
+        proven = {c.name: c.run(asm.lure, hurwitz=asm.hurwitz) for c in crits}
+    for name, r in proven.items():
+        if not registry.get_criterion(name).applies_to_contact:
+            continue
         if r.certificate is None:
             continue
         k = math.inf if r.unbounded else float(r.certificate.k)

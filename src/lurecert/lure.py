@@ -216,7 +216,14 @@ class Assembly:
     case: Case
     lure: LureSystem
     design: Design | None
-    hurwitz: HurwitzLimit
+    hurwitz: HurwitzLimit  # of the sector [lower, k]: the smallest unstable k > lower
+    lower: float = 0.0
+    loop: LureSystem | None = None  # `lure` shifted by `lower` (the loop certified)
+
+    @property
+    def shifted(self) -> LureSystem:
+        """The loop of the sector ``[0, k - lower]``: ``lure`` itself when ``lower = 0``."""
+        return self.lure if self.loop is None else self.loop
 
 
 def assemble(case: Case) -> Assembly:
@@ -239,8 +246,12 @@ def assemble(case: Case) -> Assembly:
         lure = LureSystem(A=case.A, B=case.B, C=case.C, D=case.D, name=case.name, kind="lure",
                           odd=case.odd)
         key = "lure"
-    check_stable_at_zero(lure, key)
-    return Assembly(case=case, lure=lure, design=design, hurwitz=hurwitz_limit(lure))
+    lower = float(getattr(case, "lower", 0.0))
+    loop = check_stable_at(lure, lower, "lure.lower" if lower else key)
+    hl = hurwitz_limit(loop)
+    if lower:
+        hl = HurwitzLimit(k=lower + hl.k, frequency=hl.frequency)
+    return Assembly(case=case, lure=lure, design=design, hurwitz=hl, lower=lower, loop=loop)
 
 
 def _check_separation(plant: Plant, design: Design) -> None:
@@ -266,3 +277,53 @@ def check_stable_at_zero(lure: LureSystem, key: str) -> None:
             key, f"the loop is unstable at k = 0 (closed-loop eigenvalue {worst:.4g}); "
             "absolute stability needs a stable linear part"
         )
+
+
+def shift_sector(lure: LureSystem, lower: float) -> LureSystem:
+    """The loop for the sector ``[lower, k]`` moved to ``[0, k - lower]`` (floats).
+
+    ``G / (1 + lower G)``: ``A - lower/(1 + lower D) B C``, ``B/(1 + lower D)``,
+    ``C/(1 + lower D)``, ``D/(1 + lower D)`` in the same state coordinates. Certificates
+    are checked on the exact rational version (:func:`lurecert.trusted.sector.shift_exact`).
+
+    Raises
+    ------
+    CaseError
+        If ``1 + lower D = 0`` (the loop closed with ``lower`` is not well posed).
+    """
+    if lower == 0:
+        return lure
+    d = float(lure.D[0, 0])
+    den = 1.0 + lower * d
+    if den == 0:
+        raise CaseError("lower", f"{lower!r} makes 1 + lower D = 0: the loop closed with it is "
+                        "not well posed")
+    A, B, C = np.asarray(lure.A), np.asarray(lure.B), np.asarray(lure.C)
+    return LureSystem(A=A - (lower / den) * (B @ C), B=B / den, C=C / den,
+                      D=np.array([[d / den]]), name=lure.name, kind=lure.kind,
+                      state_names=lure.state_names, unit=lure.unit, odd=lure.odd)
+
+
+def check_stable_at(lure: LureSystem, lower: float, key: str) -> LureSystem:
+    """The loop shifted by ``lower`` (:func:`shift_sector`), checked Hurwitz.
+
+    Raises
+    ------
+    CaseError
+        Naming ``key`` when the loop closed with the gain ``lower`` is unstable; for a
+        ``lower`` above the Hurwitz limit of a loop that is stable at 0, the message
+        says so.
+    """
+    if lower == 0:
+        check_stable_at_zero(lure, key)
+        return lure
+    loop = shift_sector(lure, lower)
+    worst = _rightmost_eigenvalue(np.asarray(loop.A))
+    if worst.real < 0:
+        return loop
+    if lower > 0 and _rightmost_eigenvalue(np.asarray(lure.A)).real < 0:
+        hl = hurwitz_limit(lure)
+        raise CaseError(key, f"{lower!r} must lie below the Hurwitz limit {hl.k:.7g}: the loop "
+                        f"closed with it is unstable (eigenvalue {worst:.4g})")
+    raise CaseError(key, f"{lower!r}: the loop closed with this gain is unstable (eigenvalue "
+                    f"{worst:.4g}); absolute stability in [lower, k] needs it stable")

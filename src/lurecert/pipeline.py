@@ -1,48 +1,110 @@
-"""The certify pipeline as pure functions, shared by the CLI and the reports."""
+"""The certify pipeline as pure functions, shared by the API, the CLI and the reports.
+
+``loop -> (shift to [0, k2 - k1]) -> each registered criterion -> certificate lifted back
+to the sector [k1, k2] of the given loop and re-verified by the trusted kernel``.
+No criterion name appears here: everything goes through :mod:`lurecert.registry`.
+"""
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lurecert import registry
 from lurecert._util import parse_choices
 from lurecert.case import Case, ImpedanceCase
-from lurecert.certificate import certificate_filename
-from lurecert.criteria import CRITERIA
-from lurecert.criteria.popov import CriterionResult
-from lurecert.lure import Assembly, assemble
+from lurecert.certificate import Certificate, certificate_filename, system_dict
+from lurecert.criteria.base import Criterion, CriterionResult
+from lurecert.errors import LurecertError
+from lurecert.lure import Assembly, HurwitzLimit, LureSystem, assemble, check_stable_at, hurwitz_limit
 
 DEFAULT_CRITERIA = ("circle", "popov")
+
+#: Name and version of the ``certify --json`` document.
+JSON_FORMAT = "lurecert-certify"
+JSON_VERSION = 2
 
 
 @dataclass(frozen=True)
 class CertifyResult:
-    """Everything ``certify`` computed for one case."""
+    """Everything ``certify`` computed for one loop.
 
-    assembly: Assembly
+    ``result["popov"]`` is the :class:`~lurecert.criteria.base.CriterionResult` of one
+    criterion; iterating gives the criterion names in the order run.
+
+    Attributes
+    ----------
+    system : LureSystem
+        The loop as given (its sector is ``[lower, k]``).
+    lower : float
+        The sector's lower bound.
+    hurwitz : HurwitzLimit
+        The smallest ``k > lower`` at which ``A - k B (1 + k D)^-1 C`` stops being
+        Hurwitz (``inf``: none); no certificate can exceed it.
+    results : Mapping of str to CriterionResult
+    assembly : Assembly or None
+        The case's design and loop, for results of :func:`certify_case`.
+    """
+
+    system: LureSystem
+    lower: float
+    hurwitz: HurwitzLimit
     results: Mapping[str, CriterionResult]
+    assembly: Assembly | None = None
+    relative: Mapping[str, CriterionResult] = field(default_factory=dict, repr=False)
+    loop: LureSystem | None = field(default=None, repr=False)
+
+    def __getitem__(self, name: str) -> CriterionResult:
+        try:
+            return self.results[name]
+        except KeyError:
+            raise KeyError(f"no result for criterion {name!r}; have "
+                           f"{', '.join(self.results) or 'none'}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.results)
+
+    def __len__(self) -> int:
+        return len(self.results)
+
+    @property
+    def hurwitz_limit(self) -> float:
+        """The Hurwitz limit as a float (``math.inf`` when there is none)."""
+        return float(self.hurwitz.k)
 
     @property
     def case(self) -> Case:
+        if self.assembly is None:
+            raise AttributeError("this result was not computed from a case")
         return self.assembly.case
 
     @property
     def stiffness(self) -> float | None:
-        return self.case.stiffness
+        return None if self.assembly is None else self.case.stiffness
 
     def best_k(self) -> float:
-        """Largest certified sector bound (``inf`` if unbounded, 0 if none)."""
+        """Largest certified upper sector bound (``inf`` if unbounded, 0 if none)."""
         best = 0.0
         for r in self.results.values():
-            if r.certificate is None:
-                continue
-            best = max(best, math.inf if r.unbounded else float(r.k_max or 0.0))
+            if r.certificate is not None:
+                best = max(best, math.inf if r.unbounded else float(r.k_max or 0.0))
         return best
+
+    def best(self) -> CriterionResult | None:
+        """The result with the largest proven sector (``None`` when nothing was proven)."""
+        proven = [r for r in self.results.values() if r.certificate is not None]
+        if not proven:
+            return None
+        return max(proven, key=lambda r: math.inf if r.unbounded else float(r.k_max or 0.0))
 
     @property
     def certified(self) -> bool | None:
@@ -59,18 +121,153 @@ class CertifyResult:
 
 
 def parse_criteria(spec: str | Sequence[str]) -> tuple[str, ...]:
-    """Validate a comma-separated list of criterion names."""
-    return parse_choices(spec, CRITERIA, name="criterion")
+    """Validate a comma-separated list (or a sequence) of registered criterion names."""
+    return parse_choices(spec, registry.criterion_names(), name="criterion")
 
 
-def certify_case(case: Case, criteria: Sequence[str] = DEFAULT_CRITERIA) -> CertifyResult:
+def _failed(name: str, reason: str, t0: float, lower: float) -> CriterionResult:
+    return CriterionResult(criterion=name, k_max=None, unbounded=False, certificate=None,
+                           k_optimum=None, backoff=None, status="failed", reason=reason,
+                           solve_seconds=time.perf_counter() - t0, lower=lower)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if text else "no message"
+
+
+def run_criterion(crit: Criterion, loop: LureSystem, *, hurwitz: HurwitzLimit,
+                  case_info: Mapping[str, str], options: Mapping[str, Any]) -> CriterionResult:
+    """Run one criterion on the loop of the sector ``[0, k]``; a crash is a failed result.
+
+    A solver that panics (Clarabel raises ``pyo3_runtime.PanicException``, a
+    ``BaseException``) or any other internal error gives ``status = "failed"`` with the
+    reason, so the other criteria of the same run are still reported. Only
+    ``KeyboardInterrupt`` and ``SystemExit`` pass through.
+    """
+    t0 = time.perf_counter()
+    try:
+        return crit.run(loop, hurwitz=hurwitz, case_info=case_info, **options)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as exc:  # noqa: BLE001  (solver panics are BaseExceptions)
+        what = "the solver crashed" if not isinstance(exc, Exception) else "internal error"
+        return _failed(crit.name, f"{what} ({_one_line(exc)}); nothing certified", t0, 0.0)
+
+
+def _lift(crit: Criterion, r: CriterionResult, system: LureSystem, lower: float
+          ) -> CriterionResult:
+    """Move a result for ``G / (1 + lower G)`` in ``[0, w]`` back to ``G`` in ``[lower, lower + w]``.
+
+    The certificate document is rewritten for the given loop (its matrices, and the
+    sector ``lower`` and ``lower + w`` as exact rationals) and re-checked by the trusted
+    verifier, which rebuilds the transformed loop exactly. Only then is it kept.
+    """
+    if lower == 0:
+        return r
+    k_opt = None if r.k_optimum is None else r.k_optimum + lower
+    if r.certificate is None:
+        return dataclasses.replace(r, lower=lower, k_optimum=k_opt)
+    from lurecert import exact
+    from lurecert.trusted.sector import shift_exact
+
+    low = Fraction(lower)  # the float's exact value
+    width = r.certificate.k
+    upper = None if width is None else low + width
+    doc = copy.deepcopy(dict(r.certificate.data))
+    doc["system"] = system_dict(system)
+    sector = dict(doc["sector"])
+    sector.update({
+        "lower": float(low), "lower_exact": _frac_str(low),
+        "upper": None if upper is None else float(upper),
+        "upper_exact": None if upper is None else _frac_str(upper),
+    })
+    doc["sector"] = sector
+    if crit.rebase is not None:
+        Aq, Bq, Cq, Dq = (exact.rational_matrix(np.asarray(m))
+                          for m in (system.A, system.B, system.C, system.D))
+        doc = crit.rebase(doc, shift_exact(Aq, Bq, Cq, Dq, low))
+    out = registry.get_verifier(crit.name)(doc)
+    if not out.passed:
+        return dataclasses.replace(
+            r, certificate=None, k_max=None, unbounded=False, status="failed", lower=lower,
+            k_optimum=k_opt, reason=f"the certificate of the transformed loop does not verify "
+            f"for the sector [{lower:g}, k]: {out.reason}")
+    cert = Certificate(criterion=r.certificate.criterion, k=upper, data=doc)
+    return dataclasses.replace(r, certificate=cert, lower=lower, k_optimum=k_opt,
+                               k_max=None if upper is None else float(upper))
+
+
+def _frac_str(x: Fraction) -> str:
+    return str(x.numerator) if x.denominator == 1 else f"{x.numerator}/{x.denominator}"
+
+
+def certify_loop(
+    system: LureSystem,
+    *,
+    criteria: Sequence[str] = DEFAULT_CRITERIA,
+    lower: float = 0.0,
+    case_info: Mapping[str, str] | None = None,
+    options: Mapping[str, Mapping[str, Any]] | None = None,
+    assembly: Assembly | None = None,
+    key: str = "lower",
+) -> CertifyResult:
+    """Certify the largest ``k`` with ``phi`` in ``[lower, k]`` by each criterion.
+
+    Parameters
+    ----------
+    system : LureSystem
+    criteria : sequence of str
+        Registered criterion names (:func:`lurecert.registry.criterion_names`).
+    lower : float
+        The sector's lower bound; the loop closed with it must be stable.
+    case_info : Mapping, optional
+        ``name``, ``path``, ``sha256`` and ``kind`` of the case, stored in certificates.
+    options : Mapping, optional
+        Per-criterion keyword options (``{"zames-falb": {"order": 3}}``).
+    assembly : Assembly, optional
+        The case's assembly, when ``system`` comes from a case.
+    key : str
+        Name of ``lower`` in error messages (``"lure.lower"`` for case files).
+
+    Raises
+    ------
+    CaseError
+        When the loop closed with ``lower`` is unstable (naming ``key``).
+    """
+    names = parse_criteria(criteria)
+    opts = {n: dict((options or {}).get(n, {})) for n in names}
+    crits = {n: registry.get_criterion(n) for n in names}
+    for n, o in opts.items():
+        unknown = sorted(set(o) - set(crits[n].options))
+        if unknown:
+            raise ValueError(f"{unknown[0]}={o[unknown[0]]!r} is not an option of the {n} "
+                             f"criterion (it takes: {', '.join(crits[n].options) or 'none'})")
+    if assembly is not None and assembly.lower == lower:
+        loop, hl_abs = assembly.shifted, assembly.hurwitz
+        hl_rel = HurwitzLimit(k=hl_abs.k - lower, frequency=hl_abs.frequency) if lower else hl_abs
+    else:
+        loop = check_stable_at(system, lower, key if lower else "system")
+        hl_rel = hurwitz_limit(loop)
+        hl_abs = HurwitzLimit(k=hl_rel.k + lower, frequency=hl_rel.frequency) if lower else hl_rel
+    info = dict(case_info or {"name": system.name or "system"})
+    relative: dict[str, CriterionResult] = {}
+    results: dict[str, CriterionResult] = {}
+    for n in names:
+        rr = run_criterion(crits[n], loop, hurwitz=hl_rel, case_info=info, options=opts[n])
+        relative[n] = rr
+        results[n] = _lift(crits[n], rr, system, lower)
+    return CertifyResult(system=system, lower=lower, hurwitz=hl_abs, results=results,
+                         assembly=assembly, relative=relative, loop=loop)
+
+
+def certify_case(case: Case, criteria: Sequence[str] = DEFAULT_CRITERIA, *,
+                 options: Mapping[str, Mapping[str, Any]] | None = None) -> CertifyResult:
     """Assemble the loop of ``case`` and run each criterion on it."""
     asm = assemble(case)
     info = {"name": case.name, "path": case.path, "sha256": case.sha256, "kind": case.kind}
-    results = {
-        c: CRITERIA[c](asm.lure, hurwitz=asm.hurwitz, case_info=info) for c in criteria
-    }
-    return CertifyResult(assembly=asm, results=results)
+    return certify_loop(asm.lure, criteria=criteria, lower=asm.lower, case_info=info,
+                        options=options, assembly=asm, key="lure.lower")
 
 
 def _num_or_none(x: float | None) -> float | None:
@@ -79,17 +276,63 @@ def _num_or_none(x: float | None) -> float | None:
     return float(x)
 
 
+def frequency_entry(res: CertifyResult, name: str) -> dict[str, Any] | None:
+    """The criterion's independent frequency-domain cross-check, as a JSON entry."""
+    crit = registry.get_criterion(name)
+    if crit.frequency_check is None:
+        return None
+    loop = res.loop if res.loop is not None else res.system
+    rel = res.relative.get(name, res.results[name])
+    try:
+        return crit.frequency_check(loop, rel)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except (LurecertError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        return {"agrees": False, "reason": f"frequency check failed: {_one_line(exc)}"}
+
+
+def criterion_entry(res: CertifyResult, name: str, path: Path | None) -> dict[str, Any]:
+    """One criterion's entry of the ``certify --json`` document."""
+    r = res.results[name]
+    crit = registry.get_criterion(name)
+    entry: dict[str, Any] = {
+        "title": crit.title,
+        "assumptions": crit.assumptions,
+        "lower": r.lower,
+        "k_max": _num_or_none(r.k_max) if r.certificate is not None else None,
+        "unbounded": r.unbounded,
+        "certificate": str(path) if path is not None else None,
+        "status": r.status,
+        "k_optimum": _num_or_none(r.k_optimum),
+        "backoff": r.backoff,
+    }
+    for key, val in r.multiplier.items():
+        entry[key] = val
+    entry.update(crit.json_entry(r))
+    if r.reason:
+        entry["reason"] = r.reason
+    fc = frequency_entry(res, name)
+    if fc is not None:
+        entry["frequency_check"] = fc
+    return entry
+
+
 def certify_json(res: CertifyResult, cert_paths: Mapping[str, Path | None]) -> dict[str, Any]:
-    """The ``certify --json`` document."""
+    """The ``certify --json`` document (format :data:`JSON_FORMAT`, version :data:`JSON_VERSION`)."""
+    from lurecert import __version__
+
     case = res.case
     asm = res.assembly
+    assert asm is not None
     doc: dict[str, Any] = {
+        "meta": {"format": JSON_FORMAT, "version": JSON_VERSION, "lurecert_version": __version__},
         "case": case.name,
         "title": case.title,
         "kind": case.kind,
         "case_sha256": case.sha256,
         "stiffness": case.stiffness,
         "unit": asm.lure.unit,
+        "lower": res.lower,
         "hurwitz_limit": _num_or_none(asm.hurwitz.k),
         "hurwitz_frequency": _num_or_none(asm.hurwitz.frequency),
     }
@@ -102,43 +345,10 @@ def certify_json(res: CertifyResult, cert_paths: Mapping[str, Path | None]) -> d
             "c": np.asarray(d.c).tolist() if d.c.size > 1 else float(d.c[0]),
             "observer_poles": [[float(z.real), float(z.imag)] for z in d.observer_poles],
         }
-    crit: dict[str, Any] = {}
-    for name, r in res.results.items():
-        path = cert_paths.get(name)
-        entry: dict[str, Any] = {
-            "k_max": _num_or_none(r.k_max) if r.certificate is not None else None,
-            "unbounded": r.unbounded,
-            "certificate": str(path) if path is not None else None,
-            "status": r.status,
-            "k_optimum": _num_or_none(r.k_optimum),
-            "backoff": r.backoff,
-        }
-        for key, val in r.multiplier.items():
-            entry[key] = val
-        if r.reason:
-            entry["reason"] = r.reason
-        if name in ("circle", "popov"):
-            # The independent frequency-domain route (Hamiltonian level sets), issue 3.
-            from lurecert.frequency import frequency_check
-
-            entry["frequency_check"] = frequency_check(asm.lure, name, r).to_json()
-        elif name == "zames-falb":
-            # No gridless k_max exists for a fixed basis; instead re-check the certified
-            # multiplier's frequency-domain inequality at the stored k (Hamiltonian test).
-            entry["frequency_check"] = _zames_falb_frequency_check(r)
-        crit[name] = entry
-    doc["criteria"] = crit
+    doc["criteria"] = {name: criterion_entry(res, name, cert_paths.get(name))
+                       for name in res.results}
     doc["certified"] = res.certified
     return doc
-
-
-def _zames_falb_frequency_check(r: CriterionResult) -> dict[str, Any]:
-    if r.certificate is None:
-        return {"agrees": False, "positive": None, "minimum": None, "critical_frequency": None}
-    from lurecert.criteria.zames_falb import certificate_frequency_check
-
-    fc = certificate_frequency_check(r.certificate.data).to_json()
-    return {"agrees": bool(fc["positive"]), **fc}
 
 
 def default_cert_paths(res: CertifyResult, out: Path) -> dict[str, Path | None]:

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from lurecert import registry
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import (
@@ -57,6 +58,7 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
     console.print(f"Hurwitz limit{u}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}")
     table = Table(show_header=True, header_style="bold")
     table.add_column("criterion")
+    table.add_column("assumes", overflow="fold")
     table.add_column(f"k_max{u}", justify="right")
     table.add_column("multiplier")
     table.add_column("margin over stiffness", justify="right")
@@ -74,12 +76,17 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
             margin = f"{(r.k_max or 0.0) / res.stiffness:.3g}x"
         status = r.status if not r.reason else f"{r.status}: {r.reason}"
         p = paths.get(name)
-        table.add_row(name, _fmt_k(r.k_max, r.unbounded), mult, margin, status,
+        crit = registry.get_criterion(name)
+        sector = _fmt_k(r.k_max, r.unbounded)
+        if r.lower:
+            sector = f"[{r.lower:g}, {sector}]"
+        table.add_row(crit.title, crit.assumptions, sector, mult, margin, status,
                       str(p) if p else "-")
     console.print(table)
     for name, r in res.results.items():
         if r.certificate is not None and r.backoff:
-            console.print(f"{name}: certified k backed off {r.backoff:.0e} (relative) below "
+            title = registry.get_criterion(name).title
+            console.print(f"{title}: certified k backed off {r.backoff:.0e} (relative) below "
                           f"the SDP optimum {r.k_optimum:.9g}, so it holds with margin")
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
@@ -110,11 +117,15 @@ def certify(
         from lurecert.falsify import falsify
 
         assert isinstance(c, ImpedanceCase)
-        falsified = falsify(c).falsified_k
+        falsified = falsify(c, proven=res.results).falsified_k
     paths = default_cert_paths(res, out)
-    for r in res.results.values():
+    if any(p is not None for p in paths.values()):
+        if out.exists() and not out.is_dir():
+            fail(f"--out {out}: exists and is not a directory")
+        out.mkdir(parents=True, exist_ok=True)
+    for name, r in res.results.items():
         if r.certificate is not None:
-            r.certificate.write(out)
+            r.certificate.write(paths[name])
     if as_json:
         doc = certify_json(res, paths)
         if with_falsify:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from lurecert import registry
 from lurecert.case import Case, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, guarded
@@ -15,15 +16,23 @@ from lurecert.verify import VerifyOutcome, format_k, load_certificate, verify_ce
 
 
 def outcome_line(path: Path | str, out: VerifyOutcome) -> str:
-    """``PASS <path>: <criterion> sector [0, k] <unit>`` or ``FAIL <path>: <reason>``.
+    """``PASS <path>: <criterion> sector [k1, k2] <unit> (<assumption>)`` or ``FAIL <path>: <reason>``.
 
-    ``k`` is printed rounded down; an unbounded sector is printed ``[0, inf)``.
+    ``k2`` is printed rounded down and ``k1`` rounded up, so the printed sector lies within
+    the proven one; an unbounded sector is printed ``[k1, inf)``. Kinds that are not
+    sectors print their own claim (:func:`lurecert.registry.describe`).
     """
     if not out.passed:
         return f"FAIL {path}: {' '.join(out.reason.split())}"
+    claim = registry.describe(out)
+    if claim is not None:
+        return f"PASS {path}: {claim}"
     unit = f" {out.unit}" if out.unit else ""
-    sector = "[0, inf)" if out.k is None else f"[0, {format_k(out.k)}]"
-    return f"PASS {path}: {out.criterion} sector {sector}{unit}"
+    low = "0" if out.lower == 0 else format_k(out.lower, up=True)
+    sector = f"[{low}, inf)" if out.k is None else f"[{low}, {format_k(out.k)}]"
+    assumes = registry.assumptions(out.criterion)
+    return (f"PASS {path}: {out.criterion} sector {sector}{unit}"
+            + (f" ({assumes})" if assumes else ""))
 
 
 @app.command()

@@ -1,20 +1,48 @@
-"""Absolute-stability criteria, each as an LMI built separately from its solution.
+"""Absolute-stability criteria, each one module defining ``DEFINITION``.
 
-``CRITERIA`` maps a criterion name to a function ``(lure, *, hurwitz, case_info)
--> CriterionResult``. A new criterion registers itself here.
+The registry is :mod:`lurecert.registry`; :class:`~lurecert.criteria.base.Criterion` is
+the protocol. Importing this package imports no solver: the criterion modules (which
+use cvxpy) load when first used.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
 
-from lurecert.criteria.popov import CriterionResult, certify_criterion
-from lurecert.criteria.zames_falb import certify_zames_falb
+from lurecert.criteria.base import Criterion, CriterionResult, ReportSection
 
-CRITERIA: dict[str, Callable[..., CriterionResult]] = {
-    "circle": lambda lure, **kw: certify_criterion(lure, "circle", **kw),
-    "popov": lambda lure, **kw: certify_criterion(lure, "popov", **kw),
-    "zames-falb": certify_zames_falb,
-}
 
-__all__ = ["CRITERIA", "CriterionResult", "certify_criterion"]
+class _CriteriaView(Mapping[str, Callable[..., CriterionResult]]):
+    """Name -> ``certify`` callable of every registered criterion (read-only, live)."""
+
+    def __getitem__(self, name: str) -> Callable[..., CriterionResult]:
+        from lurecert import registry
+
+        if name not in registry.criterion_names():
+            raise KeyError(name)
+        return registry.get_criterion(name).run
+
+    def __iter__(self) -> Iterator[str]:
+        from lurecert import registry
+
+        return iter(registry.criterion_names())
+
+    def __len__(self) -> int:
+        from lurecert import registry
+
+        return len(registry.criterion_names())
+
+
+CRITERIA: Mapping[str, Callable[..., CriterionResult]] = _CriteriaView()
+
+
+def __getattr__(name: str) -> Any:
+    if name == "certify_criterion":
+        from lurecert.criteria.popov import certify_criterion
+
+        return certify_criterion
+    raise AttributeError(f"module 'lurecert.criteria' has no attribute {name!r}")
+
+
+__all__ = ["CRITERIA", "Criterion", "CriterionResult", "ReportSection", "certify_criterion"]

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Literal
 
@@ -33,11 +33,13 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
+from lurecert import exact, registry
 from lurecert.certificate import Certificate, SolverInfo, solver_info
+from lurecert.criteria.base import CriterionResult
 from lurecert.criteria.scaling import Scaling, choose_scaling
 from lurecert.errors import SolverError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.trusted.kyp import ExactCheck, exact_popov_check
 
 Criterion = Literal["circle", "popov"]
 
@@ -182,115 +184,8 @@ def _solve(problem: cp.Problem) -> str:
 
 
 # ----------------------------------------------------------------------------
-# Exact check (rational)
+# Certification (the exact check is lurecert.trusted.kyp.exact_popov_check)
 # ----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ExactCheck:
-    """Result of checking a circle/Popov certificate over the rationals."""
-
-    passed: bool
-    reason: str  # "" when passed; else the first failing condition
-    min_pivot_P: float = math.nan
-    max_pivot_M: float = math.nan  # largest LDL^T pivot of M (negative when it holds)
-
-
-def exact_popov_check(
-    A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
-    k: fmpq | None, form: Literal["strict", "equality"],
-) -> ExactCheck:
-    """Check a circle/Popov certificate exactly.
-
-    ``k = None`` means the unbounded sector ``[0, inf)`` (``delta = 0``).
-    Conditions, in the order reported: ``P`` symmetric, ``q >= 0``, ``k > 0``,
-    ``P`` positive definite, then either ``-M`` positive definite (strict form)
-    or ``D = 0``, ``q CB = 0``, ``PB = C' + q A'C'`` and ``-(A'P + PA)``
-    positive definite (equality form, unbounded sectors only).
-    """
-    zero = fmpq(0)
-    if not exact.is_symmetric(P):
-        return ExactCheck(False, "P is not symmetric")
-    if q < zero:
-        return ExactCheck(False, "q < 0")
-    if k is not None and k <= zero:
-        return ExactCheck(False, "k <= 0")
-    if D[0, 0] != zero and q != zero:
-        return ExactCheck(False, "q != 0 with a feedthrough D != 0")
-    pd = exact.ldl_positive_definite(P)
-    if not pd.positive_definite:
-        return ExactCheck(False, f"P is not positive definite (pivot {pd.failed_pivot} <= 0)",
-                          pd.min_pivot)
-    At, Ct = A.transpose(), C.transpose()
-    tl = At * P + P * A
-    if form == "equality":
-        if k is not None:
-            return ExactCheck(False, "the equality form certifies only the unbounded sector")
-        if D[0, 0] != zero or q * (C * B)[0, 0] != zero:
-            return ExactCheck(False, "equality form needs D = 0 and q CB = 0")
-        if P * B != Ct + At * Ct * q:
-            return ExactCheck(False, "KYP equality PB = C' + q A'C' does not hold")
-        m = exact.ldl_positive_definite(exact.negate(tl))
-        if not m.positive_definite:
-            return ExactCheck(
-                False, f"A'P + PA is not negative definite (pivot {m.failed_pivot} >= 0)",
-                pd.min_pivot, -m.min_pivot)
-        return ExactCheck(True, "", pd.min_pivot, -m.min_pivot)
-    delta = zero if k is None else 1 / k
-    tr = P * B - At * Ct * q - Ct
-    corner = (C * B)[0, 0] * (-2) * q - 2 * delta - 2 * D[0, 0]
-    n = A.nrows()
-    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
-    rows.append([tr[j, 0] for j in range(n)] + [corner])
-    negM = exact.negate(fmpq_mat(rows))
-    m = exact.ldl_positive_definite(negM)
-    if not m.positive_definite:
-        return ExactCheck(False, f"the KYP matrix is not negative definite at k "
-                          f"(pivot {m.failed_pivot} >= 0)", pd.min_pivot, -m.min_pivot)
-    return ExactCheck(True, "", pd.min_pivot, -m.min_pivot)
-
-
-# ----------------------------------------------------------------------------
-# Certification
-# ----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class CriterionResult:
-    """The outcome of one criterion on one loop.
-
-    Attributes
-    ----------
-    criterion : str
-    k_max : float or None
-        The certified (exactly verified) sector bound; ``None`` when
-        unbounded or when nothing was certified (see ``certificate``).
-    unbounded : bool
-    certificate : Certificate or None
-        ``None`` exactly when nothing was proven.
-    k_optimum : float or None
-        The SDP optimum before back-off (not proven; for information only).
-    backoff : float or None
-        Relative back-off of the certified ``k`` below ``k_optimum``.
-    status : str
-        ``"verified"``, or ``"failed"`` with ``reason``.
-    """
-
-    criterion: str
-    k_max: float | None
-    unbounded: bool
-    certificate: Certificate | None
-    k_optimum: float | None
-    backoff: float | None
-    status: str
-    reason: str = ""
-    # scalars (q, h_l1) and, for Zames-Falb, tuples (basis poles, coefficients)
-    multiplier: dict[str, Any] = field(default_factory=dict)
-    solve_seconds: float = 0.0
-
-    @property
-    def certified(self) -> bool:
-        return self.certificate is not None
 
 
 def round_down_sig(k: float, digits: int = K_DIGITS) -> Fraction:
@@ -469,3 +364,41 @@ def certify_criterion(
                         backoff=backoff, status="verified", multiplier={"q": float(q)})
     return done(k_max=None, unbounded=False, certificate=None, k_optimum=k_opt, backoff=None,
                 status="failed", reason=last_reason or "no back-off verified")
+
+
+# ----------------------------------------------------------------------------
+# Registration (lurecert.registry)
+# ----------------------------------------------------------------------------
+
+
+def kyp_frequency_check(lure: LureSystem, criterion: str, result: CriterionResult) -> dict[str, Any]:
+    """The independent frequency-domain route (Hamiltonian level sets) as a JSON entry."""
+    from lurecert.frequency import frequency_check
+
+    return frequency_check(lure, criterion, result).to_json()
+
+
+def certify_popov(lure: LureSystem, **kw: Any) -> CriterionResult:
+    """Largest exactly verified Popov sector ``[0, k]`` of ``lure``."""
+    return certify_criterion(lure, "popov", **kw)
+
+
+def _popov_json(result: CriterionResult) -> dict[str, Any]:
+    return {}
+
+
+def _definition() -> Any:
+    from lurecert.criteria.base import Criterion
+
+    return Criterion(
+        name="popov",
+        title=registry.entry("popov").title,
+        assumptions=registry.entry("popov").assumptions,
+        certify=certify_popov,
+        frequency_check=lambda lure, r: kyp_frequency_check(lure, "popov", r),
+        json_entry=_popov_json,
+        strength=1,
+    )
+
+
+DEFINITION = _definition()

@@ -61,13 +61,13 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
+from lurecert import exact, registry
 from lurecert.certificate import Certificate, SolverInfo, solver_info
 from lurecert.criteria.popov import (
     BACKOFFS,
@@ -77,15 +77,23 @@ from lurecert.criteria.popov import (
     sym_upper,
 )
 from lurecert.criteria.scaling import Scaling, choose_scaling
-from lurecert.errors import SolverError, VerificationError
+from lurecert.errors import SolverError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.trusted.zames_falb import (
+    CRITERION,
+    FORM,
+    ZamesFalbCheck,
+    _obj,
+    _Pieces,
+    augmented_system,
+    exact_zames_falb_check,
+    filter_bank,
+    kyp_matrix_value,
+    routh_hurwitz,
+    sigma_pieces,
+    verify_zames_falb,
+)
 
-if TYPE_CHECKING:
-    from lurecert.verify import VerifyOutcome
-
-CRITERION = "zames-falb"
-#: LMI form recorded in (and required of) certificates.
-FORM = "zames-falb-kyp"
 #: Margin on ``||h||_1 <= 1 - H_MARGIN`` in the SDP (the exact check is ``< 1``).
 H_MARGIN = 1e-6
 #: A bisection point is feasible when the LMI margin ``t`` (scaled units) exceeds this.
@@ -168,98 +176,6 @@ def default_basis(lure: LureSystem, *, n_poles: int = DEFAULT_N_POLES,
     return ZamesFalbBasis(poles=tuple(float(f"{p:.3g}") for p in pts), order=order)
 
 
-def _zeros(shape: tuple[int, ...], like: np.ndarray) -> np.ndarray:
-    return np.zeros(shape, dtype=like.dtype)
-
-
-def filter_bank(poles: Sequence[Any], order: int, like: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """State space ``(Af, Bf)`` whose states are ``(p/(s+p))^j u``, in basis order.
-
-    Entries have the element type of ``like`` (float, or fmpq in object arrays).
-    """
-    nb = len(poles) * order
-    Af, Bf = _zeros((nb, nb), like), _zeros((nb, 1), like)
-    for i, p in enumerate(poles):
-        base = i * order
-        for j in range(order):
-            Af[base + j, base + j] = -p
-            if j == 0:
-                Bf[base, 0] = p
-            else:
-                Af[base + j, base + j - 1] = p
-    return Af, Bf
-
-
-def augmented_system(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                     poles: Sequence[Any], order: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(Aa, Ba)`` of ``X = [x; xi; eta]``: the loop, the basis driven by ``y`` and by ``w``."""
-    n, nb = A.shape[0], len(poles) * order
-    Af, Bf = filter_bank(poles, order, A)
-    Aa = _zeros((n + 2 * nb, n + 2 * nb), A)
-    Aa[:n, :n] = A
-    Aa[n:n + nb, :n] = Bf @ C
-    Aa[n:n + nb, n:n + nb] = Af
-    Aa[n + nb:, n + nb:] = Af
-    Ba = np.vstack([B, Bf @ D, Bf]).astype(A.dtype)
-    return Aa, Ba
-
-
-@dataclass(frozen=True)
-class _Pieces:
-    """Constant matrices of ``S = K0 + delta Kd + sum c_i (Kc_i + delta Ke_i)
-    + sum a_i (Ka_i + delta Ke_i) + q Kq``; each ``(N+1) x (N+1)``."""
-
-    K0: np.ndarray
-    Kd: np.ndarray
-    Kc: list[np.ndarray]
-    Ka: list[np.ndarray]
-    Ke: list[np.ndarray]
-    Kq: np.ndarray
-
-
-def _sym(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.outer(u, v) + np.outer(v, u)
-
-
-def sigma_pieces(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 nb: int) -> _Pieces:
-    """The pieces of the multiplier quadratic form on ``[x; xi; eta; w]``."""
-    n = A.shape[0]
-    N = n + 2 * nb
-    zero = _zeros((N + 1,), A)
-    r_w = zero.copy()
-    r_w[N] = 1 + zero[0]
-    r_y = zero.copy()
-    r_y[:n] = C[0]
-    r_y[N] = D[0, 0]
-    r_yd = zero.copy()  # y' = C A x + C B w (used only when D = 0)
-    r_yd[:n] = (C @ A)[0]
-    r_yd[N] = (C @ B)[0, 0]
-    Kc, Ka, Ke = [], [], []
-    for i in range(nb):
-        e_xi, e_eta = zero.copy(), zero.copy()
-        e_xi[n + i] = 1 + zero[0]
-        e_eta[n + nb + i] = 1 + zero[0]
-        Kc.append(-_sym(r_w, e_xi))
-        Ka.append(-_sym(e_eta, r_y))
-        Ke.append(-_sym(r_w, e_eta))
-    return _Pieces(K0=_sym(r_w, r_y), Kd=_sym(r_w, r_w), Kc=Kc, Ka=Ka, Ke=Ke,
-                   Kq=_sym(r_w, r_yd))
-
-
-def kyp_matrix_value(Aa: np.ndarray, Ba: np.ndarray, pieces: _Pieces, P: np.ndarray,
-                     c: Sequence[Any], a: Sequence[Any], q: Any, delta: Any) -> np.ndarray:
-    """``L(P, c, a, q, delta)`` for float or exact (object) arrays."""
-    N = Aa.shape[0]
-    L = _zeros((N + 1, N + 1), Aa)
-    L[:N, :N] = Aa.T @ P + P @ Aa
-    L[:N, N:] = P @ Ba
-    L[N:, :N] = Ba.T @ P
-    S = pieces.K0 + pieces.Kd * delta + pieces.Kq * q
-    for i in range(len(c)):
-        S = S + pieces.Kc[i] * c[i] + pieces.Ka[i] * a[i] + pieces.Ke[i] * ((c[i] + a[i]) * delta)
-    return L - S
-
 
 # ----------------------------------------------------------------------------
 # The SDP (cvxpy)
@@ -339,119 +255,6 @@ def _solve(problem: cp.Problem) -> str:
 # Exact check
 # ----------------------------------------------------------------------------
 
-
-@dataclass(frozen=True)
-class ZamesFalbCheck:
-    """Result of checking a Zames-Falb certificate over the rationals.
-
-    Attributes
-    ----------
-    passed : bool
-    reason : str
-        ``""`` when passed; otherwise the first failing condition.
-    h_l1 : fmpq or None
-        The bound on ``||h||_1`` (``sum |c| + sum |a|``) when it was computed.
-    max_pivot_L : float
-        The largest pivot of ``L`` (i.e. minus the smallest of ``-L``); NaN if not reached.
-    """
-
-    passed: bool
-    reason: str
-    h_l1: fmpq | None = None
-    max_pivot_L: float = math.nan
-
-
-def routh_hurwitz(A: fmpq_mat) -> tuple[bool, int | None]:
-    """Decide exactly whether the rational matrix ``A`` is Hurwitz (Routh array).
-
-    Returns
-    -------
-    (bool, int or None)
-        Whether it is Hurwitz, and the failing Routh row when it is not.
-    """
-    coeffs = [fmpq(c) for c in A.charpoly().coeffs()][::-1]  # highest power first, monic
-    n = len(coeffs) - 1
-    if n == 0:
-        return True, None
-    zero = fmpq(0)
-    rows = [coeffs[0::2], coeffs[1::2]]
-    width = len(rows[0])
-    rows = [r + [zero] * (width - len(r)) for r in rows]
-    for i in range(1, n + 1):
-        prev, cur = rows[i - 1], rows[i]
-        if cur[0] <= zero:
-            return False, i
-        if i == n:
-            break
-        nxt = [(cur[0] * prev[j + 1] - prev[0] * cur[j + 1]) / cur[0] for j in range(width - 1)]
-        rows.append(nxt + [zero])
-    return True, None
-
-
-def _obj(m: fmpq_mat) -> np.ndarray:
-    return np.array([[m[i, j] for j in range(m.ncols())] for i in range(m.nrows())],
-                    dtype=object).reshape(m.nrows(), m.ncols())
-
-
-def exact_zames_falb_check(
-    A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, *,
-    poles: Sequence[fmpq], order: int, causal: Sequence[fmpq], anticausal: Sequence[fmpq],
-    q: fmpq, k: fmpq | None, P: fmpq_mat, odd: bool,
-) -> ZamesFalbCheck:
-    """Check a Zames-Falb certificate exactly: exactly the theorem's hypotheses.
-
-    Conditions, in the order reported: sizes; ``P`` symmetric; every pole
-    ``> 0``; ``c, a >= 0`` unless ``odd``; ``sum |c| + sum |a| < 1``;
-    ``q >= 0`` and ``q = 0`` if ``D != 0``; ``k > 0``; ``A`` Hurwitz (Routh);
-    ``-L`` positive definite (exact LDL^T). ``P`` need not be definite.
-    ``k = None`` checks the unbounded sector (``delta = 0``).
-    """
-    zero = fmpq(0)
-    n = A.nrows()
-    nb = len(poles) * order
-    N = n + 2 * nb
-    if order < 1 or not poles:
-        return ZamesFalbCheck(False, "the basis is empty")
-    if len(causal) != nb or len(anticausal) != nb:
-        return ZamesFalbCheck(False, f"expected {nb} causal and {nb} anticausal coefficients, "
-                              f"got {len(causal)} and {len(anticausal)}")
-    if P.nrows() != N or P.ncols() != N:
-        return ZamesFalbCheck(False, f"P is {P.nrows()}x{P.ncols()}, the augmented system "
-                              f"has {N} states")
-    if not exact.is_symmetric(P):
-        return ZamesFalbCheck(False, "P is not symmetric")
-    for i, p in enumerate(poles):
-        if p <= zero:
-            return ZamesFalbCheck(False, f"pole {i} is not positive")
-    if not odd:
-        for name, vec in (("causal", causal), ("anticausal", anticausal)):
-            for i, v in enumerate(vec):
-                if v < zero:
-                    return ZamesFalbCheck(False, f"{name} coefficient {i} < 0 (h >= 0 is "
-                                          "required for a non-odd nonlinearity)")
-    h_l1 = sum((abs(v) for v in list(causal) + list(anticausal)), zero)
-    if h_l1 >= 1:
-        return ZamesFalbCheck(False, "||h||_1 >= 1", h_l1)
-    if q < zero:
-        return ZamesFalbCheck(False, "q < 0", h_l1)
-    if D[0, 0] != zero and q != zero:
-        return ZamesFalbCheck(False, "q != 0 with a feedthrough D != 0", h_l1)
-    if k is not None and k <= zero:
-        return ZamesFalbCheck(False, "k <= 0", h_l1)
-    hurwitz, row = routh_hurwitz(A)
-    if not hurwitz:
-        return ZamesFalbCheck(False, f"A is not Hurwitz (Routh row {row} is not positive)", h_l1)
-    Ao, Bo, Co, Do = _obj(A), _obj(B), _obj(C), _obj(D)
-    Aa, Ba = augmented_system(Ao, Bo, Co, Do, list(poles), order)
-    pieces = sigma_pieces(Ao, Bo, Co, Do, nb)
-    delta = zero if k is None else 1 / k
-    L = kyp_matrix_value(Aa, Ba, pieces, _obj(P), list(causal), list(anticausal), q, delta)
-    negL = exact.negate(fmpq_mat([[fmpq(v) for v in row_] for row_ in L]))
-    m = exact.ldl_positive_definite(negL)
-    if not m.positive_definite:
-        return ZamesFalbCheck(False, f"the KYP matrix is not negative definite at k (pivot "
-                              f"{m.failed_pivot} >= 0)", h_l1, -m.min_pivot)
-    return ZamesFalbCheck(True, "", h_l1, -m.min_pivot)
 
 
 # ----------------------------------------------------------------------------
@@ -863,96 +666,6 @@ def certify_zames_falb(
 # ----------------------------------------------------------------------------
 
 
-def _rat_list(zf: Mapping[str, Any], key: str) -> list[fmpq]:
-    from lurecert.verify import CheckFailed, _rational, _rounds_to
-
-    name = f"zames_falb.{key}"
-    vals, flts = zf.get(f"{key}_exact"), zf.get(key)
-    if not isinstance(vals, list) or not isinstance(flts, list) or len(vals) != len(flts):
-        raise VerificationError(f"{name} and {name}_exact must be lists of equal length")
-    out = []
-    for i, (v, f) in enumerate(zip(vals, flts, strict=True)):
-        fr = _rational(v, f"{name}_exact[{i}]")
-        if isinstance(f, bool) or not isinstance(f, int | float):
-            raise VerificationError(f"{name}[{i}]={f!r} must be a number")
-        if not _rounds_to(fr, float(f)):
-            raise CheckFailed(f"{name}[{i}] and {name}_exact[{i}] disagree")
-        out.append(fmpq(fr.numerator, fr.denominator))
-    return out
-
-
-def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
-    """Exact re-check of a Zames-Falb certificate document, from the document alone.
-
-    Rebuilds the augmented system from the closed loop and the stored poles
-    (and requires the stored augmented matrices to equal it), then runs
-    :func:`exact_zames_falb_check` at the stored sector bound. The stored
-    ``multiplier.h_l1`` must equal ``sum |c| + sum |a|``, and ``odd`` must
-    agree with ``system.odd`` (an odd-only certificate is not valid for a
-    non-odd loop).
-    """
-    from lurecert.verify import (
-        CheckFailed,
-        Sector,
-        VerifyOutcome,
-        read_lyapunov,
-        read_rational_parameter,
-        read_sector,
-        read_system,
-    )
-
-    sector = Sector(k=None, unit="")
-    try:
-        sector = read_sector(doc)
-        sysx = read_system(doc)
-        lmi = doc["lmi"]
-        if lmi.get("form") != FORM:
-            raise VerificationError(f"lmi.form={lmi.get('form')!r} must be {FORM!r}")
-        zf = doc.get("zames_falb")
-        if not isinstance(zf, Mapping):
-            raise VerificationError("zames_falb is missing or not an object")
-        order = zf.get("order")
-        if isinstance(order, bool) or not isinstance(order, int) or order < 1:
-            raise VerificationError(f"zames_falb.order={order!r} must be an integer >= 1")
-        odd = zf.get("odd")
-        if not isinstance(odd, bool):
-            raise VerificationError(f"zames_falb.odd={odd!r} must be true or false")
-        sys_odd = doc["system"].get("odd", False)
-        if odd and sys_odd is not True:
-            raise CheckFailed("the certificate assumes an odd nonlinearity but the system "
-                              "does not declare one")
-        poles = _rat_list(zf, "poles")
-        causal = _rat_list(zf, "causal")
-        anticausal = _rat_list(zf, "anticausal")
-        if not poles:
-            raise CheckFailed("the basis has no poles")
-        q = read_rational_parameter(doc, "multiplier", "q")
-        h_stored = read_rational_parameter(doc, "multiplier", "h_l1")
-        nb = len(poles) * order
-        P = read_lyapunov(doc, sysx.n_states + 2 * nb)
-        k = None if sector.k is None else fmpq(sector.k.numerator, sector.k.denominator)
-        if min(poles) > 0:
-            Aa, Ba = augmented_system(_obj(sysx.Aq), _obj(sysx.Bq), _obj(sysx.Cq),
-                                      _obj(sysx.Dq), poles, order)
-            aug = zf.get("augmented")
-            if not isinstance(aug, Mapping):
-                raise VerificationError("zames_falb.augmented is missing or not an object")
-            for key, mat in (("A_exact", Aa), ("B_exact", Ba)):
-                stored = aug.get(key)
-                want = [[exact.rational_str(fmpq(v)) for v in row] for row in mat]
-                if stored != want:
-                    raise CheckFailed(f"zames_falb.augmented.{key} is not the augmented "
-                                      "system of the loop and the poles")
-        chk = exact_zames_falb_check(sysx.Aq, sysx.Bq, sysx.Cq, sysx.Dq, poles=poles,
-                                     order=order, causal=causal, anticausal=anticausal,
-                                     q=fmpq(q.numerator, q.denominator), k=k, P=P, odd=odd)
-        if chk.passed and chk.h_l1 != fmpq(h_stored.numerator, h_stored.denominator):
-            raise CheckFailed("multiplier.h_l1 is not sum |c| + sum |a|")
-    except CheckFailed as exc:
-        return VerifyOutcome(False, CRITERION, sector.k, sector.unit, str(exc))
-    return VerifyOutcome(chk.passed, CRITERION, sector.k, sector.unit, chk.reason,
-                         math.nan, chk.max_pivot_L)
-
 
 # ----------------------------------------------------------------------------
 # Multiplier frequency response and phase plot (for the report; not a proof)
@@ -1101,3 +814,92 @@ __all__ = [
     "routh_hurwitz",
     "verify_zames_falb",
 ]
+
+
+# ----------------------------------------------------------------------------
+# Registration (lurecert.registry)
+# ----------------------------------------------------------------------------
+
+
+def _frequency_entry(lure: LureSystem, result: CriterionResult) -> dict[str, Any]:
+    """No grid-free ``k_max`` exists for a fixed basis; instead re-check the certified
+    multiplier's frequency-domain inequality at the certified ``k`` (Hamiltonian test)."""
+    m = result.multiplier
+    if result.certificate is None:
+        return {"agrees": False, "positive": None, "minimum": None, "critical_frequency": None}
+    fc = frequency_check(lure, basis=ZamesFalbBasis(poles=tuple(m["poles"]), order=m["order"]),
+                         causal=m["causal"], anticausal=m["anticausal"], q=float(m["q"]),
+                         k=None if result.unbounded else float(result.k_max or 0.0)).to_json()
+    return {"agrees": bool(fc["positive"]), **fc}
+
+
+def _report_section(lure: LureSystem, result: CriterionResult) -> Any:
+    from lurecert.criteria.base import ReportSection
+    from lurecert.report import format as fmt
+
+    if result.certificate is None:
+        return None
+    doc = result.certificate.data
+    resp = multiplier_response(doc)
+    fc = _frequency_entry(lure, result)
+    unit = f" {lure.unit}" if lure.unit else ""
+    worst = float(np.max(np.abs(resp.product_phase)))
+    rows = [
+        ("certified k", fmt.k_value(None if math.isinf(resp.k) else resp.k + result.lower,
+                                    unbounded=math.isinf(resp.k)) + unit),
+        ("largest |phase of M (1/k + G)|",
+         f"{fmt.num(worst)}\u00b0 on {len(resp.omega)} frequencies "
+         "(the exact certificate, not this sampling, is the proof)"),
+    ]
+    if fc.get("minimum") is not None:
+        w = fc.get("critical_frequency")
+        rows.append(("min over \u03c9 of Re[M (1/k + G)]",
+                     f"{fmt.num(fc['minimum'])}"
+                     + ("" if w is None else f" at \u03c9 = {fmt.num(w)} rad/s")
+                     + (", positive (grid-free frequency check agrees)" if fc["positive"]
+                        else ", NOT positive: the frequency check disagrees")))
+
+    def figures() -> list[tuple[str, str, Any]]:
+        h = resp.plot()
+        return [("zf-phase",
+                 "Phase of the certified Zames\u2013Falb multiplier M(j\u03c9) and of "
+                 "M(j\u03c9)(1/k + G(j\u03c9)); the multiplier condition holds where the second "
+                 "stays strictly between \u221290\u00b0 and +90\u00b0.", h.figure)]
+
+    return ReportSection(key="zames-falb", title="Zames\u2013Falb multiplier", rows=tuple(rows),
+                         figures=figures)
+
+
+def _rebase(doc: Mapping[str, Any], loop: Any) -> dict[str, Any]:
+    """Point a certificate at the exact loop ``loop`` (after a sector shift): the stored
+    augmented system is rebuilt from it."""
+    out = dict(doc)
+    zf = dict(out["zames_falb"])
+    poles = [fmpq(*map(int, p.split("/"))) if "/" in p else fmpq(int(p))
+             for p in zf["poles_exact"]]
+    Aa, Ba = augmented_system(_obj(loop.A), _obj(loop.B), _obj(loop.C), _obj(loop.D), poles,
+                              int(zf["order"]))
+    zf["augmented"] = {**dict(zf.get("augmented", {})),
+                       "A_exact": [[exact.rational_str(fmpq(v)) for v in row] for row in Aa],
+                       "B_exact": [[exact.rational_str(fmpq(v)) for v in row] for row in Ba]}
+    out["zames_falb"] = zf
+    return out
+
+
+def _definition() -> Any:
+    from lurecert.criteria.base import Criterion
+
+    return Criterion(
+        name=CRITERION,
+        title=registry.entry("zames-falb").title,
+        assumptions=registry.entry("zames-falb").assumptions,
+        certify=certify_zames_falb,
+        frequency_check=_frequency_entry,
+        report_section=_report_section,
+        strength=2,
+        options=("poles", "n_poles", "order", "popov", "rel_tol"),
+        rebase=_rebase,
+    )
+
+
+DEFINITION = _definition()

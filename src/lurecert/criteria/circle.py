@@ -1,0 +1,29 @@
+"""The circle criterion: a quadratic Lyapunov function ``V = x'Px``.
+
+Valid for any, even time-varying, nonlinearity in the sector. The LMI is the Popov
+LMI of :mod:`lurecert.criteria.popov` with ``q = 0``; its exact check is
+:func:`lurecert.trusted.kyp.verify_circle`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lurecert import registry
+from lurecert.criteria.base import Criterion, CriterionResult
+from lurecert.criteria.popov import certify_criterion, kyp_frequency_check
+
+
+def certify_circle(lure: Any, **kw: Any) -> CriterionResult:
+    """Largest exactly verified circle-criterion sector ``[0, k]`` of ``lure``."""
+    return certify_criterion(lure, "circle", **kw)
+
+
+DEFINITION = Criterion(
+    name="circle",
+    title=registry.entry("circle").title,
+    assumptions=registry.entry("circle").assumptions,
+    certify=certify_circle,
+    frequency_check=lambda lure, r: kyp_frequency_check(lure, "circle", r),
+    strength=0,
+)

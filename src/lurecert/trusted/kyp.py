@@ -1,0 +1,158 @@
+"""Exact checks of circle and Popov (KYP) certificates: part of the trusted kernel.
+
+For ``x' = A x + B w``, ``y = C x + D w``, ``w = -phi(y)``, ``phi`` in ``[0, k]`` and
+``delta = 1/k``, a certificate is ``(P, q)`` with ``P > 0``, ``q >= 0`` and
+
+    M = [[A'P + PA,             PB - q A'C' - C'],
+         [B'P - q CA - C,       -2 q CB - 2 delta - 2 D]]  < 0
+
+(strict form), or, for the unbounded sector when ``q CB + D = 0``, the KYP equality
+``PB = C' + q A'C'`` with ``A'P + PA < 0`` (equality form). A sector ``[k1, k2]`` is
+checked on the exactly transformed loop ``G / (1 + k1 G)`` with ``k = k2 - k1``.
+Decided by exact LDL^T pivots over the rationals; no solver.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from flint import fmpq, fmpq_mat
+
+from lurecert import exact
+from lurecert.trusted.schema import (
+    CheckFailed,
+    Sector,
+    VerifyOutcome,
+    _bad,
+    _get,
+    _table,
+    _to_fmpq,
+    read_lyapunov,
+    read_rational_parameter,
+    read_sector,
+    read_system,
+    validate_kyp_document,
+)
+from lurecert.trusted.sector import shift_exact
+
+#: LMI forms of the circle/Popov certificates.
+KYP_FORMS = ("strict", "equality")
+
+
+@dataclass(frozen=True)
+class ExactCheck:
+    """Result of checking a circle/Popov certificate over the rationals."""
+
+    passed: bool
+    reason: str  # "" when passed; else the first failing condition
+    min_pivot_P: float = math.nan
+    max_pivot_M: float = math.nan  # largest LDL^T pivot of M (negative when it holds)
+
+
+def exact_popov_check(
+    A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
+    k: fmpq | None, form: Literal["strict", "equality"],
+) -> ExactCheck:
+    """Check a circle/Popov certificate exactly.
+
+    ``k = None`` means the unbounded sector ``[0, inf)`` (``delta = 0``).
+    Conditions, in the order reported: ``P`` symmetric, ``q >= 0``, ``k > 0``,
+    ``P`` positive definite, then either ``-M`` positive definite (strict form)
+    or ``D = 0``, ``q CB = 0``, ``PB = C' + q A'C'`` and ``-(A'P + PA)``
+    positive definite (equality form, unbounded sectors only).
+    """
+    zero = fmpq(0)
+    if not exact.is_symmetric(P):
+        return ExactCheck(False, "P is not symmetric")
+    if q < zero:
+        return ExactCheck(False, "q < 0")
+    if k is not None and k <= zero:
+        return ExactCheck(False, "k <= 0")
+    if D[0, 0] != zero and q != zero:
+        return ExactCheck(False, "q != 0 with a feedthrough D != 0")
+    pd = exact.ldl_positive_definite(P)
+    if not pd.positive_definite:
+        return ExactCheck(False, f"P is not positive definite (pivot {pd.failed_pivot} <= 0)",
+                          pd.min_pivot)
+    At, Ct = A.transpose(), C.transpose()
+    tl = At * P + P * A
+    if form == "equality":
+        if k is not None:
+            return ExactCheck(False, "the equality form certifies only the unbounded sector")
+        if D[0, 0] != zero or q * (C * B)[0, 0] != zero:
+            return ExactCheck(False, "equality form needs D = 0 and q CB = 0")
+        if P * B != Ct + At * Ct * q:
+            return ExactCheck(False, "KYP equality PB = C' + q A'C' does not hold")
+        m = exact.ldl_positive_definite(exact.negate(tl))
+        if not m.positive_definite:
+            return ExactCheck(
+                False, f"A'P + PA is not negative definite (pivot {m.failed_pivot} >= 0)",
+                pd.min_pivot, -m.min_pivot)
+        return ExactCheck(True, "", pd.min_pivot, -m.min_pivot)
+    delta = zero if k is None else 1 / k
+    tr = P * B - At * Ct * q - Ct
+    corner = (C * B)[0, 0] * (-2) * q - 2 * delta - 2 * D[0, 0]
+    n = A.nrows()
+    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
+    rows.append([tr[j, 0] for j in range(n)] + [corner])
+    negM = exact.negate(fmpq_mat(rows))
+    m = exact.ldl_positive_definite(negM)
+    if not m.positive_definite:
+        return ExactCheck(False, f"the KYP matrix is not negative definite at k "
+                          f"(pivot {m.failed_pivot} >= 0)", pd.min_pivot, -m.min_pivot)
+    return ExactCheck(True, "", pd.min_pivot, -m.min_pivot)
+
+
+# ----------------------------------------------------------------------------
+# Certification
+
+
+def _kyp_verifier(criterion: str) -> Callable[[Mapping[str, Any]], VerifyOutcome]:
+    def verify(doc: Mapping[str, Any]) -> VerifyOutcome:
+        sector = Sector(k=None, unit="")
+        try:
+            validate_kyp_document(doc)
+            sector = read_sector(doc)
+            return _verify_kyp(doc, criterion, sector)
+        except CheckFailed as exc:
+            return VerifyOutcome(False, criterion, sector.k, sector.unit, str(exc),
+                                 lower=sector.lower)
+
+    verify.__name__ = f"verify_{criterion}"
+    verify.__doc__ = (f"Exact re-check of a {criterion} certificate document "
+                      "(see :func:`lurecert.criteria.popov.exact_popov_check`).")
+    return verify
+
+
+def _verify_kyp(doc: Mapping[str, Any], criterion: str, sector: Sector) -> VerifyOutcome:
+    sysx = read_system(doc)
+    lmi = _table(doc, "lmi")
+    form = _get(lmi, "form", "lmi")
+    if form not in KYP_FORMS:
+        raise _bad("lmi.form", form, f"one of {', '.join(KYP_FORMS)}")
+    q = read_rational_parameter(doc, "multiplier", "q")
+    if criterion == "circle" and q != 0:
+        raise CheckFailed(f"the circle criterion needs q = 0, the certificate has q = {q}")
+    P = read_lyapunov(doc, sysx.n_states)
+    width = sector.width
+    k = None if width is None else _to_fmpq(width)
+    loop = shift_exact(sysx.Aq, sysx.Bq, sysx.Cq, sysx.Dq, sector.lower)
+    try:
+        chk = exact_popov_check(loop.A, loop.B, loop.C, loop.D, P, _to_fmpq(q), k, form)
+    except OverflowError:
+        # exact.ldl_positive_definite converts a failing pivot's numerator and
+        # denominator to float separately, which overflows for long rationals.
+        # Not proven is the sound answer.
+        raise CheckFailed("the exact check could not complete: a pivot is too long to "
+                          "convert to float; not verified") from None
+    return VerifyOutcome(chk.passed, criterion, sector.k, sector.unit, chk.reason,
+                         chk.min_pivot_P, chk.max_pivot_M, lower=sector.lower)
+
+
+#: Exact re-check of a circle certificate document.
+verify_circle = _kyp_verifier("circle")
+#: Exact re-check of a Popov certificate document.
+verify_popov = _kyp_verifier("popov")
