@@ -252,7 +252,9 @@ def test_every_section_with_data_is_on_the_page(paper_data, paper_html):
     ids = set(re.findall(r'<section id="([^"]+)"', paper_html))
     assert {"model", "lure", "certificates"} <= ids
     assert ("simulations" in ids) == bool(paper_data.simulations)
-    assert ("frequency" in ids) == bool(paper_data.frequency and paper_data.frequency.plots)
+    # every criterion section (registered by its criterion module) is on the page
+    assert {sec.key for sec in paper_data.sections} <= ids
+    assert {"popov-plot", "circle-plot"} <= ids
     for run in paper_data.simulations:
         assert f"k = {run.stiffness:.7g}" in _text(paper_html)
 
@@ -281,12 +283,13 @@ def test_zames_falb_section_when_registered(paper_data, paper_html):
         pytest.skip("no zames-falb criterion registered")
     row = next(r for r in paper_data.rows if r.criterion == "zames-falb")
     ids = set(re.findall(r'<section id="([^"]+)"', paper_html))
-    assert ("zames-falb" in ids) == (row.certified and paper_data.zames_falb is not None)
+    assert ("zames-falb" in ids) == row.certified
     if row.certified:
         assert row.k_max is None or row.k_max < paper_data.hurwitz_limit
         assert f"{row.k_max:.7g}" in _text(paper_html)
-        # it is on the sandwich chart's axis too
-        assert any(m.label == "zames-falb k_max" for m in paper_data.sandwich.marks)
+        # it is on the sandwich chart's axis too, and its assumption is stated
+        assert any(m.label == "Zames\u2013Falb (proven)" for m in paper_data.sandwich.marks)
+        assert "time-invariant, slope-restricted" in _text(paper_html)
 
 
 def test_falsified_bound_is_sandwiched_and_replays_independently(paper_data, paper_html):

@@ -22,13 +22,13 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from lurecert import registry
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria import certify_criterion
 from lurecert.errors import VerificationError
 from lurecert.lure import LureSystem, hurwitz_limit
 from lurecert.pipeline import certify_case
-from lurecert import registry
 from lurecert.verify import (
     VerifyOutcome,
     format_k,

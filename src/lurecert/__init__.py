@@ -3,10 +3,23 @@
 The data flows one way, and every stage is a pure function returning a frozen
 dataclass::
 
-    case file -> Plant / Design -> LureSystem -> Certificate -> checks -> files
+    system (python-control, matrices, case file) -> LureSystem (+ sector)
+        -> criterion -> Certificate -> cross-checks -> files / report
+
+Public API (imported lazily, so ``import lurecert`` and ``lurecert.verify`` load no
+solver)::
+
+    certify(system, *, criteria=("circle", "popov"), lower=0.0, odd=False, **options)
+    certify_case(case, *, criteria=...)        load_case(path)
+    hurwitz_limit(system, *, lower=0.0)        verify(certificate_or_path, *, case=None)
+    LureSystem.from_statespace(...), LureSystem.from_mat(path, ...)
+    register(criterion, verifier=...)          criteria()
 """
 
+from __future__ import annotations
+
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
 try:
     __version__ = version("lurecert")
@@ -15,4 +28,62 @@ except PackageNotFoundError:  # running from a source tree without install
 
 from lurecert.errors import CaseError, LurecertError, SolverError, VerificationError
 
-__all__ = ["CaseError", "LurecertError", "SolverError", "VerificationError", "__version__"]
+if TYPE_CHECKING:
+    from lurecert.api import certify, certify_case, hurwitz_limit, load_case, verify
+    from lurecert.criteria.base import Criterion, CriterionResult
+    from lurecert.lure import HurwitzLimit, LureSystem
+    from lurecert.pipeline import CertifyResult
+    from lurecert.registry import register
+    from lurecert.trusted.schema import VerifyOutcome
+
+_LAZY = {
+    "certify": "lurecert.api",
+    "certify_case": "lurecert.api",
+    "hurwitz_limit": "lurecert.api",
+    "load_case": "lurecert.api",
+    "LureSystem": "lurecert.lure",
+    "HurwitzLimit": "lurecert.lure",
+    "CertifyResult": "lurecert.pipeline",
+    "Criterion": "lurecert.criteria.base",
+    "CriterionResult": "lurecert.criteria.base",
+    "VerifyOutcome": "lurecert.trusted.schema",
+    "register": "lurecert.registry",
+}
+
+
+def __getattr__(name: str) -> Any:
+    import importlib
+
+    if name == "verify":
+        # ``lurecert.verify`` is the trusted verifier module, and the module is callable:
+        # ``lurecert.verify(certificate_or_path, case=...)`` is :func:`lurecert.api.verify`.
+        return importlib.import_module("lurecert.verify")
+    if name == "criteria":
+        from lurecert.registry import criterion_names
+
+        return criterion_names
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'lurecert' has no attribute {name!r}")
+    return getattr(importlib.import_module(mod), name)
+
+
+__all__ = [
+    "CaseError",
+    "CertifyResult",
+    "Criterion",
+    "CriterionResult",
+    "HurwitzLimit",
+    "LureSystem",
+    "LurecertError",
+    "SolverError",
+    "VerificationError",
+    "VerifyOutcome",
+    "__version__",
+    "certify",
+    "certify_case",
+    "hurwitz_limit",
+    "load_case",
+    "register",
+    "verify",
+]

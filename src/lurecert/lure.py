@@ -67,6 +67,29 @@ class LureSystem:
     def n_states(self) -> int:
         return int(self.A.shape[0])
 
+    @classmethod
+    def from_statespace(cls, system: object, *, odd: bool = False, name: str = "") -> LureSystem:
+        """From a python-control ``StateSpace`` or ``TransferFunction``, a tuple
+        ``(A, B, C, D)`` or ``(num, den)`` (see :func:`lurecert.api.as_lure_system`)."""
+        from lurecert.api import as_lure_system
+
+        return as_lure_system(system, odd=odd, name=name)
+
+    @classmethod
+    def from_mat(cls, path: str, *, A: str = "A", B: str = "B", C: str = "C", D: str = "D",
+                 odd: bool = False, name: str = "") -> LureSystem:
+        """Read ``A, B, C[, D]`` from a MATLAB ``.mat`` file (scipy.io) under these names.
+
+        Raises
+        ------
+        CaseError
+            Naming ``path`` and the variable when it is missing or not SISO.
+        """
+        from lurecert.matfile import read_mat_system
+
+        m = read_mat_system(path, key="path", A=A, B=B, C=C, D=D)
+        return cls(A=m.A, B=m.B, C=m.C, D=m.D, name=name, kind="lure", odd=odd)
+
     @property
     def strictly_proper(self) -> bool:
         return float(self.D[0, 0]) == 0.0
@@ -112,6 +135,9 @@ class HurwitzLimit:
 
     k: float
     frequency: float | None
+
+    def __float__(self) -> float:
+        return float(self.k)
 
 
 def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:

@@ -25,6 +25,8 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import sys
+import types
 from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
@@ -269,6 +271,19 @@ def format_k(k: Fraction | None, *, digits: int = 10, up: bool = False) -> str:
     s = str(m).rjust(shift + 1, "0")
     whole, frac = s[:-shift], s[-shift:].rstrip("0")
     return whole if not frac else f"{whole}.{frac}"
+
+
+class _CallableModule(types.ModuleType):
+    """Makes ``lurecert.verify(...)`` the API function while ``lurecert.verify`` stays this
+    module (``import lurecert.verify`` and ``from lurecert.verify import ...`` work)."""
+
+    def __call__(self, certificate: Any, *, case: Any = None) -> VerifyOutcome:
+        from lurecert.api import verify
+
+        return verify(certificate, case=case)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 
 __all__ = [

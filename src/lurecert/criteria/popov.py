@@ -387,6 +387,60 @@ def _popov_json(result: CriterionResult) -> dict[str, Any]:
     return {}
 
 
+_RESPONSES: dict[int, tuple[Any, Any]] = {}
+
+
+def _cached_popov_response(lure: LureSystem, compute: Any) -> Any:
+    """One adaptive frequency sampling per loop serves the circle and the Popov section."""
+    import weakref
+
+    hit = _RESPONSES.get(id(lure))
+    if hit is not None and hit[0]() is lure:
+        return hit[1]
+    resp = compute(lure)
+    key = id(lure)
+    _RESPONSES[key] = (weakref.ref(lure), resp)
+    weakref.finalize(lure, _RESPONSES.pop, key, None)
+    return resp
+
+
+def kyp_report_section(lure: LureSystem, result: CriterionResult, *, plot: str) -> Any:
+    """The report section of a circle/Popov result: the paper's Popov plot (Fig. 2) with the
+    certified Popov line, or the Nyquist plot with the certified circle-criterion line."""
+    from lurecert.criteria.base import ReportSection
+    from lurecert.frequency import popov_response
+    from lurecert.report import format as fmt
+
+    resp = _cached_popov_response(lure, popov_response)
+    unit = f" {lure.unit}" if lure.unit else ""
+    lower = result.lower
+    k_rel = None if result.k_max is None else result.k_max - lower
+    shifted = " of the loop transformed by the sector's lower bound" if lower else ""
+
+    def figures() -> list[tuple[str, str, Any]]:
+        kw: dict[str, Any] = {}
+        if plot == "popov":
+            if result.certified and not result.unbounded:
+                kw = {"k": k_rel, "q": float(result.multiplier.get("q", 0.0)), "certified": True}
+            h = resp.plot("popov", figsize=(6.4, 4.3), **kw)
+            cap = (f"Popov plot (Re G, \u03c9 Im G){shifted}, as in the paper's Fig. 2. The "
+                   "curve lies right of the Popov line through \u22121/k with slope 1/q")
+            cap += (f"; the line is the certified one, k = {fmt.k_value(result.k_max)}{unit}."
+                    if kw else "; the line is the frequency-domain optimum (not a certificate).")
+            return [("popov", cap, h.figure)]
+        if result.certified and not result.unbounded:
+            kw = {"k": k_rel, "certified": True}
+        h = resp.plot("nyquist", figsize=(6.4, 4.3), **kw)
+        cap = (f"Nyquist plot of G(j\u03c9){shifted} with the circle-criterion line "
+               "Re G = \u22121/k"
+               + (f" at the certified k = {fmt.k_value(result.k_max)}{unit}" if kw else "")
+               + " and the Hurwitz point \u22121/k_Hurwitz.")
+        return [("nyquist", cap, h.figure)]
+
+    title = "Popov plot" if plot == "popov" else "Nyquist plot (circle criterion)"
+    return ReportSection(key=f"{result.criterion}-plot", title=title, figures=figures)
+
+
 def _definition() -> Any:
     from lurecert.criteria.base import Criterion
 
@@ -397,6 +451,7 @@ def _definition() -> Any:
         certify=certify_popov,
         frequency_check=lambda lure, r: kyp_frequency_check(lure, "popov", r),
         json_entry=_popov_json,
+        report_section=lambda lure, r: kyp_report_section(lure, r, plot="popov"),
         strength=1,
     )
 

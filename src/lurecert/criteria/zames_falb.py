@@ -839,14 +839,19 @@ def _report_section(lure: LureSystem, result: CriterionResult) -> Any:
 
     if result.certificate is None:
         return None
-    doc = result.certificate.data
+    from lurecert.certificate import system_dict
+
+    m = result.multiplier
+    k_rel = None if result.unbounded else float(result.k_max or 0.0) - result.lower
+    doc = {"criterion": CRITERION, "system": system_dict(lure), "sector": {"upper": k_rel},
+           "multiplier": {"q": m["q"]},
+           "zames_falb": {key: m[key] for key in ("poles", "order", "causal", "anticausal")}}
     resp = multiplier_response(doc)
     fc = _frequency_entry(lure, result)
     unit = f" {lure.unit}" if lure.unit else ""
     worst = float(np.max(np.abs(resp.product_phase)))
     rows = [
-        ("certified k", fmt.k_value(None if math.isinf(resp.k) else resp.k + result.lower,
-                                    unbounded=math.isinf(resp.k)) + unit),
+        ("certified k", fmt.k_value(result.k_max, unbounded=result.unbounded) + unit),
         ("largest |phase of M (1/k + G)|",
          f"{fmt.num(worst)}\u00b0 on {len(resp.omega)} frequencies "
          "(the exact certificate, not this sampling, is the proof)"),
@@ -875,8 +880,7 @@ def _rebase(doc: Mapping[str, Any], loop: Any) -> dict[str, Any]:
     augmented system is rebuilt from it."""
     out = dict(doc)
     zf = dict(out["zames_falb"])
-    poles = [fmpq(*map(int, p.split("/"))) if "/" in p else fmpq(int(p))
-             for p in zf["poles_exact"]]
+    poles = [fmpq(Fraction(p).numerator, Fraction(p).denominator) for p in zf["poles_exact"]]
     Aa, Ba = augmented_system(_obj(loop.A), _obj(loop.B), _obj(loop.C), _obj(loop.D), poles,
                               int(zf["order"]))
     zf["augmented"] = {**dict(zf.get("augmented", {})),

@@ -10,6 +10,7 @@ format it; no number is typed into a template. An optional section is
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import importlib
 import importlib.util
@@ -26,13 +27,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lurecert import __version__
+from lurecert import __version__, registry
 from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
-from lurecert.criteria import CRITERIA
+from lurecert.criteria.base import ReportSection
 from lurecert.errors import LurecertError, StageError
-from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case
+from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
 
 #: Default number of random examples of the property campaign (``--examples``); about
 #: 0.1 s each on the paper's case, which keeps ``lurecert report`` well under a minute.
@@ -164,6 +165,9 @@ class CriterionRow:
     k_max: float | None
     unbounded: bool
     multiplier: tuple[tuple[str, float | tuple[float, ...]], ...]
+    title: str
+    assumptions: str
+    lower: float
     margin: float | None
     status: str
     reason: str
@@ -201,22 +205,29 @@ class Sandwich:
 
 
 @dataclass(frozen=True)
+class FrequencyCheckRow:
+    """One criterion's independent frequency-domain cross-check (floating point, not a proof).
+
+    ``entry`` is the criterion's ``frequency_check`` JSON entry (``agrees``, and as
+    available ``k_max``, ``critical_frequency``, ``minimum``, ``reason``).
+    """
+
+    criterion: str
+    title: str
+    entry: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class FrequencySection:
-    """The frequency-domain route of :mod:`lurecert.frequency` (floating point, not a proof).
+    """The criteria's frequency-domain cross-checks.
 
     Attributes
     ----------
-    response : lurecert.frequency.PopovResponse
-        Adaptively sampled ``G(jw)`` with the frequency-domain circle and Popov bounds.
-    checks : tuple of lurecert.frequency.FrequencyCheck
-        Each certified LMI bound compared with the frequency-domain bound.
-    plots : bool
-        Whether the Popov and Nyquist plot functions exist (``lurecert.plots``).
+    checks : tuple of FrequencyCheckRow
+        Each certified bound compared with the criterion's independent route.
     """
 
-    response: Any
-    checks: tuple[Any, ...]
-    plots: bool
+    checks: tuple[FrequencyCheckRow, ...]
 
 
 @dataclass(frozen=True)
@@ -236,22 +247,6 @@ class SimulationRun:
     label: str
     stiffness: float
     result: Any
-
-
-@dataclass(frozen=True)
-class ZamesFalbSection:
-    """The certified Zames-Falb multiplier over frequency (:mod:`lurecert.criteria.zames_falb`).
-
-    Attributes
-    ----------
-    response : MultiplierResponse
-        ``M(jw)`` and ``1/k + G(jw)`` on a frequency grid (for the phase plot only).
-    check : FrequencyCheck or None
-        The grid-free frequency-domain check of ``Re[M (1/k + G)] > 0`` (floating point).
-    """
-
-    response: Any
-    check: Any | None
 
 
 @dataclass(frozen=True)
@@ -296,7 +291,7 @@ class ReportData:
     frequency: FrequencySection | None = None
     simulations: tuple[SimulationRun, ...] = ()
     campaign: Any | None = None
-    zames_falb: ZamesFalbSection | None = None
+    sections: tuple[ReportSection, ...] = ()
     falsify: FalsifySection | None = None
     falsified: float | None = None
     examples: int = DEFAULT_EXAMPLES
@@ -395,8 +390,12 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
     cert_file = None
     if certified and certificate_dir is not None:
         cert_file = str(certificate_dir / certificate_filename(res.case.name, name))
+    crit = registry.get_criterion(name)
     return CriterionRow(
         criterion=name,
+        title=crit.title,
+        assumptions=crit.assumptions,
+        lower=float(r.lower),
         certified=certified,
         k_max=float(r.k_max) if (certified and r.k_max is not None) else None,
         unbounded=bool(r.unbounded and certified),
@@ -435,7 +434,7 @@ def _sandwich(res: CertifyResult, rows: Sequence[CriterionRow], unit: str,
         marks.append(SandwichMark("case stiffness", float(res.stiffness), "stiffness"))
     for row in rows:
         if row.certified:
-            marks.append(SandwichMark(f"{row.criterion} k_max",
+            marks.append(SandwichMark(f"{row.title} (proven)",
                                       math.inf if row.unbounded else float(row.k_max or 0.0),
                                       "certified"))
     if falsified is not None:
@@ -483,10 +482,11 @@ def build_report(
     """
     if not isinstance(examples, int) or isinstance(examples, bool) or examples < 0:
         raise ValueError(f"examples={examples!r} must be an integer >= 0")
-    names = tuple(CRITERIA) if criteria is None else tuple(criteria)
+    known = registry.criterion_names()
+    names = known if criteria is None else tuple(criteria)
     for n in names:
-        if n not in CRITERIA:
-            raise ValueError(f"criterion={n!r} must be one of {', '.join(CRITERIA)}")
+        if n not in known:
+            raise ValueError(f"criterion={n!r} must be one of {', '.join(known)}")
     if not names:
         names = DEFAULT_CRITERIA
     cdir = Path(certificate_dir) if certificate_dir is not None else None
@@ -527,10 +527,10 @@ def build_report(
             )
 
     # Optional stages: each runs only when its module exists (other issues add them).
-    frequency = _frequency_section(lure, res)
+    frequency = _frequency_section(res)
     simulations = _simulations(case, best_certified(rows))
     campaign = _campaign(case, rows, examples)
-    zames_falb = _zames_falb(res, rows)
+    sections = _criterion_sections(res, rows)
     falsify = _falsify(case)
     falsified = (float(falsify.result.falsified_k)
                  if falsify is not None and falsify.used else None)
@@ -555,7 +555,7 @@ def build_report(
         frequency=frequency,
         simulations=simulations,
         campaign=campaign,
-        zames_falb=zames_falb,
+        sections=sections,
         falsify=falsify,
         falsified=falsified,
         examples=examples,
@@ -596,16 +596,37 @@ def _design_section(case: ImpedanceCase, d: Any) -> DesignSection:
     )
 
 
-def _frequency_section(lure: Any, res: CertifyResult) -> FrequencySection | None:
-    freq = _optional("frequency")
-    if freq is None:
-        return None
-    with stage("frequency response"):
-        resp = freq.popov_response(lure, hurwitz=res.assembly.hurwitz)
-        checks = tuple(freq.frequency_check(lure, name, r) for name, r in res.results.items()
-                       if name in ("circle", "popov"))
-    plots = importlib.util.find_spec("lurecert.plots") is not None
-    return FrequencySection(response=resp, checks=checks, plots=plots)
+def _frequency_section(res: CertifyResult) -> FrequencySection | None:
+    rows: list[FrequencyCheckRow] = []
+    with stage("frequency checks"):
+        for name in res.results:
+            entry = frequency_entry(res, name)
+            if entry is not None:
+                rows.append(FrequencyCheckRow(name, registry.get_criterion(name).title, entry))
+    return FrequencySection(checks=tuple(rows)) if rows else None
+
+
+def _criterion_sections(res: CertifyResult, rows: Sequence[CriterionRow]
+                        ) -> tuple[ReportSection, ...]:
+    """Each criterion's own section (its plots, its multiplier), in registry order."""
+    verified = {r.criterion for r in rows if r.certified}
+    loop = res.loop if res.loop is not None else res.system
+    out: list[ReportSection] = []
+    for name in res.results:
+        crit = registry.get_criterion(name)
+        if crit.report_section is None:
+            continue
+        r = res.relative.get(name, res.results[name])
+        lifted = res.results[name]
+        if lifted.certificate is not None and name not in verified:
+            continue  # re-verification failed: show nothing of it as proven
+        # the loop and bounds of [0, k - lower]; the lifted bound for display
+        shown = dataclasses.replace(r, k_max=lifted.k_max, lower=lifted.lower)
+        with stage(f"{name} section"):
+            sec = crit.report_section(loop, shown)
+        if sec is not None:
+            out.append(sec)
+    return tuple(out)
 
 
 def _simulations(case: Case, best: float) -> tuple[SimulationRun, ...]:
@@ -630,27 +651,12 @@ def _campaign(case: Case, rows: Sequence[CriterionRow], examples: int) -> Any | 
     """The property campaign of :mod:`lurecert.properties` (impedance cases with a bounded
     Popov certificate; ``examples = 0`` turns it off)."""
     props = _optional("properties")
-    popov = next((r for r in rows if r.criterion == "popov"), None)
+    best = best_certified(rows)
     if (props is None or examples == 0 or not isinstance(case, ImpedanceCase)
-            or popov is None or not popov.certified or popov.unbounded):
+            or not 0 < best < math.inf):
         return None
     with stage("campaign"):
         return props.run_campaign(case, examples=examples)
-
-
-def _zames_falb(res: CertifyResult, rows: Sequence[CriterionRow]) -> ZamesFalbSection | None:
-    """The certified Zames-Falb multiplier over frequency, when the module provides it."""
-    row = next((r for r in rows if r.criterion == "zames-falb"), None)
-    zf = _optional("criteria.zames_falb")
-    r = res.results.get("zames-falb")
-    if (row is None or not row.certified or zf is None or r is None or r.certificate is None
-            or not hasattr(zf, "multiplier_response")):
-        return None
-    with stage("zames-falb multiplier"):
-        resp = zf.multiplier_response(r.certificate.data)
-        check = (zf.certificate_frequency_check(r.certificate.data)
-                 if hasattr(zf, "certificate_frequency_check") else None)
-    return ZamesFalbSection(response=resp, check=check)
 
 
 def _falsify(case: Case) -> FalsifySection | None:

@@ -49,11 +49,14 @@ class SvgFigure:
     caption : str
     svg : str
         A standalone ``<svg>`` element (no XML prolog), ids prefixed by ``key``.
+    section : str
+        Key of the criterion section it belongs to (``""`` for the fixed sections).
     """
 
     key: str
     caption: str
     svg: str
+    section: str = ""  # the report section (criterion section key) it belongs to
 
 
 _ID_RE = re.compile(r'\bid="([^"]+)"')
@@ -169,37 +172,16 @@ def simulation_figure(run: SimulationRun) -> Figure:
     return fig
 
 
-def frequency_figures(data: ReportData) -> list[SvgFigure]:
-    """The Popov plot with the certified Popov line (Fig. 2) and the Nyquist plot."""
-    assert data.frequency is not None
-    resp = data.frequency.response
-    rows = {r.criterion: r for r in data.rows}
-    unit = f" {data.loop.unit}" if data.loop.unit else ""
+def section_figures(data: ReportData) -> list[SvgFigure]:
+    """The figures of every criterion section (drawn here, so report data needs no plots)."""
     out: list[SvgFigure] = []
-    with mpl.rc_context(_RC):
-        popov = rows.get("popov")
-        kw: dict[str, object] = {}
-        if popov is not None and popov.certified:
-            q = float(dict(popov.multiplier).get("q", 0.0))  # type: ignore[arg-type]
-            kw = {"k": math.inf if popov.unbounded else popov.k_max, "q": q, "certified": True}
-        if kw.get("k") == math.inf:
-            kw = {}
-        h = resp.plot("popov", figsize=(6.4, 4.3), **kw)
-        cap = ("Popov plot (Re G, \u03c9 Im G), as in the paper's Fig. 2. The curve lies right "
-               "of the Popov line through \u22121/k with slope 1/q")
-        cap += (f"; the line is the certified one, k = {fmt.k_value(popov.k_max)}{unit}."
-                if kw else "; the line is the frequency-domain optimum (not a certificate).")
-        out.append(SvgFigure("popov", cap, svg_text(h.figure, "popov")))
-        circle = rows.get("circle")
-        kw = {}
-        if circle is not None and circle.certified and not circle.unbounded:
-            kw = {"k": circle.k_max, "certified": True}
-        h = resp.plot("nyquist", figsize=(6.4, 4.3), **kw)
-        cap = ("Nyquist plot of G(j\u03c9) with the circle-criterion line Re G = \u22121/k"
-               + (f" at the certified k = {fmt.k_value(circle.k_max)}{unit}"
-                  if kw and circle is not None else "")
-               + " and the Hurwitz point \u22121/k_Hurwitz.")
-        out.append(SvgFigure("nyquist", cap, svg_text(h.figure, "nyquist")))
+    for sec in data.sections:
+        if sec.figures is None:
+            continue
+        with mpl.rc_context(_RC):
+            drawn = list(sec.figures())
+        for key, caption, fig in drawn:
+            out.append(SvgFigure(key, caption, svg_text(fig, key), section=sec.key))
     return out
 
 
@@ -243,17 +225,7 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     caption += "; grey: neither proven nor disproven."
     out.append(SvgFigure("sandwich", caption, svg_text(sandwich_figure(sw), "sandwich")))
     unit = f" {data.loop.unit}" if data.loop.unit else ""
-    if data.frequency is not None and data.frequency.plots:
-        out.extend(frequency_figures(data))
-    if data.zames_falb is not None:
-        with mpl.rc_context(_RC):
-            h = data.zames_falb.response.plot()
-        out.append(SvgFigure(
-            "zf-phase",
-            "Phase of the certified Zames\u2013Falb multiplier M(j\u03c9) and of "
-            "M(j\u03c9)(1/k + G(j\u03c9)); the multiplier condition holds where the second "
-            "stays strictly between \u221290\u00b0 and +90\u00b0.",
-            svg_text(h.figure, "zf-phase")))
+    out.extend(section_figures(data))
     fs = data.falsify
     if fs is not None and fs.replay is not None:
         r = fs.result

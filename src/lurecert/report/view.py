@@ -19,12 +19,6 @@ from lurecert.report import format as fmt
 from lurecert.report.data import CriterionRow, ReportData, best_certified
 from lurecert.report.figures import SvgFigure
 
-_CRITERION_TITLES = {
-    "circle": "circle",
-    "popov": "Popov",
-    "zames-falb": "Zames\u2013Falb",
-}
-
 
 def _vec(a: np.ndarray) -> list[str]:
     return [fmt.num(float(v)) for v in np.asarray(a, dtype=float).ravel()]
@@ -44,9 +38,12 @@ def _row(r: CriterionRow) -> dict[str, Any]:
     mult = ", ".join(short) or "\u2013"
     return {
         "criterion": r.criterion,
-        "title": _CRITERION_TITLES.get(r.criterion, r.criterion),
+        "title": r.title,
+        "assumptions": r.assumptions,
         "certified": r.certified,
-        "k_max": fmt.k_value(r.k_max, unbounded=r.unbounded) if r.certified else "not certified",
+        "k_max": ((f"[{fmt.num(r.lower)}, " if r.lower else "")
+                  + fmt.k_value(r.k_max, unbounded=r.unbounded) + ("]" if r.lower else ""))
+                 if r.certified else "not certified",
         "multiplier": mult,
         "multiplier_full": full if any(isinstance(v, tuple) for _, v in r.multiplier) else None,
         "certificate_written": r.certificate_file is not None,
@@ -62,17 +59,26 @@ def _row(r: CriterionRow) -> dict[str, Any]:
 
 
 def _check(c: Any, unit: str) -> dict[str, Any]:
-    """A row of the frequency-domain cross-check table."""
-    w = c.critical_frequency
+    """A row of the frequency-domain cross-check table (any criterion's JSON entry)."""
+    e = c.entry
+    w = e.get("critical_frequency")
+    k = e.get("k_max", "n/a")
+    if k == "n/a":
+        k_txt = "\u2013"
+    else:
+        k_txt = fmt.k_value(None if k is None else float(k), unbounded=k is None)
+    q = e.get("q")
+    diff = e.get("relative_difference")
+    agrees = "agrees" if e.get("agrees") else f"DISAGREES: {e.get('reason', '')}".rstrip(": ")
+    if "minimum" in e and e.get("minimum") is not None and "k_max" not in e:
+        agrees += f" (min over \u03c9 of the multiplier condition {fmt.num(float(e['minimum']))})"
     return {
-        "criterion": _CRITERION_TITLES.get(c.criterion, c.criterion),
-        "k_max": fmt.k_value(None if math.isinf(c.k_max) else c.k_max,
-                             unbounded=math.isinf(c.k_max)),
-        "q": fmt.num(c.q) if math.isfinite(c.q) else "\u221e",
+        "criterion": c.title,
+        "k_max": k_txt,
+        "q": "\u2013" if q is None else (fmt.num(q) if math.isfinite(q) else "\u221e"),
         "frequency": "\u2013" if w is None else fmt.num(w),
-        "agrees": "agrees" if c.agrees else f"DISAGREES: {c.reason}",
-        "difference": ("\u2013" if c.relative_difference is None
-                       else fmt.num(c.relative_difference, 2)),
+        "agrees": agrees,
+        "difference": "\u2013" if diff is None else fmt.num(diff, 2),
     }
 
 
@@ -136,9 +142,11 @@ def _verdict(data: ReportData) -> str:
     certified = [r for r in data.rows if r.certified]
     if certified:
         best = max(certified, key=lambda r: math.inf if r.unbounded else (r.k_max or 0.0))
-        name = _CRITERION_TITLES.get(best.criterion, best.criterion)
-        best_s = (f"{name} certifies the unbounded sector [0, \u221e)" if best.unbounded else
+        name = best.title
+        low = fmt.num(best.lower) if best.lower else "0"
+        best_s = (f"{name} certifies the unbounded sector [{low}, \u221e)" if best.unbounded else
                   f"{name} certifies k \u2264 {fmt.k_value(best.k_max)}{unit}")
+        best_s += f" (assuming a {best.assumptions})" if best.assumptions else ""
     else:
         best_s = "no criterion certified a sector"
     if data.stiffness is None:
@@ -198,12 +206,14 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
     }
     if data.frequency is not None:
         view["frequency_checks"] = [_check(c, unit) for c in data.frequency.checks]
-        if data.frequency.plots and "popov" in view["figures"]:
-            view["sections"].append({"id": "frequency", "title": "Popov and Nyquist plots",
-                                     "figures": [k for k in ("popov", "nyquist")
-                                                 if k in view["figures"]], "summary": []})
     else:
         view["frequency_checks"] = None
+    for sec in data.sections:
+        view["sections"].append({
+            "id": sec.key, "title": sec.title,
+            "figures": [f.key for f in figures if f.section == sec.key],
+            "summary": [[label, value] for label, value in sec.rows],
+        })
     if data.simulations:
         summary: list[list[str]] = []
         for run in data.simulations:
@@ -221,27 +231,6 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
                         if f"sim-{run.key}" in view["figures"]],
             "summary": summary,
         })
-    if data.zames_falb is not None:
-        zr = data.zames_falb.response
-        zc = data.zames_falb.check
-        worst = float(np.max(np.abs(zr.product_phase)))
-        view["sections"].append({
-            "id": "zames-falb", "title": "Zames\u2013Falb multiplier",
-            "figures": ["zf-phase"] if "zf-phase" in view["figures"] else [],
-            "summary": [
-                ["certified k", fmt.k_value(None if math.isinf(zr.k) else zr.k,
-                                            unbounded=math.isinf(zr.k)) + view["unit_suffix"]],
-                ["largest |phase of M (1/k + G)|",
-                 f"{fmt.num(worst)}\u00b0 on {len(zr.omega)} frequencies "
-                 "(the exact certificate, not this sampling, is the proof)"],
-            ] + ([] if zc is None else [[
-                "min over \u03c9 of Re[M (1/k + G)]",
-                f"{fmt.num(zc.minimum)}"
-                + ("" if zc.critical_frequency is None
-                   else f" at \u03c9 = {fmt.num(zc.critical_frequency)} rad/s")
-                + (", positive (grid-free frequency check agrees)" if zc.positive
-                   else ", NOT positive: the frequency check disagrees")]]),
-        })
     if data.falsify is not None:
         view["sections"].append({
             "id": "falsify", "title": "Falsification",
@@ -254,7 +243,7 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
             "figures": ["campaign"] if "campaign" in view["figures"] else [],
             "summary": _campaign_summary(data.campaign, view["unit_suffix"]),
         })
-    order = ["frequency", "zames-falb", "simulations", "falsify", "campaign"]
+    order = [sec.key for sec in data.sections] + ["simulations", "falsify", "campaign"]
     view["sections"].sort(key=lambda sec: order.index(sec["id"]))
     if data.plant is not None:
         p = data.plant

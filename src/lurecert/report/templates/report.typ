@@ -91,7 +91,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
     table.hline(stroke: 1pt),
     [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
     table.hline(stroke: 0.6pt),
-    ..d.rows.map(r => ([#r.title], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)] else [#r.certificate])).flatten(),
+    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)] else [#r.certificate])).flatten(),
     table.hline(stroke: 1pt),
   )
 }
