@@ -90,7 +90,8 @@ def test_table_output_real_process(tmp_path: Path):
     p = subprocess.run([sys.executable, "-m", "lurecert", "certify", str(THIRD), "--out",
                         str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert "popov" in p.stdout and "circle" in p.stdout and "CERTIFIED" in p.stdout
+    assert "Popov" in p.stdout and "circle" in p.stdout and "CERTIFIED" in p.stdout
+    assert "time-invariant" in p.stdout  # each criterion's assumption is stated
     assert sorted(f.name for f in tmp_path.iterdir()) == [
         "third_order-circle.json", "third_order-popov.json"]
 

@@ -56,6 +56,7 @@ import numpy as np
 from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
+from lurecert.defaults import DEFAULT_RTOL
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import assemble
@@ -63,8 +64,6 @@ from lurecert.simulate import DEFAULT_T_END, SimulationResult, contact_equilibri
 
 #: A falsifying trajectory's late peak deviation is at least (1 - this) times the earlier one.
 DECAY_TOLERANCE = 1e-3
-#: Relative resolution of the bisection over stiffness.
-DEFAULT_RTOL = 1e-3
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from hypothesis import strategies as st
 
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.popov import certify_criterion
+from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import assemble, hurwitz_limit
@@ -60,8 +61,6 @@ from lurecert.uncertainty import parameter_ranges, perturbed_plant
 
 #: Allowed increase of V per output step, relative to V(0) (rounding of the exact integrator).
 V_TOLERANCE = 1e-9
-#: Default number of examples of a campaign.
-DEFAULT_EXAMPLES = 100
 
 
 @dataclass(frozen=True)

@@ -46,13 +46,12 @@ from scipy.optimize import brentq
 
 from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
+from lurecert.defaults import TAIL_TOLERANCE
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError, LurecertError
 from lurecert.lure import LureSystem, impedance_lure
 from lurecert.plant import Plant
 
-#: Relative tail deviation below which a trajectory counts as converged.
-TAIL_TOLERANCE = 1e-3
 #: Fraction of the horizon that forms the final window.
 TAIL_FRACTION = 0.2
 #: Horizon when neither the call nor ``[simulation] t_end`` gives one, s.
@@ -626,14 +625,12 @@ def simulation_plot(result: SimulationResult, *, figure: Any = None,
     label : str, optional
         Legend label of the curves.
     """
-    import matplotlib
-
     if figure is None:
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        # a bare Figure (no pyplot): the user's backend and pyplot state stay untouched
+        from matplotlib.figure import Figure
 
-        fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
-        ax_p, ax_f = axs
+        fig = Figure(figsize=(7, 5))
+        ax_p, ax_f = fig.subplots(2, 1, sharex=True)
     else:
         fig = figure
         ax_p, ax_f = fig.axes[:2]

@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
 from lurecert import registry
+from lurecert._util import parse_choices
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import (
@@ -21,13 +21,16 @@ from lurecert.cli._common import (
     guarded,
     print_json,
 )
-from lurecert.pipeline import CertifyResult, certify_case, certify_json, default_cert_paths
-from lurecert.pipeline import parse_criteria as _parse_criteria
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from lurecert.pipeline import CertifyResult
 
 
 def _criteria_option(value: str) -> tuple[str, ...]:
     try:
-        return _parse_criteria(value)
+        return parse_choices(value, registry.criterion_names(), name="criterion")
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
 
@@ -50,6 +53,8 @@ def _fmt_multiplier(mult: dict[str, object]) -> str:
 
 
 def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Console) -> None:
+    from rich.table import Table
+
     case = res.case
     unit = res.assembly.lure.unit
     u = f" [{unit}]" if unit else ""
@@ -58,7 +63,6 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
     console.print(f"Hurwitz limit{u}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}")
     table = Table(show_header=True, header_style="bold")
     table.add_column("criterion")
-    table.add_column("assumes", overflow="fold")
     table.add_column(f"k_max{u}", justify="right")
     table.add_column("multiplier")
     table.add_column("margin over stiffness", justify="right")
@@ -80,9 +84,12 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         sector = _fmt_k(r.k_max, r.unbounded)
         if r.lower:
             sector = f"[{r.lower:g}, {sector}]"
-        table.add_row(crit.title, crit.assumptions, sector, mult, margin, status,
+        table.add_row(crit.title, sector, mult, margin, status,
                       str(p) if p else "-")
     console.print(table)
+    for name in res.results:
+        crit = registry.get_criterion(name)
+        console.print(f"{crit.title} assumes: {crit.assumptions}", highlight=False)
     for name, r in res.results.items():
         if r.certificate is not None and r.backoff:
             title = registry.get_criterion(name).title
@@ -108,6 +115,10 @@ def certify(
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
+    from rich.console import Console
+
+    from lurecert.pipeline import certify_case, certify_json, default_cert_paths
+
     c = load_case(case)
     if with_falsify and not isinstance(c, ImpedanceCase):
         fail("--falsify needs an impedance-control case (a [contact] table)")

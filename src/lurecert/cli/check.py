@@ -5,17 +5,18 @@ from __future__ import annotations
 import math
 import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
+from lurecert.defaults import DEFAULT_EXAMPLES, TAIL_TOLERANCE
 from lurecert.errors import CaseError
-from lurecert.properties import DEFAULT_EXAMPLES, CampaignResult, run_campaign
-from lurecert.simulate import TAIL_TOLERANCE
+
+if TYPE_CHECKING:
+    from lurecert.properties import CampaignResult
 
 
 def _range(value: tuple[float, float] | None, name: str) -> tuple[float, float] | None:
@@ -61,6 +62,11 @@ def check_cmd(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
 ) -> None:
     """Check certificates against simulations; exit 3 if a property is violated."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from lurecert.properties import run_campaign
+
     sr = _range(stiffness_range, "--stiffness-range")
     if sr is not None and sr[0] < 0:
         fail(f"--stiffness-range LO={sr[0]!r} must be >= 0", EXIT_USAGE)

@@ -5,15 +5,18 @@ from __future__ import annotations
 import math
 import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
 
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded, print_json
+from lurecert.defaults import DEFAULT_RTOL
 from lurecert.errors import CaseError
-from lurecert.falsify import DEFAULT_RTOL, FalsifyResult, falsify
+
+if TYPE_CHECKING:
+    from lurecert.falsify import FalsifyResult
 
 
 def replay_command(case: Path, res: FalsifyResult) -> str:
@@ -48,6 +51,10 @@ def falsify_cmd(
         fail(f"--t-end={t_end!r} must be > 0", EXIT_USAGE)
     if not (0 < rtol < 1):
         fail(f"--rtol={rtol!r} must be in (0, 1)", EXIT_USAGE)
+    from rich.console import Console
+
+    from lurecert.falsify import falsify
+
     c = load_case(case)
     if not isinstance(c, ImpedanceCase):
         raise CaseError("lure", "falsify needs an impedance-control case (a [contact] table)")

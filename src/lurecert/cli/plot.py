@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -11,10 +12,9 @@ from lurecert._util import atomic_write_bytes
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded
-from lurecert.criteria import certify_criterion
-from lurecert.frequency import FrequencyCheck, frequency_check, popov_response
-from lurecert.lure import assemble
-from lurecert.plots import figure_bytes, figure_format, nyquist_plot, popov_plot
+
+if TYPE_CHECKING:
+    from lurecert.frequency import FrequencyCheck
 
 
 def _line(chk: FrequencyCheck, name: str, unit: str) -> str:
@@ -38,6 +38,11 @@ def plot_cmd(
     dpi: int = typer.Option(150, "--dpi", help="Resolution of PNG files."),
 ) -> None:
     """Write the Popov and/or Nyquist plot of CASE, with the sector lines and critical points."""
+    from lurecert.criteria import certify_criterion
+    from lurecert.frequency import frequency_check, popov_response
+    from lurecert.lure import assemble
+    from lurecert.plots import figure_bytes, figure_format, nyquist_plot, popov_plot
+
     if popov is None and nyquist is None:
         fail("give --popov FILE and/or --nyquist FILE", EXIT_USAGE)
     if not 10 <= dpi <= 2400:

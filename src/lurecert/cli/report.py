@@ -6,25 +6,27 @@ from pathlib import Path
 
 import typer
 
+from lurecert import registry
+from lurecert._util import parse_choices
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, guarded
+from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.errors import LurecertError, StageError
-from lurecert.pipeline import parse_criteria
-from lurecert.report.data import DEFAULT_EXAMPLES
-from lurecert.report.writer import parse_formats, write_report
 
 
 def _criteria_option(value: str | None) -> tuple[str, ...] | None:
     if value is None:
         return None
     try:
-        return parse_criteria(value)
+        return parse_choices(value, registry.criterion_names(), name="criterion")
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
 
 
 def _formats_option(value: str) -> tuple[str, ...]:
+    from lurecert.report.writer import parse_formats
+
     try:
         return parse_formats(value)
     except ValueError as exc:
@@ -47,6 +49,8 @@ def report(
         None, "--certificates", help="Also write the verified certificates to this directory."),
 ) -> None:
     """Write a self-contained HTML page and a typeset PDF about CASE; print their paths."""
+    from lurecert.report.writer import write_report
+
     try:
         c = load_case(case)
     except LurecertError as exc:

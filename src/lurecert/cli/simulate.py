@@ -6,17 +6,19 @@ import csv
 import io
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
 
 from lurecert._util import atomic_write_bytes, atomic_write_text
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
+from lurecert.defaults import TAIL_TOLERANCE
 from lurecert.errors import CaseError
-from lurecert.simulate import TAIL_TOLERANCE, SimulationResult, simulate
-from lurecert.uncertainty import perturbed_plant
+
+if TYPE_CHECKING:
+    from lurecert.simulate import SimulationResult
 
 
 def csv_text(res: SimulationResult) -> str:
@@ -35,20 +37,15 @@ def csv_text(res: SimulationResult) -> str:
 
 def plot_bytes(res: SimulationResult, path: Path) -> bytes:
     """Render ``res.plot()`` to bytes in the format of ``path``'s suffix."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from lurecert.plots import figure_bytes
 
     fmt = path.suffix.lstrip(".").lower() or "png"
     if fmt not in ("png", "pdf", "svg"):
         raise ValueError(f"--plot={str(path)!r} must end in .png, .pdf or .svg")
     h = res.plot()
     h.axes[0].set_title(f"{res.case_name}: k = {res.stiffness:g}, xc = {res.location:g}")
-    buf = io.BytesIO()
-    h.figure.savefig(buf, format=fmt, dpi=120)
-    plt.close(h.figure)
-    return buf.getvalue()
+    h.figure.tight_layout()
+    return figure_bytes(h.figure, fmt, dpi=120)
 
 
 def _parse_x0(text: str, opt: str) -> list[float]:
@@ -97,6 +94,11 @@ def simulate_cmd(
     plot: Path | None = typer.Option(None, "--plot", help="Write a plot (.png, .pdf, .svg)."),
 ) -> None:
     """Simulate the nonlinear contact loop of CASE; exit 3 if it does not converge."""
+    from rich.console import Console
+
+    from lurecert.simulate import simulate
+    from lurecert.uncertainty import perturbed_plant
+
     if method not in ("exact", "ivp"):
         fail(f"--method={method!r} must be 'exact' or 'ivp'", EXIT_USAGE)
     if stiffness is not None and not (math.isfinite(stiffness) and stiffness >= 0):

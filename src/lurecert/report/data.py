@@ -32,13 +32,9 @@ from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
+from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.errors import LurecertError, StageError
 from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
-
-#: Default number of random examples of the property campaign (``--examples``); about
-#: 0.1 s each on the paper's case, which keeps ``lurecert report`` well under a minute.
-DEFAULT_EXAMPLES = 100
-
 
 # ----------------------------------------------------------------------------
 # Sections

@@ -1,0 +1,115 @@
+"""One registry: a criterion registered at run time shows up everywhere, unedited.
+
+The plug-in here is a real criterion: the circle criterion under another name, with its
+own certificates (``criterion: "circle-twin"``) and its own verifier entry. The CLI
+table, ``certify --json``, the report and ``lurecert verify`` iterate the registry, so
+it appears in all of them without any edit to those modules.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+from typer.testing import CliRunner
+
+from lurecert import registry
+from lurecert.certificate import Certificate
+from lurecert.cli import app
+from lurecert.criteria.base import Criterion, CriterionResult
+from lurecert.trusted.kyp import verify_circle
+
+ROOT = Path(__file__).resolve().parent.parent
+THIRD = ROOT / "cases" / "third_order.toml"
+NAME = "circle-twin"
+
+
+def _certify_twin(lure: Any, **kw: Any) -> CriterionResult:
+    from dataclasses import replace
+
+    from lurecert.criteria.popov import certify_criterion
+
+    r = certify_criterion(lure, "circle", **kw)
+    if r.certificate is None:
+        return replace(r, criterion=NAME)
+    doc = copy.deepcopy(dict(r.certificate.data))
+    doc["criterion"] = NAME
+    return replace(r, criterion=NAME,
+                   certificate=Certificate(criterion=NAME, k=r.certificate.k, data=doc))
+
+
+def _verify_twin(doc: Any) -> Any:
+    from dataclasses import replace
+
+    if doc.get("criterion") != NAME:
+        raise ValueError("not a twin certificate")
+    out = verify_circle({**doc, "criterion": "circle"})
+    return replace(out, criterion=NAME)
+
+
+TWIN = Criterion(name=NAME, title="Circle twin", assumptions="any sector nonlinearity (twin)",
+                 certify=_certify_twin, strength=0)
+
+
+@pytest.fixture
+def twin():
+    registry.register(TWIN, verifier=_verify_twin)
+    registry._entries[NAME] = registry.Entry(
+        NAME, TWIN, _verify_twin, TWIN.title, TWIN.assumptions,
+        schema="lurecert.trusted.schema:validate_kyp_document")
+    yield TWIN
+    registry.reset()
+
+
+def test_registered_criterion_everywhere(twin, tmp_path: Path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["certify", str(THIRD), "-c", f"circle,{NAME}", "--out",
+                              str(tmp_path)])
+    assert res.exit_code == 3, res.output  # the case's stiffness 6 is above circle's 4
+    assert "Circle twin" in res.stdout and "any sector nonlinearity (twin)" in res.stdout
+    cert = tmp_path / f"third_order-{NAME}.json"
+    assert cert.exists()
+    res = runner.invoke(app, ["certify", str(THIRD), "-c", NAME, "--json", "--out",
+                              str(tmp_path)])
+    doc = json.loads(res.stdout)
+    assert doc["meta"]["format"] == "lurecert-certify"
+    entry = doc["criteria"][NAME]
+    circle = json.loads(runner.invoke(app, ["certify", str(THIRD), "-c", "circle", "--json",
+                                            "--out", str(tmp_path)]).stdout)
+    # the twin is the circle criterion: the same proven bound
+    assert entry["k_max"] == circle["criteria"]["circle"]["k_max"] and entry["status"] == "verified"
+    # lurecert verify dispatches to the twin's verifier, and its tamper check bites
+    res = runner.invoke(app, ["verify", str(cert), "--case", str(THIRD)])
+    assert res.exit_code == 0 and res.stdout.startswith("PASS") and "(twin)" in res.stdout
+    d = json.loads(cert.read_text())
+    d["sector"]["upper"] = d["sector"]["upper"] * 1.01
+    d["sector"]["upper_exact"] = str(d["sector"]["upper"])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    assert runner.invoke(app, ["verify", str(bad)]).exit_code in (1, 3)
+
+    from lurecert.case import load_case
+    from lurecert.report.data import build_report
+    from lurecert.report.html import render_html
+
+    data = build_report(load_case(THIRD), criteria=("circle", NAME), examples=0)
+    html = render_html(data)
+    assert "Circle twin" in html and "any sector nonlinearity (twin)" in html
+    assert [r.criterion for r in data.rows] == ["circle", NAME]
+
+
+def test_register_validates():
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register(registry.get_criterion("popov"), verifier=verify_circle)
+    with pytest.raises(ValueError, match="criterion="):
+        registry.get_criterion("nyquist")
+
+
+def test_builtin_criteria_take_title_and_assumptions_from_the_registry():
+    for name in registry.criterion_names():
+        crit = registry.get_criterion(name)
+        e = registry.entry(name)
+        assert crit.name == name and crit.title == e.title and crit.assumptions == e.assumptions
