@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -54,6 +55,7 @@ def naive_popov(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[str, float
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--whole-process", action="store_true", help="only the process timing")
     args = ap.parse_args()
     lure = assemble(load_case(CASE)).lure
     A, B, C = (np.asarray(m) for m in (lure.A, lure.B, lure.C))
@@ -82,5 +84,57 @@ def main() -> None:
           f"{status_b}, k = {k_b}; exact check of its answer {exact_b}")
 
 
+
+
+NAIVE_SCRIPT = r'''
+import sys, tomllib
+import numpy as np, cvxpy as cp
+from lurecert.case import load_case
+from lurecert.lure import assemble
+lure = assemble(load_case(sys.argv[1])).lure
+A, B, C = (np.asarray(m) for m in (lure.A, lure.B, lure.C))
+n = A.shape[0]
+P = cp.Variable((n, n), symmetric=True); q = cp.Variable(nonneg=True); d = cp.Variable(nonneg=True)
+tr = P @ B - q * (A.T @ C.T) - C.T
+corner = cp.reshape(-2 * q * (C @ B)[0, 0] - 2 * d, (1, 1), order="C")
+M = cp.bmat([[A.T @ P + P @ A, tr], [tr.T, corner]])
+prob = cp.Problem(cp.Minimize(d), [0.5 * (M + M.T) << -1e-9 * np.eye(n + 1), P >> 1e-9 * np.eye(n)])
+try:
+    prob.solve(solver=cp.CLARABEL)
+except cp.error.SolverError:
+    pass
+print(prob.status, None if d.value is None or d.value <= 0 else 1 / d.value)
+'''
+
+
+def whole_process(repeat: int) -> None:
+    """Whole-process wall time of ``lurecert certify CASE -c popov`` against a hand-written
+    script that imports cvxpy and solves the unscaled Popov LMI of the same loop once
+    (nothing proven). Goal: ratio <= 1.0."""
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    exe = shutil.which("lurecert") or "lurecert"
+
+    def run(argv: list[str]) -> tuple[float, str]:
+        t0 = time.perf_counter()
+        p = subprocess.run(argv, capture_output=True, text=True)
+        return time.perf_counter() - t0, p.stdout.strip().splitlines()[-1] if p.stdout else ""
+
+    with tempfile.TemporaryDirectory() as out:
+        ours = [run([exe, "certify", str(CASE), "-c", "popov", "--out", out])
+                for _ in range(repeat)]
+        naive = [run([sys.executable, "-c", NAIVE_SCRIPT, str(CASE)]) for _ in range(repeat)]
+    to, tn = statistics.median(t for t, _ in ours), statistics.median(t for t, _ in naive)
+    print(f"whole process: lurecert certify -c popov {to:.2f} s median ({ours[-1][1]}); "
+          f"hand-written cvxpy script {tn:.2f} s median (prints: {naive[-1][1]})")
+    print(f"whole-process ratio lurecert certify / hand-written script = {to / tn:.2f} "
+          "(goal <= 1.0)")
+
+
 if __name__ == "__main__":
-    main()
+    if "--whole-process" not in sys.argv:
+        main()
+    whole_process(5)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -65,10 +66,41 @@ def median_seconds(fn: Callable[[], object], repeat: int, inner: int) -> float:
     return statistics.median(times)
 
 
+def process_seconds(argv: list[str], repeat: int) -> float:
+    """Median whole-process wall time of a command (interpreter start-up included)."""
+    import subprocess
+
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, capture_output=True, cwd=ROOT)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def whole_process(repeat: int) -> None:
+    """``lurecert verify certificates/*.json`` against importing its three libraries.
+
+    The baseline is the least any exact verifier in Python pays: start an interpreter
+    and import numpy, scipy.linalg and python-flint. Goal: ratio <= 2.
+    """
+    import shutil
+
+    certs = sorted(str(p) for p in (ROOT / "certificates").glob("*.json"))
+    exe = shutil.which("lurecert") or "lurecert"
+    t_base = process_seconds([sys.executable, "-c", "import numpy, scipy.linalg, flint"], repeat)
+    t_verify = process_seconds([exe, "verify", *certs], repeat)
+    print(f"whole process: lurecert verify on {len(certs)} shipped certificates "
+          f"{t_verify:.2f} s median; python -c 'import numpy, scipy.linalg, flint' "
+          f"{t_base:.2f} s median")
+    print(f"whole-process ratio verify / imports = {t_verify / t_base:.2f} (goal <= 2)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
+    whole_process(max(3, args.repeat // 2))
     doc = paper_popov_certificate()
     out = verify_certificate(doc)
     if not out.passed or not float_check(doc):
