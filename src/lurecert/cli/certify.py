@@ -83,7 +83,7 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         crit = registry.get_criterion(name)
         sector = _fmt_k(r.k_max, r.unbounded)
         if r.lower:
-            sector = f"[{r.lower:g}, {sector}]"
+            sector = f"[{r.lower:g}, {sector}{')' if r.unbounded else ']'}"
         table.add_row(crit.title, sector, mult, margin, status,
                       str(p) if p else "-")
     console.print(table)

@@ -56,8 +56,16 @@ def plot_cmd(
                 fail(f"{opt}: {exc}")
     c = load_case(case)
     asm = assemble(c)
-    lure = asm.lure
-    resp = popov_response(lure, hurwitz=asm.hurwitz)
+    # the loop of [0, k - lower]: with a lower bound the plots are of G / (1 + lower G)
+    lure = asm.shifted
+    hl = asm.hurwitz
+    if asm.lower:
+        from lurecert.lure import HurwitzLimit
+
+        hl = HurwitzLimit(k=hl.k - asm.lower, frequency=hl.frequency)
+        print(f"plots of the loop transformed by the sector's lower bound {asm.lower:g}: "
+              "k is counted from it", file=sys.stderr)
+    resp = popov_response(lure, hurwitz=hl)
     lines: dict[str, tuple[float, float, bool]] = {
         "circle": (resp.circle.k_max, 0.0, False),
         "popov": (resp.popov.k_max, resp.popov.q, False),
@@ -65,7 +73,7 @@ def plot_cmd(
     if certify:
         info = {"name": c.name, "path": c.path, "sha256": c.sha256, "kind": c.kind}
         for name in ("circle", "popov"):
-            res = certify_criterion(lure, name, hurwitz=asm.hurwitz,  # type: ignore[arg-type]
+            res = certify_criterion(lure, name, hurwitz=hl,  # type: ignore[arg-type]
                                     case_info=info)
             chk = frequency_check(lure, name, res)
             print(_line(chk, name, lure.unit), file=sys.stderr if not chk.agrees else sys.stdout)
