@@ -1,0 +1,687 @@
+"""Interval proof of a bouncing periodic orbit, and its certificate check (trusted).
+
+A periodic orbit of the contact loop proves that the loop is **not** globally
+asymptotically stable at that stiffness (the in-contact equilibrium does not
+attract the orbit), so a proven orbit is a proven upper end of the true limit.
+
+The loop ``z' = A z - B F``, ``F = k max(0, C z - xc)`` has two affine modes,
+contact ``z' = (A - k B C) z + k B xc`` (where ``C z >= xc``) and free
+``z' = A z`` (where ``C z <= xc``). A bouncing orbit enters contact at a point
+``z0`` of the surface ``C z = xc``, stays ``T1`` in contact, leaves at ``z1``
+and returns to ``z0`` after ``T0`` in free flight. With ``Phi_i(T, z)`` the
+flow of mode ``i`` (an exact matrix exponential of ``[[M_i, b_i], [0, 0]] T``),
+the unknowns ``u = (z0, T1, T0)`` solve the square system
+
+    f(u) = [Phi_0(T0, Phi_1(T1, z0)) - z0,  C z0 - xc,  C Phi_1(T1, z0) - xc] = 0.
+
+The proof, in ball arithmetic (python-flint ``arb`` / ``arb_mat``, whose matrix
+exponential is validated), has two parts:
+
+1. **Krawczyk test.** For the box ``X = m +- r`` and a float approximate inverse
+   ``Y`` of ``f'(m)``, ``K(X) = m - Y f(m) + (I - Y f'(X)) (X - m)``, with
+   ``f'(X)`` an enclosure of the Jacobian over the whole box. ``K(X)`` strictly
+   inside ``X`` proves that ``f`` has exactly one zero ``u*`` in ``X``.
+2. **Cell check.** Over every point of ``X``, the switching function
+   ``s(t) = C z(t) - xc`` keeps its sign on each phase: each phase is cut into
+   ``N`` sub-intervals of dyadic length ``h``; on each, ``s`` and ``s'`` are
+   enclosed (``s' = C v`` with ``v = M z + b`` and ``v' = M v``, so
+   ``v(t_i + [0, h]) in exp(M [0, h]) v(t_i)`` and
+   ``s(t_i + [0, h]) in s(t_i) + [0, h] s'(...)``). An initial run of
+   sub-intervals where ``s'`` has the sign of the phase (``s`` leaves 0
+   strictly), a middle where ``s`` itself has that sign, and a final run from
+   before the earliest possible end ``T_lo`` where ``s'`` has the opposite sign
+   (``s`` returns to 0 strictly monotonically) prove ``s != 0`` on the open
+   phase: no extra crossing, no grazing, transversal switches. The other mode's
+   field must cross the surface the same way at both switching points (this is
+   automatic for the screen, whose field is continuous there, and is what makes
+   the concatenation a solution for a discontinuous field such as a relay).
+
+Then ``u*`` is a genuine periodic solution (the screen's field is the mode's
+field on each closed half-space and is Lipschitz, so solutions are unique), of
+period ``T1 + T0 > 0``, which never reaches the equilibrium.
+
+This module is trusted: it imports only the standard library, numpy, flint
+and ``lurecert.exact`` / ``lurecert.errors``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
+
+from lurecert import exact
+from lurecert.errors import VerificationError
+
+#: The certificate kind (``criterion``) of a periodic-orbit certificate.
+CRITERION = "periodic-orbit"
+#: Certificate container format and the versions this module reads.
+FORMAT = "lurecert-certificate"
+KNOWN_VERSIONS = frozenset({1})
+
+#: Bounds on what a certificate may ask the checker to do (a file is untrusted input).
+MAX_STATES = 64
+MIN_PRECISION, MAX_PRECISION = 53, 4096
+MAX_SUBDIVISIONS = 1 << 17
+MAX_NUMBER_CHARS = 1200
+
+_RATIONAL_RE = re.compile(r"^-?[0-9]+(/[0-9]+)?$")
+
+
+# ----------------------------------------------------------------------------
+# The proof on two affine modes (generic: screen, relay, on/off loops)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AffineMode:
+    """``z' = M z + b``, active on the side ``side * (c z - xc) >= 0`` of the surface.
+
+    Attributes
+    ----------
+    M : fmpq_mat, shape (n, n)
+    b : fmpq_mat, shape (n, 1)
+    """
+
+    M: fmpq_mat
+    b: fmpq_mat
+
+
+@dataclass(frozen=True)
+class OrbitProof:
+    """The outcome of :func:`prove_orbit_box`.
+
+    Attributes
+    ----------
+    passed : bool
+        Krawczyk inclusion and both cell checks held.
+    reason : str
+        ``""`` when passed, else the first condition that failed.
+    contraction : float
+        ``max_i |K_i - m_i| / r_i`` (upper bound, rounded); ``< 1`` when the
+        Krawczyk test passed, ``nan`` if it was not reached.
+    margins : tuple of float
+        Per phase, the smallest proven ``|s|`` over the middle sub-intervals
+        (``inf`` when the monotone runs cover the phase).
+    """
+
+    passed: bool
+    reason: str
+    contraction: float = math.nan
+    margins: tuple[float, ...] = ()
+
+
+def _arb_mat(m: fmpq_mat) -> arb_mat:
+    return arb_mat(m)
+
+
+def _augmented(mode: AffineMode) -> arb_mat:
+    n = mode.M.nrows()
+    rows = [[mode.M[i, j] for j in range(n)] + [mode.b[i, 0]] for i in range(n)]
+    rows.append([fmpq(0)] * (n + 1))
+    return arb_mat(fmpq_mat(rows))
+
+
+def _block(E: arb_mat, n: int) -> tuple[arb_mat, arb_mat]:
+    """``exp([[M, b], [0, 0]] T) = [[Phi, g], [0, 1]]``: return ``Phi`` and ``g``."""
+    Phi = arb_mat(n, n)
+    g = arb_mat(n, 1)
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = E[i, j]
+        g[i, 0] = E[i, n]
+    return Phi, g
+
+
+def _hull(lo: fmpq, hi: fmpq) -> arb:
+    """A ball that contains the closed interval ``[lo, hi]``."""
+    return arb(lo).union(arb(hi))
+
+
+@dataclass(frozen=True)
+class _Evaluation:
+    f: arb_mat  # (n + 2) x 1
+    J: arb_mat  # (n + 2) x (n + 2)
+    z1: arb_mat  # state at the end of the first phase
+    v1: arb_mat  # first-mode field there
+    v2: arb_mat  # second-mode field at the end of the orbit
+
+
+def evaluate_orbit_map(first: AffineMode, second: AffineMode, c: fmpq_mat, xc: fmpq,
+                       z0: arb_mat, t1: arb, t2: arb) -> _Evaluation:
+    """Enclose ``f(u)`` and its Jacobian for ``u = (z0, t1, t2)`` in balls.
+
+    Every argument may be a ball; the results contain ``f`` and ``f'`` at every
+    point of the balls. Precision is the current ``flint.ctx.prec``.
+    """
+    n = first.M.nrows()
+    M1, b1 = _arb_mat(first.M), _arb_mat(first.b)
+    M2, b2 = _arb_mat(second.M), _arb_mat(second.b)
+    cb = _arb_mat(c)
+    E1, g1 = _block((_augmented(first) * t1).exp(), n)
+    E2, g2 = _block((_augmented(second) * t2).exp(), n)
+    z1 = E1 * z0 + g1
+    z2 = E2 * z1 + g2
+    v1 = M1 * z1 + b1
+    v2 = M2 * z2 + b2
+    N = n + 2
+    f = arb_mat(N, 1)
+    J = arb_mat(N, N)
+    E21 = E2 * E1
+    Ev1 = E2 * v1
+    cE1 = cb * E1
+    cv1 = (cb * v1)[0, 0]
+    for i in range(n):
+        f[i, 0] = z2[i, 0] - z0[i, 0]
+        for j in range(n):
+            J[i, j] = E21[i, j] - (1 if i == j else 0)
+        J[i, n] = Ev1[i, 0]
+        J[i, n + 1] = v2[i, 0]
+    f[n, 0] = (cb * z0)[0, 0] - arb(xc)
+    f[n + 1, 0] = (cb * z1)[0, 0] - arb(xc)
+    for j in range(n):
+        J[n, j] = cb[0, j]
+        J[n + 1, j] = cE1[0, j]
+    J[n + 1, n] = cv1
+    return _Evaluation(f=f, J=J, z1=z1, v1=v1, v2=v2)
+
+
+def _midpoint_float(m: arb_mat) -> np.ndarray:
+    return np.array([[float(m[i, j].mid()) for j in range(m.ncols())] for i in range(m.nrows())])
+
+
+def _rational_float_matrix(a: np.ndarray) -> arb_mat:
+    return arb_mat(exact.rational_matrix(a))
+
+
+def _dyadic_step(t_hi: fmpq, n_req: int) -> tuple[fmpq, int]:
+    """A dyadic step ``h >= t_hi / n_req`` (30 significant bits) and ``N = ceil(t_hi / h)``."""
+    x = Fraction(int(t_hi.p), int(t_hi.q)) / n_req
+    e = math.floor(math.log2(x)) - 29
+    mant = math.ceil(x / Fraction(2) ** e)
+    h = Fraction(mant) * Fraction(2) ** e
+    N = math.ceil(Fraction(int(t_hi.p), int(t_hi.q)) / h)
+    return fmpq(h.numerator, h.denominator), int(N)
+
+
+def _phase_check(mode: AffineMode, other: AffineMode, c: fmpq_mat, xc: fmpq, z_start: arb_mat,
+                 t_lo: fmpq, t_hi: fmpq, side: int, n_req: int, label: str
+                 ) -> tuple[str, float]:
+    """Prove ``side * s(t) > 0`` on the open phase for every start in ``z_start``.
+
+    Returns ``(reason, margin)``; ``reason == ""`` when proven.
+    """
+    n = mode.M.nrows()
+    M, b = _arb_mat(mode.M), _arb_mat(mode.b)
+    cb = _arb_mat(c)
+    axc = arb(xc)
+    h, N = _dyadic_step(t_hi, n_req)
+    Eh, gh = _block((_augmented(mode) * arb(h)).exp(), n)
+    Ebox = (M * _hull(fmpq(0), h)).exp()  # exp(M sigma), sigma in [0, h]
+    hbox = _hull(fmpq(0), h)
+    # the other mode must cross the surface in the same direction at the start
+    d_other = (cb * (_arb_mat(other.M) * z_start + _arb_mat(other.b)))[0, 0]
+    if not (d_other * side > 0):
+        return (f"{label}: the other mode's field does not cross the surface transversally "
+                "into this phase at its start", math.nan)
+    z = z_start
+    D: list[arb] = []
+    S: list[arb] = []
+    for _ in range(N):
+        v = M * z + b
+        dv = (cb * (Ebox * v))[0, 0]
+        s = (cb * z)[0, 0] - axc
+        D.append(dv)
+        S.append(s + hbox * dv)
+        z = Eh * z + gh
+    a = 0
+    while a < N and D[a] * side > 0:
+        a += 1
+    bidx = N
+    while bidx > 0 and D[bidx - 1] * side < 0:
+        bidx -= 1
+    if a == 0:
+        return (f"{label}: the phase does not start transversally (s' has no sign on the "
+                "first sub-interval)", math.nan)
+    if bidx == N:
+        return (f"{label}: the phase does not end transversally (s' has no sign on the last "
+                "sub-interval)", math.nan)
+    if fmpq(bidx) * h > t_lo:
+        return (f"{label}: the final monotone run starts after the earliest possible end of the "
+                "phase", math.nan)
+    margin = math.inf
+    for i in range(a, bidx):
+        if not (S[i] * side > 0):
+            t = float(Fraction(int(h.p), int(h.q)) * i)
+            return (f"{label}: cannot prove that C z - xc keeps its sign near t = {t:.6g} "
+                    f"(sub-interval {i} of {N})", math.nan)
+        margin = min(margin, float((S[i] * side).lower()))
+    # the other mode's field at the end of the phase must also leave this side
+    return "", margin
+
+
+def _end_crossing(other: AffineMode, c: fmpq_mat, z_end: arb_mat, side: int, label: str) -> str:
+    d_other = (_arb_mat(c) * (_arb_mat(other.M) * z_end + _arb_mat(other.b)))[0, 0]
+    if not (d_other * side < 0):
+        return (f"{label}: the other mode's field does not cross the surface transversally out "
+                "of this phase at its end")
+    return ""
+
+
+def prove_orbit_box(
+    *,
+    first: AffineMode,
+    second: AffineMode,
+    c: fmpq_mat,
+    xc: fmpq,
+    side: int,
+    center: Sequence[fmpq],
+    radii: Sequence[fmpq],
+    precision: int,
+    subdivisions: Sequence[int],
+) -> OrbitProof:
+    """Prove a unique periodic orbit of a two-mode affine system in a box.
+
+    Parameters
+    ----------
+    first, second : AffineMode
+        The mode of the first phase (active where ``side (c z - xc) >= 0``) and
+        of the second (the other side).
+    c : fmpq_mat, shape (1, n)
+    xc : fmpq
+        The switching surface ``c z = xc``.
+    side : {+1, -1}
+        The side of the first mode.
+    center, radii : sequence of fmpq, length n + 2
+        The box ``u = (z0, T1, T2)`` in ``m +- r`` form; ``r > 0``.
+    precision : int
+        Ball-arithmetic precision in bits.
+    subdivisions : (int, int)
+        Sub-intervals requested for the cell check of each phase.
+
+    Returns
+    -------
+    OrbitProof
+    """
+    n = first.M.nrows()
+    if len(center) != n + 2 or len(radii) != n + 2:
+        raise ValueError(f"center and radii must have length n + 2 = {n + 2}")
+    if side not in (1, -1):
+        raise ValueError(f"side={side!r} must be +1 or -1")
+    if any(r <= 0 for r in radii):
+        return OrbitProof(False, "every enclosure radius must be positive")
+    t_lo = [center[n + i] - radii[n + i] for i in range(2)]
+    t_hi = [center[n + i] + radii[n + i] for i in range(2)]
+    if min(t_lo) <= 0:
+        return OrbitProof(False, "a phase duration is not proven positive (T - r <= 0)")
+    old = ctx.prec
+    ctx.prec = int(precision)
+    try:
+        m = arb_mat(n + 2, 1)
+        X = arb_mat(n + 2, 1)
+        dX = arb_mat(n + 2, 1)
+        for i in range(n + 2):
+            m[i, 0] = arb(center[i])
+            dX[i, 0] = _hull(-radii[i], radii[i])
+            X[i, 0] = m[i, 0] + dX[i, 0]
+        zc = arb_mat(n, 1)
+        zX = arb_mat(n, 1)
+        for i in range(n):
+            zc[i, 0] = m[i, 0]
+            zX[i, 0] = X[i, 0]
+        at_m = evaluate_orbit_map(first, second, c, xc, zc, m[n, 0], m[n + 1, 0])
+        over_X = evaluate_orbit_map(first, second, c, xc, zX, X[n, 0], X[n + 1, 0])
+        Jm = _midpoint_float(at_m.J)
+        if not np.all(np.isfinite(Jm)):
+            return OrbitProof(False, "the Jacobian is not finite at the center")
+        try:
+            Yf = np.linalg.inv(Jm)
+        except np.linalg.LinAlgError:
+            return OrbitProof(False, "the Jacobian is singular at the center")
+        if not np.all(np.isfinite(Yf)):
+            return OrbitProof(False, "the Jacobian is singular at the center")
+        Y = _rational_float_matrix(Yf)
+        eye = arb_mat(fmpq_mat(n + 2, n + 2, [1 if i == j else 0 for i in range(n + 2)
+                                               for j in range(n + 2)]))
+        K = m - Y * at_m.f + (eye - Y * over_X.J) * dX
+        contraction = 0.0
+        for i in range(n + 2):
+            d = (K[i, 0] - m[i, 0]).abs_upper()
+            ratio = d / arb(radii[i])
+            rf = float(ratio.upper())
+            contraction = max(contraction, rf if math.isfinite(rf) else math.inf)
+            if not (d < arb(radii[i])):
+                return OrbitProof(False, f"Krawczyk test failed: K(X) is not inside the box in "
+                                  f"component {i} (|K - m| / r = {rf:.3g})", contraction)
+        reasons: list[str] = []
+        margins: list[float] = []
+        z1X = over_X.z1
+        for label, mode, other, zs, lo, hi, sd, nreq in (
+                ("first phase", first, second, zX, t_lo[0], t_hi[0], side, subdivisions[0]),
+                ("second phase", second, first, z1X, t_lo[1], t_hi[1], -side, subdivisions[1])):
+            r, mg = _phase_check(mode, other, c, xc, zs, lo, hi, sd, int(nreq), label)
+            if r:
+                return OrbitProof(False, r, contraction, tuple(margins))
+            margins.append(mg)
+        r = _end_crossing(second, c, z1X, side, "first phase")
+        if r:
+            reasons.append(r)
+        z2X = arb_mat(n, 1)
+        E2, g2 = _block((_augmented(second) * X[n + 1, 0]).exp(), n)
+        z2X = E2 * z1X + g2
+        r = _end_crossing(first, c, z2X, -side, "second phase")
+        if r:
+            reasons.append(r)
+        if reasons:
+            return OrbitProof(False, reasons[0], contraction, tuple(margins))
+        return OrbitProof(True, "", contraction, tuple(margins))
+    finally:
+        ctx.prec = old
+
+
+# ----------------------------------------------------------------------------
+# Monodromy (reported, not proven)
+# ----------------------------------------------------------------------------
+
+
+def floquet_multipliers(first: AffineMode, second: AffineMode, t1: fmpq, t2: fmpq
+                        ) -> tuple[complex, ...]:
+    """Float eigenvalues of ``exp(M2 T2) exp(M1 T1)``, sorted by modulus (largest first).
+
+    The monodromy matrix of an orbit whose switches are transversal and whose
+    field is continuous on the surface (the screen's) needs no saltation
+    factor; one multiplier is 1 (the flow direction). Floating point: reported,
+    not proven.
+    """
+    n = first.M.nrows()
+    old = ctx.prec
+    ctx.prec = 128
+    try:
+        E1, _ = _block((_augmented(first) * arb(t1)).exp(), n)
+        E2, _ = _block((_augmented(second) * arb(t2)).exp(), n)
+        Mon = _midpoint_float(E2 * E1)
+    finally:
+        ctx.prec = old
+    lam = np.linalg.eigvals(Mon)
+    return tuple(complex(v) for v in sorted(lam, key=lambda z: -abs(z)))
+
+
+# ----------------------------------------------------------------------------
+# The certificate file (schema, then the whole proof again)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PeriodicOrbitOutcome:
+    """The verdict on one periodic-orbit certificate.
+
+    Attributes
+    ----------
+    passed : bool
+        True only when the whole interval proof was redone and held.
+    reason : str
+        ``""`` when passed; otherwise the first condition that failed.
+    criterion : str
+        ``"periodic-orbit"``.
+    k : Fraction or None
+        The stiffness at which the orbit is claimed (proven only when
+        ``passed``); ``None`` if it could not be read.
+    location : Fraction or None
+        ``xc``.
+    unit : str
+    period : float
+        ``T1 + T0`` (s), from the box center.
+    contraction : float
+        Krawczyk ``max |K - m| / r`` (``< 1`` when proven; ``nan`` if not reached).
+    floquet_multipliers : tuple of complex
+        Float estimates (reported, not proven); empty if the proof failed.
+    """
+
+    passed: bool
+    reason: str
+    criterion: str = CRITERION
+    k: Fraction | None = None
+    location: Fraction | None = None
+    unit: str = ""
+    period: float = math.nan
+    contraction: float = math.nan
+    floquet_multipliers: tuple[complex, ...] = ()
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the float multipliers other than the trivial one are inside the unit circle."""
+        if not self.floquet_multipliers:
+            return None
+        # drop the multiplier closest to 1 (the flow direction)
+        i = min(range(len(self.floquet_multipliers)),
+                key=lambda j: abs(self.floquet_multipliers[j] - 1))
+        rest = [abs(z) for j, z in enumerate(self.floquet_multipliers) if j != i]
+        return all(r < 1 for r in rest)
+
+
+def _short(value: Any) -> str:
+    r = repr(value)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _bad(name: str, value: Any, must: str) -> VerificationError:
+    return VerificationError(f"{name}={_short(value)} must be {must}")
+
+
+def _field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
+    name = f"{prefix}.{key}" if prefix else key
+    if not isinstance(doc, Mapping):
+        raise _bad(prefix or "document", doc, "an object")
+    if key not in doc:
+        raise VerificationError(f"{name} is missing")
+    return doc[key]
+
+
+def _object(doc: Mapping[str, Any], key: str, prefix: str = "") -> Mapping[str, Any]:
+    v = _field(doc, key, prefix)
+    if not isinstance(v, Mapping):
+        raise _bad(f"{prefix}.{key}" if prefix else key, v, "an object")
+    return v
+
+
+def _float(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _bad(name, value, "a number")
+    if isinstance(value, int) and abs(value) > 10 ** 308:
+        raise _bad(name, value, "a float-sized number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _bad(name, value, "finite")
+    return x
+
+
+def _rational(value: Any, name: str) -> fmpq:
+    if not isinstance(value, str) or len(value) > MAX_NUMBER_CHARS:
+        raise _bad(name, value, f"an exact rational string 'p/q' of at most {MAX_NUMBER_CHARS} "
+                   "characters")
+    if not _RATIONAL_RE.match(value):
+        raise _bad(name, value, "an exact rational string 'p/q' or 'p'")
+    num, _, den = value.partition("/")
+    if den and int(den) == 0:
+        raise _bad(name, value, "an exact rational 'p/q' with q > 0")
+    return fmpq(int(num), int(den) if den else 1)
+
+
+def _exact_pair(doc: Mapping[str, Any], key: str, prefix: str) -> fmpq:
+    """An exact ``<key>_exact`` string whose float rounds to the stored ``<key>``."""
+    q = _rational(_field(doc, f"{key}_exact", prefix), f"{prefix}.{key}_exact")
+    x = _float(_field(doc, key, prefix), f"{prefix}.{key}")
+    if _to_float(q) != x:
+        raise VerificationError(f"{prefix}.{key}_exact does not round to {prefix}.{key}")
+    return q
+
+
+def _exact_list(doc: Mapping[str, Any], key: str, prefix: str, length: int) -> list[fmpq]:
+    name = f"{prefix}.{key}"
+    vals = _field(doc, f"{key}_exact", prefix)
+    floats = _field(doc, key, prefix)
+    for nm, v in ((f"{name}_exact", vals), (name, floats)):
+        if not isinstance(v, list) or len(v) != length:
+            raise _bad(nm, v, f"a list of {length} entries")
+    out = []
+    for i, (s, x) in enumerate(zip(vals, floats, strict=True)):
+        q = _rational(s, f"{name}_exact[{i}]")
+        if _to_float(q) != _float(x, f"{name}[{i}]"):
+            raise VerificationError(f"{name}_exact[{i}] does not round to {name}[{i}]")
+        out.append(q)
+    return out
+
+
+def _to_float(q: fmpq) -> float:
+    try:
+        return float(Fraction(int(q.p), int(q.q)))
+    except OverflowError:
+        return math.inf
+
+
+def _float_matrix(value: Any, name: str, rows: int | None, cols: int | None) -> np.ndarray:
+    if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
+        raise _bad(name, value, "a non-empty list of rows")
+    if rows is not None and len(value) != rows:
+        raise _bad(name, value, f"a matrix with {rows} rows")
+    ncols = len(value[0]) if cols is None else cols
+    if ncols < 1 or any(len(r) != ncols for r in value):
+        raise _bad(name, value, f"a matrix with rows of {ncols} entries")
+    return np.array([[_float(v, f"{name}[{i}][{j}]") for j, v in enumerate(r)]
+                     for i, r in enumerate(value)])
+
+
+def _integer(value: Any, name: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _bad(name, value, f"an integer in [{lo}, {hi}]")
+    return value
+
+
+@dataclass(frozen=True)
+class ScreenOrbitClaim:
+    """A parsed periodic-orbit certificate (schema-checked, not yet proven)."""
+
+    A: fmpq_mat
+    B: fmpq_mat
+    C: fmpq_mat
+    k: fmpq
+    xc: fmpq
+    center: tuple[fmpq, ...]
+    radii: tuple[fmpq, ...]
+    precision: int
+    subdivisions: tuple[int, int]
+    unit: str
+
+
+def screen_modes(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, k: fmpq, xc: fmpq
+                 ) -> tuple[AffineMode, AffineMode]:
+    """Contact ``(A - k B C, k xc B)`` and free ``(A, 0)`` modes of the screen loop, exactly."""
+    n = A.nrows()
+    contact = AffineMode(M=A - B * C * k, b=B * (k * xc))
+    free = AffineMode(M=A, b=fmpq_mat(n, 1))
+    return contact, free
+
+
+def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
+    """Validate the schema of a periodic-orbit certificate and read its exact data.
+
+    Raises
+    ------
+    VerificationError
+        Naming the first malformed or missing field.
+    """
+    if not isinstance(doc, Mapping):
+        raise VerificationError("the certificate must be a JSON object")
+    meta = _object(doc, "meta")
+    if meta.get("format") != FORMAT:
+        raise _bad("meta.format", meta.get("format"), f"{FORMAT!r}")
+    version = _field(meta, "version", "meta")
+    if isinstance(version, bool) or version not in KNOWN_VERSIONS:
+        raise _bad("meta.version", version, f"one of {sorted(KNOWN_VERSIONS)}")
+    crit = _field(doc, "criterion", "")
+    if crit != CRITERION:
+        raise _bad("criterion", crit, f"{CRITERION!r}")
+    sysd = _object(doc, "system")
+    A = _float_matrix(_field(sysd, "A", "system"), "system.A", None, None)
+    n = A.shape[0]
+    if A.shape != (n, n) or n > MAX_STATES:
+        raise _bad("system.A", f"shape {A.shape}", f"square with at most {MAX_STATES} rows")
+    B = _float_matrix(_field(sysd, "B", "system"), "system.B", n, 1)
+    C = _float_matrix(_field(sysd, "C", "system"), "system.C", 1, n)
+    D = _float_matrix(_field(sysd, "D", "system"), "system.D", 1, 1)
+    if D[0, 0] != 0.0:
+        raise _bad("system.D", D.tolist(), "[[0]] (the screen loop is strictly proper)")
+    contact = _object(doc, "contact")
+    k = _exact_pair(contact, "stiffness", "contact")
+    if k <= 0:
+        raise _bad("contact.stiffness_exact", exact.rational_str(k), "positive")
+    xc = _exact_pair(contact, "location", "contact")
+    unit = contact.get("unit", "")
+    if not isinstance(unit, str) or len(unit) > 40:
+        raise _bad("contact.unit", unit, "a short string")
+    orbit = _object(doc, "orbit")
+    z0 = _exact_list(orbit, "switching_point", "orbit", n)
+    t1 = _exact_pair(orbit, "contact_duration", "orbit")
+    t0 = _exact_pair(orbit, "free_duration", "orbit")
+    radii = _exact_list(orbit, "radii", "orbit", n + 2)
+    for i, r in enumerate(radii):
+        if r <= 0:
+            raise _bad(f"orbit.radii_exact[{i}]", exact.rational_str(r), "positive")
+    proof = _object(doc, "proof")
+    method = _field(proof, "method", "proof")
+    if method != "krawczyk":
+        raise _bad("proof.method", method, "'krawczyk'")
+    prec = _integer(_field(proof, "precision_bits", "proof"), "proof.precision_bits",
+                    MIN_PRECISION, MAX_PRECISION)
+    subs = _field(proof, "subdivisions", "proof")
+    if not isinstance(subs, list) or len(subs) != 2:
+        raise _bad("proof.subdivisions", subs, "a list of two integers")
+    sub = tuple(_integer(s, f"proof.subdivisions[{i}]", 1, MAX_SUBDIVISIONS)
+                for i, s in enumerate(subs))
+    return ScreenOrbitClaim(
+        A=exact.rational_matrix(A), B=exact.rational_matrix(B), C=exact.rational_matrix(C),
+        k=k, xc=xc, center=(*z0, t1, t0), radii=tuple(radii), precision=prec,
+        subdivisions=(int(sub[0]), int(sub[1])), unit=unit)
+
+
+def check_screen_orbit(claim: ScreenOrbitClaim) -> OrbitProof:
+    """Run the whole interval proof for a parsed claim (contact phase first, side +1)."""
+    contact, free = screen_modes(claim.A, claim.B, claim.C, claim.k, claim.xc)
+    return prove_orbit_box(first=contact, second=free, c=claim.C, xc=claim.xc, side=1,
+                           center=claim.center, radii=claim.radii, precision=claim.precision,
+                           subdivisions=claim.subdivisions)
+
+
+def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
+    """Re-check a periodic-orbit certificate from the document alone.
+
+    The schema is validated fully (a malformed or missing field raises
+    :class:`~lurecert.errors.VerificationError` naming it); then the contact
+    and free modes are rebuilt exactly from ``A, B, C`` (the exact rationals of
+    their stored floats), ``k`` and ``xc``, and the Krawczyk test and both cell
+    checks are redone at the stored precision and subdivisions. Nothing the
+    file says about itself (status, contraction, multipliers) is used.
+
+    Returns
+    -------
+    PeriodicOrbitOutcome
+    """
+    claim = read_orbit_certificate(doc)
+    k = Fraction(int(claim.k.p), int(claim.k.q))
+    xc = Fraction(int(claim.xc.p), int(claim.xc.q))
+    n = claim.A.nrows()
+    period = _to_float(claim.center[n] + claim.center[n + 1])
+    proof = check_screen_orbit(claim)
+    if not proof.passed:
+        return PeriodicOrbitOutcome(False, proof.reason, k=k, location=xc, unit=claim.unit,
+                                    period=period, contraction=proof.contraction)
+    contact, free = screen_modes(claim.A, claim.B, claim.C, claim.k, claim.xc)
+    mult = floquet_multipliers(contact, free, claim.center[n], claim.center[n + 1])
+    return PeriodicOrbitOutcome(True, "", k=k, location=xc, unit=claim.unit, period=period,
+                                contraction=proof.contraction, floquet_multipliers=mult)

@@ -1,0 +1,782 @@
+"""A proven bouncing periodic orbit of the contact loop: the upper end as a theorem.
+
+:func:`lurecert.falsify.falsify` finds a bouncing cycle by simulation. Here the
+cycle is located as the zero of the periodicity map (Newton on the switching
+point on the surface ``Cc x = xc`` and the two phase durations, see
+:mod:`lurecert.checks_orbit`), polished in high-precision ball arithmetic, and
+proven by a Krawczyk test plus an enclosure of ``Cc x(t) - xc`` over each whole
+phase. A proven orbit at stiffness ``k`` proves that the loop is not globally
+asymptotically stable at ``k``.
+
+:func:`lowest_proven_orbit` follows the orbit downwards in ``k`` by continuation
+on the Newton system (no simulation) to the fold where it disappears, and
+proves the lowest orbit it can.
+
+Pipeline: ``case -> seed cycle (simulation) -> PeriodicOrbit (float Newton)
+-> polished center (arb Newton) -> OrbitResult (proof + certificate)``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+from flint import arb, arb_mat, ctx, fmpq
+
+from lurecert import __version__, exact
+from lurecert._util import FloatArray, atomic_write_text, frozen_array
+from lurecert.case import ImpedanceCase
+from lurecert.certificate import FORMAT, FORMAT_VERSION, system_dict
+from lurecert.checks_orbit import (
+    CRITERION,
+    MAX_NUMBER_CHARS,
+    AffineMode,
+    OrbitProof,
+    evaluate_orbit_map,
+    floquet_multipliers,
+    prove_orbit_box,
+    screen_modes,
+)
+from lurecert.errors import LurecertError
+from lurecert.lure import LureSystem, assemble
+
+#: Default ball-arithmetic precision of the proof, bits.
+DEFAULT_PRECISION = 128
+#: Default sub-intervals per phase of the cell check (doubled on failure).
+DEFAULT_SUBDIVISIONS = 512
+#: Largest number of sub-intervals per phase the prover tries.
+MAX_PROVER_SUBDIVISIONS = 1 << 14
+
+
+class OrbitError(LurecertError):
+    """No periodic orbit could be located (no bouncing seed, or Newton failed)."""
+
+
+# ----------------------------------------------------------------------------
+# Float model of the two phases
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _FloatModes:
+    M1: np.ndarray
+    b1: np.ndarray
+    M0: np.ndarray
+    b0: np.ndarray
+    c: np.ndarray
+    xc: float
+
+
+def _float_modes(lure: LureSystem, k: float, xc: float) -> _FloatModes:
+    A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
+    return _FloatModes(M1=A - k * B @ C, b1=k * xc * B[:, 0], M0=A, b0=np.zeros(A.shape[0]),
+                       c=C[0].copy(), xc=float(xc))
+
+
+def _flow(M: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    n = M.shape[0]
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = M
+    aug[:n, n] = b
+    E = sla.expm(aug * T)
+    return E[:n, :n], E[:n, n]
+
+
+def _residual(md: _FloatModes, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.checks_orbit`)."""
+    n = md.M1.shape[0]
+    z0, t1, t0 = u[:n], float(u[n]), float(u[n + 1])
+    E1, g1 = _flow(md.M1, md.b1, t1)
+    E0, g0 = _flow(md.M0, md.b0, t0)
+    z1 = E1 @ z0 + g1
+    z2 = E0 @ z1 + g0
+    v1 = md.M1 @ z1 + md.b1
+    v2 = md.M0 @ z2 + md.b0
+    f = np.concatenate([z2 - z0, [md.c @ z0 - md.xc, md.c @ z1 - md.xc]])
+    J = np.zeros((n + 2, n + 2))
+    J[:n, :n] = E0 @ E1 - np.eye(n)
+    J[:n, n] = E0 @ v1
+    J[:n, n + 1] = v2
+    J[n, :n] = md.c
+    J[n + 1, :n] = md.c @ E1
+    J[n + 1, n] = md.c @ v1
+    return f, J
+
+
+def _scales(u: np.ndarray, n: int) -> np.ndarray:
+    zs = max(float(np.max(np.abs(u[:n]))), 1e-300)
+    s = np.maximum(np.abs(u), 1e-3 * zs)
+    s[n:] = np.abs(u[n:])
+    return s
+
+
+def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float = 1e-9
+            ) -> tuple[np.ndarray, bool, int]:
+    """Damped Newton; converged when a full step is below ``tol`` relative (then one more).
+
+    Float rounding keeps the step near 1e-13 relative; the ball-arithmetic polish
+    (:func:`_polish`) takes the center the rest of the way.
+    """
+    u = np.array(u0, dtype=float)
+    n = md.M1.shape[0]
+    small = 0
+    for it in range(1, max_iter + 1):
+        f, J = _residual(md, u)
+        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(J))):
+            return u, False, it
+        try:
+            du = np.linalg.solve(J, f)
+        except np.linalg.LinAlgError:
+            return u, False, it
+        # damped: never let a duration go negative
+        lam = 1.0
+        while lam > 1e-4 and np.any(u[n:] - lam * du[n:] <= 0):
+            lam *= 0.5
+        u = u - lam * du
+        if lam == 1.0 and np.all(np.abs(du) <= tol * _scales(u, n)):
+            small += 1
+            if small == 2:
+                return u, True, it
+    return u, False, max_iter
+
+
+def _phase_ok(M: np.ndarray, b: np.ndarray, c: np.ndarray, xc: float, z: np.ndarray, T: float,
+              side: int, samples: int = 400) -> bool:
+    """Float check that ``side * (c z(t) - xc) > 0`` inside the phase (guards the branch)."""
+    E, g = _flow(M, b, T / samples)
+    zz = z.copy()
+    for _ in range(samples - 1):
+        zz = E @ zz + g
+        if side * (c @ zz - xc) <= 0:
+            return False
+    return True
+
+
+def _valid(md: _FloatModes, u: np.ndarray) -> bool:
+    n = md.M1.shape[0]
+    if np.any(u[n:] <= 0):
+        return False
+    z0, t1 = u[:n], float(u[n])
+    if not md.c @ (md.M1 @ z0 + md.b1) > 0:
+        return False
+    if not _phase_ok(md.M1, md.b1, md.c, md.xc, z0, t1, 1):
+        return False
+    E1, g1 = _flow(md.M1, md.b1, t1)
+    return _phase_ok(md.M0, md.b0, md.c, md.xc, E1 @ z0 + g1, float(u[n + 1]), -1)
+
+
+def _next_switch(M: np.ndarray, b: np.ndarray, c: np.ndarray, xc: float, z: np.ndarray,
+                 side: int, dt: float, t_max: float) -> tuple[np.ndarray, float] | None:
+    """Follow ``z' = M z + b`` from ``z`` (on side ``side``) to its first exit from that side."""
+    from scipy.optimize import brentq
+
+    E, g = _flow(M, b, dt)
+    t = 0.0
+    zz = z.copy()
+    while t < t_max:
+        zn = E @ zz + g
+        if side * (c @ zn - xc) <= 0:
+            def s(tau: float, z_=zz) -> float:
+                Et, gt = _flow(M, b, tau)
+                return float(c @ (Et @ z_ + gt) - xc)
+
+            tau = brentq(s, 0.0, dt, xtol=1e-15)
+            Et, gt = _flow(M, b, tau)
+            return Et @ zz + gt, t + tau
+        zz, t = zn, t + dt
+    return None
+
+
+def _seed_from_state(md: _FloatModes, z: np.ndarray, *, dt: float, t_max: float
+                     ) -> np.ndarray | None:
+    """From a state on (or near) the cycle, one contact phase and one free phase."""
+    side = 1 if md.c @ z - md.xc > 0 else -1
+    if side == 1:  # finish the contact phase first
+        r = _next_switch(md.M1, md.b1, md.c, md.xc, z, 1, dt, t_max)
+        if r is None:
+            return None
+        z = r[0]
+    r = _next_switch(md.M0, md.b0, md.c, md.xc, z + 0.0, -1, dt, t_max)
+    if r is None:
+        return None
+    z0 = r[0]
+    r1 = _next_switch(md.M1, md.b1, md.c, md.xc, z0, 1, dt, t_max)
+    if r1 is None:
+        return None
+    r0 = _next_switch(md.M0, md.b0, md.c, md.xc, r1[0], -1, dt, t_max)
+    if r0 is None:
+        return None
+    return np.concatenate([z0, [r1[1], r0[1]]])
+
+
+# ----------------------------------------------------------------------------
+# Results
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    """A bouncing periodic orbit located by Newton's method (floating point, not proven).
+
+    Attributes
+    ----------
+    stiffness, location : float
+        ``k`` and ``xc``.
+    switching_point : ndarray, shape (n,)
+        ``z0`` on ``C z = xc`` where contact begins.
+    contact_duration, free_duration : float
+        ``T1`` and ``T0``, s.
+    iterations : int
+        Newton iterations of the last solve.
+    """
+
+    stiffness: float
+    location: float
+    switching_point: FloatArray
+    contact_duration: float
+    free_duration: float
+    iterations: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "switching_point",
+                           frozen_array(self.switching_point, ndim=1))
+
+    @property
+    def period(self) -> float:
+        return self.contact_duration + self.free_duration
+
+    def unknowns(self) -> np.ndarray:
+        return np.concatenate([np.asarray(self.switching_point),
+                               [self.contact_duration, self.free_duration]])
+
+
+@dataclass(frozen=True)
+class OrbitCertificate:
+    """A periodic-orbit certificate document (see :mod:`lurecert.checks_orbit`)."""
+
+    k: Fraction
+    data: Mapping[str, Any] = field(repr=False)
+
+    criterion: str = CRITERION
+
+    def to_json(self) -> str:
+        return json.dumps(self.data, indent=2, allow_nan=False) + "\n"
+
+    def write(self, path: str | Path) -> Path:
+        """Write atomically to ``path`` (a ``.json`` file) or ``<path>/<case>-periodic-orbit.json``."""
+        p = Path(path)
+        if p.suffix != ".json":
+            p = p / f"{self.data['case']['name'] or 'loop'}-{CRITERION}.json"
+        atomic_write_text(p, self.to_json())
+        return p
+
+
+@dataclass(frozen=True)
+class OrbitResult:
+    """The outcome of :func:`prove_periodic_orbit`.
+
+    Attributes
+    ----------
+    proven : bool
+        Whether the interval proof held (then ``certificate`` is set).
+    reason : str
+        ``""`` when proven, else why not.
+    orbit : PeriodicOrbit
+        The located orbit (float).
+    stiffness : float
+    certificate : OrbitCertificate or None
+    contraction : float
+        Krawczyk ``max |K - m| / r``.
+    floquet_multipliers : tuple of complex
+        Float estimates (reported, not proven).
+    seconds_locate, seconds_prove : float
+        Time to seed and locate, and time of the interval proof.
+    """
+
+    proven: bool
+    reason: str
+    orbit: PeriodicOrbit
+    stiffness: float
+    certificate: OrbitCertificate | None
+    contraction: float
+    floquet_multipliers: tuple[complex, ...]
+    precision: int
+    subdivisions: tuple[int, int]
+    seconds_locate: float
+    seconds_prove: float
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the non-trivial float multipliers lie inside the unit circle."""
+        mult = self.floquet_multipliers
+        if not mult:
+            return None
+        i = min(range(len(mult)), key=lambda j: abs(mult[j] - 1))
+        return all(abs(z) < 1 for j, z in enumerate(mult) if j != i)
+
+
+@dataclass(frozen=True)
+class OrbitContinuation:
+    """The outcome of :func:`lowest_proven_orbit`.
+
+    Attributes
+    ----------
+    start_stiffness : float
+        Where the continuation began (a located orbit).
+    lowest_located : float
+        The smallest stiffness at which Newton still converged on the branch
+        (floating point, not proven; the fold lies just below).
+    lowest_proven : float or None
+        The smallest stiffness at which the orbit was proven.
+    result : OrbitResult or None
+        The proof at ``lowest_proven``.
+    steps : int
+        Newton solves of the continuation.
+    """
+
+    start_stiffness: float
+    lowest_located: float
+    lowest_proven: float | None
+    result: OrbitResult | None
+    steps: int
+    seconds: float
+
+
+# ----------------------------------------------------------------------------
+# Locating
+# ----------------------------------------------------------------------------
+
+
+def _lure_and_info(case_or_lure: ImpedanceCase | LureSystem
+                   ) -> tuple[LureSystem, dict[str, str], ImpedanceCase | None]:
+    if isinstance(case_or_lure, LureSystem):
+        lure = case_or_lure
+        return lure, {"name": lure.name, "path": "", "sha256": "", "kind": lure.kind}, None
+    if isinstance(case_or_lure, ImpedanceCase):
+        lure = assemble(case_or_lure).lure
+        c = case_or_lure
+        return lure, {"name": c.name, "path": c.path, "sha256": c.sha256, "kind": c.kind}, c
+    raise TypeError(f"case_or_lure={type(case_or_lure).__name__} must be an ImpedanceCase "
+                    "or a LureSystem")
+
+
+def _check_k(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r} must be a finite positive number")
+    return float(value)
+
+
+def _time_step(lure: LureSystem, k: float) -> tuple[float, float]:
+    """Event-search step and horizon from the loop's fastest and slowest modes."""
+    lam = np.concatenate([np.linalg.eigvals(np.asarray(lure.A)),
+                          np.linalg.eigvals(lure.closed_loop_matrix(k))])
+    fast = float(np.max(np.abs(lam)))
+    slow = float(np.min(np.abs(lam.real[lam.real < 0]))) if np.any(lam.real < 0) else 1.0
+    return 0.02 / fast, 50.0 / slow
+
+
+def locate_periodic_orbit(
+    case_or_lure: ImpedanceCase | LureSystem,
+    *,
+    stiffness: float,
+    location: float,
+    start: Sequence[float] | np.ndarray | PeriodicOrbit | None = None,
+) -> PeriodicOrbit:
+    """Locate the bouncing periodic orbit by Newton's method (floating point).
+
+    Parameters
+    ----------
+    case_or_lure : ImpedanceCase or LureSystem
+    stiffness, location : float
+        ``k > 0`` and ``xc``.
+    start : array or PeriodicOrbit, optional
+        A loop state on or near the cycle (``2n`` states ``[x, xhat]`` for a
+        case), or an orbit at a nearby stiffness (continuation). Default, for a
+        case: simulate from the starts of :func:`lurecert.falsify.falsify` at
+        ``stiffness``; if none bounces there, at larger stiffnesses up to the
+        Hurwitz limit, and continue the cycle found down to ``stiffness`` on
+        the Newton system.
+
+    Raises
+    ------
+    OrbitError
+        If no bouncing cycle is found or Newton does not converge.
+    """
+    k = _check_k("stiffness", stiffness)
+    if isinstance(location, bool) or not isinstance(location, int | float) or not math.isfinite(
+            location):
+        raise ValueError(f"location={location!r} must be a finite number")
+    lure, _, case = _lure_and_info(case_or_lure)
+    xc = float(location)
+    md = _float_modes(lure, k, xc)
+    n = lure.n_states
+    if isinstance(start, PeriodicOrbit):
+        return _continue(lure, start, k)
+    if start is not None:
+        z = np.asarray(start, dtype=float)
+        if z.shape != (n,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"start must be {n} finite numbers (a loop state), got shape "
+                             f"{z.shape}")
+        dt, tmax = _time_step(lure, k)
+        u0 = _seed_from_state(md, z, dt=dt, t_max=tmax)
+        if u0 is None:
+            raise OrbitError(f"no bouncing cycle from the given start at stiffness={k!r}")
+        return _solve(md, u0, k, xc)
+    if case is None:
+        raise ValueError("start is required for a LureSystem (a state on or near the cycle)")
+    return _seed_case(case, lure, k, xc)
+
+
+def _solve(md: _FloatModes, u0: np.ndarray, k: float, xc: float) -> PeriodicOrbit:
+    u, ok, it = _newton(md, u0)
+    if not ok or not _valid(md, u):
+        raise OrbitError(f"Newton's method did not converge to a bouncing orbit at "
+                         f"stiffness={k!r}")
+    n = md.M1.shape[0]
+    return PeriodicOrbit(stiffness=k, location=xc, switching_point=u[:n],
+                         contact_duration=float(u[n]), free_duration=float(u[n + 1]),
+                         iterations=it)
+
+
+def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> PeriodicOrbit:
+    from lurecert.falsify import _bounces, default_scenarios
+    from lurecert.simulate import SimulationError, contact_equilibrium, simulate
+
+    n = case.plant.n_states
+    k_h = assemble(case).hurwitz.k
+    ks = [k]
+    if math.isfinite(k_h):
+        ks += [float(v) for v in np.linspace(k, k_h, 9)[1:]]
+    for kk in ks:
+        starts = [(list(sc.x0), None) for sc in default_scenarios(case, kk)]
+        try:
+            eq = contact_equilibrium(lure, kk, xc)
+            x = np.array(eq.z[:n])
+            x[np.argmax(np.abs(np.asarray(case.contact.output)))] += 0.5 * abs(xc)
+            starts.append((list(x), None))
+        except SimulationError:
+            pass
+        for x0, xhat0 in starts:
+            sim = simulate(case, stiffness=kk, location=xc, x0=x0, xhat0=xhat0)
+            if sim.converged or not _bounces(sim):
+                continue
+            md = _float_modes(lure, kk, xc)
+            dt, tmax = _time_step(lure, kk)
+            u0 = _seed_from_state(md, np.asarray(sim.z[-1]), dt=dt, t_max=tmax)
+            if u0 is None:
+                continue
+            try:
+                orb = _solve(md, u0, kk, xc)
+            except OrbitError:
+                continue
+            return orb if kk == k else _continue(lure, orb, k)
+    raise OrbitError(f"no bouncing cycle found by simulation at stiffness={k!r} or above")
+
+
+def _continue(lure: LureSystem, orbit: PeriodicOrbit, k: float, *, h0: float = 0.02,
+              h_min: float = 1e-7) -> PeriodicOrbit:
+    """Natural-parameter continuation of ``orbit`` to stiffness ``k`` on the Newton system."""
+    xc = orbit.location
+    cur = orbit
+    while cur.stiffness != k:
+        h = h0
+        while True:
+            step = k - cur.stiffness
+            kk = k if abs(step) <= h * cur.stiffness else cur.stiffness + math.copysign(
+                h * cur.stiffness, step)
+            try:
+                cur = _solve(_float_modes(lure, kk, xc), cur.unknowns(), kk, xc)
+                break
+            except OrbitError:
+                h *= 0.5
+                if h < h_min:
+                    raise OrbitError(f"continuation lost the orbit at stiffness "
+                                     f"{cur.stiffness!r} on the way to {k!r} (a fold?)") from None
+    return cur
+
+
+# ----------------------------------------------------------------------------
+# Polishing and proving
+# ----------------------------------------------------------------------------
+
+
+def _to_fmpq(x: arb) -> fmpq:
+    man, e = x.mid().man_exp()
+    e = int(e)
+    return fmpq(int(man) * 2 ** e) if e >= 0 else fmpq(int(man), 2 ** (-e))
+
+
+def _polish(modes: tuple[AffineMode, AffineMode], c: Any, xc: fmpq, u: np.ndarray, prec: int,
+            iterations: int = 4) -> tuple[list[fmpq], np.ndarray]:
+    """Newton in ball arithmetic (midpoints) at ``prec`` bits from the float zero.
+
+    Returns the polished center (dyadic rationals of ``prec`` bits) and the size of
+    the last Newton step per component (an error estimate of the center).
+    """
+    n = len(u) - 2
+    old = ctx.prec
+    ctx.prec = prec
+    try:
+        m = [fmpq(*float(v).as_integer_ratio()) for v in u]
+        step = np.full(n + 2, np.inf)
+        for _ in range(iterations):
+            z = arb_mat(n, 1)
+            for i in range(n):
+                z[i, 0] = arb(m[i])
+            ev = evaluate_orbit_map(modes[0], modes[1], c, xc, z, arb(m[n]), arb(m[n + 1]))
+            du = ev.J.mid().solve(ev.f.mid())
+            step = np.array([abs(float(du[i, 0].mid())) for i in range(n + 2)])
+            m = [_to_fmpq(arb(m[i]) - du[i, 0].mid()) for i in range(n + 2)]
+        return m, step
+    finally:
+        ctx.prec = old
+
+
+def _round_radius(r: float) -> fmpq:
+    """A short dyadic upper bound of ``r > 0`` (8 significant bits)."""
+    e = math.frexp(r)[1] - 8
+    mant = math.ceil(r / 2.0 ** e)
+    return fmpq(mant, 2 ** (-e)) if e < 0 else fmpq(mant * 2 ** e)
+
+
+def _num(x: fmpq) -> float:
+    return float(Fraction(int(x.p), int(x.q)))
+
+
+def _build_certificate(lure: LureSystem, info: Mapping[str, str], kq: fmpq, xq: fmpq,
+                       center: Sequence[fmpq], radii: Sequence[fmpq], prec: int,
+                       subs: tuple[int, int], proof: OrbitProof,
+                       mult: tuple[complex, ...]) -> OrbitCertificate:
+    n = lure.n_states
+    z0 = center[:n]
+    stable = None
+    if mult:
+        i = min(range(len(mult)), key=lambda j: abs(mult[j] - 1))
+        stable = all(abs(z) < 1 for j, z in enumerate(mult) if j != i)
+    doc: dict[str, Any] = {
+        "meta": {"format": FORMAT, "version": FORMAT_VERSION, "lurecert_version": __version__,
+                 "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")},
+        "case": dict(info),
+        "criterion": CRITERION,
+        "claim": "a periodic orbit of the loop with F = k max(0, C z - xc) exists, so the loop "
+                 "is not globally asymptotically stable at this stiffness",
+        "system": system_dict(lure),
+        "contact": {"stiffness": _num(kq), "stiffness_exact": exact.rational_str(kq),
+                    "location": _num(xq), "location_exact": exact.rational_str(xq),
+                    "unit": lure.unit},
+        "orbit": {
+            "switching_point": [_num(v) for v in z0],
+            "switching_point_exact": [exact.rational_str(v) for v in z0],
+            "contact_duration": _num(center[n]),
+            "contact_duration_exact": exact.rational_str(center[n]),
+            "free_duration": _num(center[n + 1]),
+            "free_duration_exact": exact.rational_str(center[n + 1]),
+            "period": _num(center[n] + center[n + 1]),
+            "radii": [_num(r) for r in radii],
+            "radii_exact": [exact.rational_str(r) for r in radii],
+            "floquet_multipliers": [{"re": z.real, "im": z.imag} for z in mult],
+            "stable": stable,
+        },
+        "proof": {"method": "krawczyk", "precision_bits": prec, "subdivisions": list(subs),
+                  "contraction": proof.contraction,
+                  "sign_margins": [m if math.isfinite(m) else None for m in proof.margins]},
+        "verification": {"status": "verified",
+                         "method": "Krawczyk test and phase enclosures in ball arithmetic "
+                                   "(python-flint arb_mat, validated exponentials)"},
+    }
+    return OrbitCertificate(k=Fraction(int(kq.p), int(kq.q)), data=doc)
+
+
+def _prove_located(lure: LureSystem, info: Mapping[str, str], orbit: PeriodicOrbit, *,
+                   precision: int, subdivisions: int, t_locate: float) -> OrbitResult:
+    t0 = time.perf_counter()
+    A, B, C = (exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C))
+    kq = exact.to_rational(orbit.stiffness)
+    xq = exact.to_rational(orbit.location)
+    modes = screen_modes(A, B, C, kq, xq)
+    n = lure.n_states
+    center, step = _polish(modes, C, xq, orbit.unknowns(), precision)
+    cf = np.array([_num(v) for v in center])
+    scale = _scales(cf, n)
+    # eps at the working precision, relative to each component's scale
+    eps = 2.0 ** (-precision + 24)
+    proof = OrbitProof(False, "not attempted")
+    radii: list[fmpq] = []
+    subs = (subdivisions, subdivisions)
+    for rho in (eps, eps * 2 ** 16, 1e-12, 1e-9):
+        r = np.maximum(np.maximum(1e3 * step, rho * scale), 1e-300)
+        radii = [_round_radius(float(v)) for v in r]
+        subs = (subdivisions, subdivisions)
+        while True:
+            proof = prove_orbit_box(first=modes[0], second=modes[1], c=C, xc=xq, side=1,
+                                    center=center, radii=radii, precision=precision,
+                                    subdivisions=subs)
+            if proof.passed or "sign" not in proof.reason or max(subs) >= MAX_PROVER_SUBDIVISIONS:
+                break
+            subs = (subs[0] * 2, subs[1] * 2) if "first" in proof.reason or "second" in \
+                proof.reason else subs
+        if proof.passed or not proof.reason.startswith("Krawczyk"):
+            break
+    mult = floquet_multipliers(modes[0], modes[1], center[n], center[n + 1])
+    cert = None
+    if proof.passed:
+        if any(len(exact.rational_str(v)) > MAX_NUMBER_CHARS for v in (*center, *radii)):
+            proof = OrbitProof(False, "the polished center does not fit the certificate's "
+                               "number size limit")
+        else:
+            cert = _build_certificate(lure, info, kq, xq, center, radii, precision, subs, proof,
+                                      mult)
+    return OrbitResult(proven=proof.passed, reason=proof.reason, orbit=orbit,
+                       stiffness=orbit.stiffness, certificate=cert,
+                       contraction=proof.contraction, floquet_multipliers=mult,
+                       precision=precision, subdivisions=subs, seconds_locate=t_locate,
+                       seconds_prove=time.perf_counter() - t0)
+
+
+def _check_options(precision: int, subdivisions: int) -> None:
+    if isinstance(precision, bool) or not isinstance(precision, int) or not (
+            64 <= precision <= 4096):
+        raise ValueError(f"precision={precision!r} must be an integer in [64, 4096]")
+    if isinstance(subdivisions, bool) or not isinstance(subdivisions, int) or not (
+            1 <= subdivisions <= MAX_PROVER_SUBDIVISIONS):
+        raise ValueError(f"subdivisions={subdivisions!r} must be an integer in "
+                         f"[1, {MAX_PROVER_SUBDIVISIONS}]")
+
+
+def prove_periodic_orbit(
+    case_or_lure: ImpedanceCase | LureSystem,
+    *,
+    stiffness: float,
+    location: float | None = None,
+    start: Sequence[float] | np.ndarray | PeriodicOrbit | None = None,
+    precision: int = DEFAULT_PRECISION,
+    subdivisions: int = DEFAULT_SUBDIVISIONS,
+) -> OrbitResult:
+    """Locate and prove a bouncing periodic orbit at ``stiffness``.
+
+    Parameters
+    ----------
+    case_or_lure : ImpedanceCase or LureSystem
+        An impedance case (its loop from :func:`lurecert.lure.assemble`) or a
+        strictly proper loop ``z' = A z + B w``, ``y = C z``, ``w = -F``.
+    stiffness : float
+        ``k > 0``.
+    location : float, optional
+        ``xc``; default the case's ``[contact] location`` (required for a loop).
+    start : array or PeriodicOrbit, optional
+        See :func:`locate_periodic_orbit`.
+    precision : int
+        Ball-arithmetic precision of the proof, bits (64-4096).
+    subdivisions : int
+        Initial sub-intervals per phase of the cell check (doubled as needed).
+
+    Returns
+    -------
+    OrbitResult
+        ``proven`` with a certificate, or not proven with the reason. Raises
+        :class:`OrbitError` if no orbit could be located at all.
+    """
+    _check_options(precision, subdivisions)
+    lure, info, case = _lure_and_info(case_or_lure)
+    if not lure.strictly_proper:
+        raise ValueError("the loop must be strictly proper (D = 0) for the screen's orbit")
+    if location is None:
+        if case is None:
+            raise ValueError("location is required for a LureSystem")
+        location = case.contact.location
+    t0 = time.perf_counter()
+    orbit = locate_periodic_orbit(case_or_lure, stiffness=stiffness, location=location,
+                                  start=start)
+    return _prove_located(lure, info, orbit, precision=precision, subdivisions=subdivisions,
+                          t_locate=time.perf_counter() - t0)
+
+
+def lowest_proven_orbit(
+    case_or_lure: ImpedanceCase | LureSystem,
+    *,
+    stiffness: float,
+    location: float | None = None,
+    start: Sequence[float] | np.ndarray | PeriodicOrbit | None = None,
+    rtol: float = 1e-6,
+    precision: int = DEFAULT_PRECISION,
+    subdivisions: int = DEFAULT_SUBDIVISIONS,
+    progress: Callable[[str], None] | None = None,
+) -> OrbitContinuation:
+    """Follow the orbit down in stiffness to its fold and prove the lowest one possible.
+
+    Natural-parameter continuation on the Newton system (no simulation): the
+    stiffness is lowered by a relative step ``h`` from the last orbit (linear
+    predictor in ``k``); an accepted step doubles ``h`` (at most 5 %), a failed
+    one halves it, until ``h < rtol``. Near the fold the Newton system becomes
+    singular, so the orbit is then proven at the lowest located stiffness, or
+    at the next ones above it if that proof fails.
+
+    Parameters
+    ----------
+    stiffness : float
+        Where to start (an orbit must be locatable there).
+    rtol : float
+        Relative resolution in ``k`` (``0 < rtol < 0.05``).
+    Other parameters as for :func:`prove_periodic_orbit`.
+    """
+    _check_options(precision, subdivisions)
+    if isinstance(rtol, bool) or not isinstance(rtol, float | int) or not 0 < rtol < 0.05:
+        raise ValueError(f"rtol={rtol!r} must be in (0, 0.05)")
+    lure, info, case = _lure_and_info(case_or_lure)
+    if location is None:
+        if case is None:
+            raise ValueError("location is required for a LureSystem")
+        location = case.contact.location
+    t_start = time.perf_counter()
+    orbit = locate_periodic_orbit(case_or_lure, stiffness=stiffness, location=location,
+                                  start=start)
+    xc = float(location)
+    accepted = [orbit]
+    prev: PeriodicOrbit | None = None
+    h = 0.02
+    steps = 0
+    while h >= rtol:
+        cur = accepted[-1]
+        kk = cur.stiffness * (1.0 - h)
+        u0 = cur.unknowns()
+        if prev is not None:  # secant predictor along the branch
+            dk = cur.stiffness - prev.stiffness
+            u0 = u0 + (kk - cur.stiffness) / dk * (cur.unknowns() - prev.unknowns())
+        md = _float_modes(lure, kk, xc)
+        steps += 1
+        try:
+            nxt = _solve(md, u0, kk, xc)
+        except OrbitError:
+            h *= 0.5
+            if progress:
+                progress(f"continuation k = {kk:.9g}: lost (h = {h:.3g})")
+            continue
+        if progress:
+            progress(f"continuation k = {kk:.9g}: located")
+        prev = cur
+        accepted.append(nxt)
+        h = min(2.0 * h, 0.05)
+    lowest = accepted[-1].stiffness
+    result: OrbitResult | None = None
+    for orb in reversed(accepted[-12:]):
+        r = _prove_located(lure, info, orb, precision=precision, subdivisions=subdivisions,
+                           t_locate=0.0)
+        if progress:
+            progress(f"proof at k = {orb.stiffness:.9g}: {'proven' if r.proven else r.reason}")
+        if r.proven:
+            result = r
+            break
+    return OrbitContinuation(start_stiffness=float(stiffness), lowest_located=lowest,
+                             lowest_proven=None if result is None else result.stiffness,
+                             result=result, steps=steps,
+                             seconds=time.perf_counter() - t_start)
