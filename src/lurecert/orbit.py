@@ -621,10 +621,13 @@ def _prove_located(lure: LureSystem, info: Mapping[str, str], orbit: PeriodicOrb
             proof = prove_orbit_box(first=modes[0], second=modes[1], c=C, xc=xq, side=1,
                                     center=center, radii=radii, precision=precision,
                                     subdivisions=subs)
-            if proof.passed or "sign" not in proof.reason or max(subs) >= MAX_PROVER_SUBDIVISIONS:
+            # a cell check that failed for lack of resolution: refine that phase's grid
+            phase = next((i for i, lab in enumerate(("first phase", "second phase"))
+                          if proof.reason.startswith(lab)), None)
+            if (proof.passed or phase is None or "other mode" in proof.reason
+                    or subs[phase] >= MAX_PROVER_SUBDIVISIONS):
                 break
-            subs = (subs[0] * 2, subs[1] * 2) if "first" in proof.reason or "second" in \
-                proof.reason else subs
+            subs = (subs[0] * 2, subs[1]) if phase == 0 else (subs[0], subs[1] * 2)
         if proof.passed or not proof.reason.startswith("Krawczyk"):
             break
     mult = floquet_multipliers(modes[0], modes[1], center[n], center[n + 1])
