@@ -55,6 +55,7 @@ def _relay_box(center, rel):
 
 
 def _relay_proof(center, rel=1e-9, subdivisions=(256, 256)):
+    subdivisions = tuple(subdivisions) * ((len(center) - 3) // 2)
     c, r = _relay_box(center, rel)
     return prove_orbit_box(first=_ON, second=_OFF, c=_C, xc=fmpq(0), side=1, center=c,
                            radii=r, precision=128, subdivisions=subdivisions)
@@ -81,6 +82,13 @@ def test_relay_box_that_misses_the_orbit_is_rejected():
 
 def test_relay_asymmetric_durations_rejected():
     assert not _relay_proof((*_Z0, _H * 0.99, _H * 1.01)).passed
+
+
+def test_relay_orbit_traversed_twice_is_proven_as_four_phases():
+    # the same orbit as a 4-phase cycle is still an isolated zero of the 4-phase system
+    p = _relay_proof((*_Z0, _H, _H, _H, _H))
+    assert p.passed, p.reason
+    assert len(p.margins) == 4
 
 
 # ----------------------------------------------------------------------------
@@ -125,7 +133,8 @@ def test_paper_orbit_matches_an_independent_integration(paper_result):
     assert np.max(np.abs(np.asarray(sim.z[-1]) - z0)) < 1e-6 * np.max(np.abs(z0))
     inner = [t for t in sim.switch_times if 1e-6 < t < T - 1e-6]
     assert len(inner) == 1
-    assert inner[0] == pytest.approx(orb.contact_duration, abs=1e-7)
+    assert orb.phases == 2
+    assert inner[0] == pytest.approx(orb.durations[0], abs=1e-7)
 
 
 def _set_exact(d, section, key, value, index=None):
@@ -160,11 +169,11 @@ def test_perturbed_certificate_fails(doc, what):
         q = Fraction(o["switching_point_exact"][1]) * (1 + Fraction(1, 10 ** 9))
         _set_exact(d, "orbit", "switching_point", q, 1)
     elif what == "shorten":
-        _set_exact(d, "orbit", "contact_duration",
-                   Fraction(o["contact_duration_exact"]) * (1 - Fraction(1, 10 ** 9)))
+        _set_exact(d, "orbit", "durations",
+                   Fraction(o["durations_exact"][0]) * (1 - Fraction(1, 10 ** 9)), 0)
     elif what == "lengthen_free":
-        _set_exact(d, "orbit", "free_duration",
-                   Fraction(o["free_duration_exact"]) * (1 + Fraction(1, 10 ** 12)))
+        _set_exact(d, "orbit", "durations",
+                   Fraction(o["durations_exact"][1]) * (1 + Fraction(1, 10 ** 12)), 1)
     elif what in ("raise_k", "lower_k"):
         f = 1 + Fraction(1, 10 ** 8) if what == "raise_k" else 1 - Fraction(1, 10 ** 8)
         _set_exact(d, "contact", "stiffness", Fraction(d["contact"]["stiffness_exact"]) * f)
@@ -189,17 +198,18 @@ def test_perturbed_certificate_fails(doc, what):
     lambda d: d["proof"].pop("precision_bits"),
     lambda d: d["meta"].__setitem__("version", 99),
     lambda d: d.__setitem__("criterion", "popov"),
-    lambda d: d["orbit"].__setitem__("free_duration_exact", "7" * 5000),
+    lambda d: d["orbit"]["durations_exact"].__setitem__(1, "7" * 5000),
     lambda d: d["orbit"]["switching_point_exact"].__setitem__(0, "1" * 5000 + "/3"),
     lambda d: d["proof"].__setitem__("subdivisions", [10 ** 9, 4]),
     lambda d: d["proof"].__setitem__("precision_bits", 10 ** 6),
-    lambda d: d["orbit"].__setitem__("contact_duration", 0.5),   # exact no longer rounds to it
+    lambda d: d["orbit"]["durations"].__setitem__(0, 0.5),   # exact no longer rounds to it
+    lambda d: d["orbit"].__setitem__("phases", 3),
     lambda d: d["orbit"]["radii_exact"].__setitem__(0, "-1/10"),
     lambda d: d["system"].__setitem__("D", [[1.0]]),
     lambda d: d["system"]["B"].pop(),
 ], ids=["no-radii", "no-point-floats", "no-contact", "no-precision", "version", "criterion",
         "5000-digit", "5000-digit-point", "huge-subdivisions", "huge-precision",
-        "float-mismatch", "negative-radius", "feedthrough", "B-shape"])
+        "float-mismatch", "odd-phases", "negative-radius", "feedthrough", "B-shape"])
 def test_malformed_certificate_is_a_clean_error(doc, edit):
     with pytest.raises(VerificationError) as exc:
         verify_periodic_orbit(_tampered(doc, edit))

@@ -7,12 +7,14 @@ attract the orbit), so a proven orbit is a proven upper end of the true limit.
 The loop ``z' = A z - B F``, ``F = k max(0, C z - xc)`` has two affine modes,
 contact ``z' = (A - k B C) z + k B xc`` (where ``C z >= xc``) and free
 ``z' = A z`` (where ``C z <= xc``). A bouncing orbit enters contact at a point
-``z0`` of the surface ``C z = xc``, stays ``T1`` in contact, leaves at ``z1``
-and returns to ``z0`` after ``T0`` in free flight. With ``Phi_i(T, z)`` the
-flow of mode ``i`` (an exact matrix exponential of ``[[M_i, b_i], [0, 0]] T``),
-the unknowns ``u = (z0, T1, T0)`` solve the square system
+``z0`` of the surface ``C z = xc``, stays ``T_0`` in contact, leaves, flies free
+for ``T_1``, and so on: ``p`` alternating phases (``p = 2`` for one impact per
+period, ``p = 4`` when a second, shorter touch follows) until it is back at ``z0``.
+With ``Phi_j(T, z)`` the flow of the mode of phase ``j`` (an exact matrix
+exponential of ``[[M, b], [0, 0]] T``) and ``z_{j+1} = Phi_j(T_j, z_j)``, the
+unknowns ``u = (z0, T_0, ..., T_{p-1})`` solve the square system
 
-    f(u) = [Phi_0(T0, Phi_1(T1, z0)) - z0,  C z0 - xc,  C Phi_1(T1, z0) - xc] = 0.
+    f(u) = [z_p - z0,  C z_0 - xc,  ...,  C z_{p-1} - xc] = 0.
 
 The proof, in ball arithmetic (python-flint ``arb`` / ``arb_mat``, whose matrix
 exponential is validated), has two parts:
@@ -38,7 +40,7 @@ exponential is validated), has two parts:
 
 Then ``u*`` is a genuine periodic solution (the screen's field is the mode's
 field on each closed half-space and is Lipschitz, so solutions are unique), of
-period ``T1 + T0 > 0``, which never reaches the equilibrium.
+period ``sum T_j > 0``, which never reaches the equilibrium.
 
 This module is trusted: it imports only the standard library, numpy, flint
 and ``lurecert.exact`` / ``lurecert.errors``.
@@ -70,6 +72,7 @@ MAX_STATES = 64
 MIN_PRECISION, MAX_PRECISION = 53, 4096
 MAX_SUBDIVISIONS = 1 << 17
 MAX_NUMBER_CHARS = 1200
+MAX_PHASES = 16
 
 _RATIONAL_RE = re.compile(r"^-?[0-9]+(/[0-9]+)?$")
 
@@ -100,7 +103,7 @@ class OrbitProof:
     Attributes
     ----------
     passed : bool
-        Krawczyk inclusion and both cell checks held.
+        Krawczyk inclusion and every phase's cell check held.
     reason : str
         ``""`` when passed, else the first condition that failed.
     contraction : float
@@ -146,50 +149,53 @@ def _hull(lo: fmpq, hi: fmpq) -> arb:
 
 @dataclass(frozen=True)
 class _Evaluation:
-    f: arb_mat  # (n + 2) x 1
-    J: arb_mat  # (n + 2) x (n + 2)
-    z1: arb_mat  # state at the end of the first phase
-    v1: arb_mat  # first-mode field there
-    v2: arb_mat  # second-mode field at the end of the orbit
+    f: arb_mat  # (n + p) x 1
+    J: arb_mat  # (n + p) x (n + p)
+    starts: tuple[arb_mat, ...]  # state at the start of each phase, and at the end (p + 1)
 
 
 def evaluate_orbit_map(first: AffineMode, second: AffineMode, c: fmpq_mat, xc: fmpq,
-                       z0: arb_mat, t1: arb, t2: arb) -> _Evaluation:
-    """Enclose ``f(u)`` and its Jacobian for ``u = (z0, t1, t2)`` in balls.
+                       z0: arb_mat, durations: Sequence[arb]) -> _Evaluation:
+    """Enclose ``f(u)`` and its Jacobian for ``u = (z0, T_0, ..., T_{p-1})`` in balls.
 
-    Every argument may be a ball; the results contain ``f`` and ``f'`` at every
-    point of the balls. Precision is the current ``flint.ctx.prec``.
+    Phase ``j`` runs ``first`` for even ``j`` and ``second`` for odd ``j``; ``p`` is
+    even. ``f = [z_p - z0, c z_0 - xc, ..., c z_{p-1} - xc]`` with ``z_j`` the state
+    at the start of phase ``j``. Every argument may be a ball; the results contain
+    ``f`` and ``f'`` at every point of the balls (precision: ``flint.ctx.prec``).
+    The Jacobian is propagated phase by phase: ``dz_{j+1} = E_j dz_j + v_j e_{n+j}'``,
+    with ``v_j`` the field of phase ``j`` at its end.
     """
     n = first.M.nrows()
-    M1, b1 = _arb_mat(first.M), _arb_mat(first.b)
-    M2, b2 = _arb_mat(second.M), _arb_mat(second.b)
+    p = len(durations)
+    N = n + p
+    modes = [(_arb_mat(md.M), _arb_mat(md.b), _augmented(md)) for md in (first, second)]
     cb = _arb_mat(c)
-    E1, g1 = _block((_augmented(first) * t1).exp(), n)
-    E2, g2 = _block((_augmented(second) * t2).exp(), n)
-    z1 = E1 * z0 + g1
-    z2 = E2 * z1 + g2
-    v1 = M1 * z1 + b1
-    v2 = M2 * z2 + b2
-    N = n + 2
+    z = z0
+    Dz = arb_mat(n, N)
+    for i in range(n):
+        Dz[i, i] = 1
+    starts = [z0]
     f = arb_mat(N, 1)
     J = arb_mat(N, N)
-    E21 = E2 * E1
-    Ev1 = E2 * v1
-    cE1 = cb * E1
-    cv1 = (cb * v1)[0, 0]
+    for j in range(p):
+        M, b, aug = modes[j % 2]
+        s = (cb * z)[0, 0] - arb(xc)
+        row = cb * Dz
+        f[n + j, 0] = s
+        for q in range(N):
+            J[n + j, q] = row[0, q]
+        E, g = _block((aug * durations[j]).exp(), n)
+        z = E * z + g
+        v = M * z + b
+        Dz = E * Dz
+        for i in range(n):
+            Dz[i, n + j] = Dz[i, n + j] + v[i, 0]
+        starts.append(z)
     for i in range(n):
-        f[i, 0] = z2[i, 0] - z0[i, 0]
-        for j in range(n):
-            J[i, j] = E21[i, j] - (1 if i == j else 0)
-        J[i, n] = Ev1[i, 0]
-        J[i, n + 1] = v2[i, 0]
-    f[n, 0] = (cb * z0)[0, 0] - arb(xc)
-    f[n + 1, 0] = (cb * z1)[0, 0] - arb(xc)
-    for j in range(n):
-        J[n, j] = cb[0, j]
-        J[n + 1, j] = cE1[0, j]
-    J[n + 1, n] = cv1
-    return _Evaluation(f=f, J=J, z1=z1, v1=v1, v2=v2)
+        f[i, 0] = z[i, 0] - z0[i, 0]
+        for q in range(N):
+            J[i, q] = Dz[i, q] - (1 if q == i else 0)
+    return _Evaluation(f=f, J=J, starts=tuple(starts))
 
 
 def _midpoint_float(m: arb_mat) -> np.ndarray:
@@ -291,18 +297,19 @@ def prove_orbit_box(
     Parameters
     ----------
     first, second : AffineMode
-        The mode of the first phase (active where ``side (c z - xc) >= 0``) and
-        of the second (the other side).
+        The mode of the even phases (active where ``side (c z - xc) >= 0``) and of
+        the odd ones (the other side). Phases alternate, starting with ``first``.
     c : fmpq_mat, shape (1, n)
     xc : fmpq
         The switching surface ``c z = xc``.
     side : {+1, -1}
         The side of the first mode.
-    center, radii : sequence of fmpq, length n + 2
-        The box ``u = (z0, T1, T2)`` in ``m +- r`` form; ``r > 0``.
+    center, radii : sequence of fmpq, length n + p
+        The box ``u = (z0, T_0, ..., T_{p-1})`` in ``m +- r`` form, ``p >= 2`` even
+        phases, ``r > 0``.
     precision : int
         Ball-arithmetic precision in bits.
-    subdivisions : (int, int)
+    subdivisions : sequence of p int
         Sub-intervals requested for the cell check of each phase.
 
     Returns
@@ -310,23 +317,27 @@ def prove_orbit_box(
     OrbitProof
     """
     n = first.M.nrows()
-    if len(center) != n + 2 or len(radii) != n + 2:
-        raise ValueError(f"center and radii must have length n + 2 = {n + 2}")
+    p = len(center) - n
+    if p < 2 or p % 2 or len(radii) != n + p or len(subdivisions) != p:
+        raise ValueError(f"center and radii must have length n + p (p >= 2 even phases) and "
+                         f"subdivisions length p; got {len(center)}, {len(radii)}, "
+                         f"{len(subdivisions)} with n = {n}")
     if side not in (1, -1):
         raise ValueError(f"side={side!r} must be +1 or -1")
     if any(r <= 0 for r in radii):
         return OrbitProof(False, "every enclosure radius must be positive")
-    t_lo = [center[n + i] - radii[n + i] for i in range(2)]
-    t_hi = [center[n + i] + radii[n + i] for i in range(2)]
+    t_lo = [center[n + i] - radii[n + i] for i in range(p)]
+    t_hi = [center[n + i] + radii[n + i] for i in range(p)]
     if min(t_lo) <= 0:
         return OrbitProof(False, "a phase duration is not proven positive (T - r <= 0)")
+    N = n + p
     old = ctx.prec
     ctx.prec = int(precision)
     try:
-        m = arb_mat(n + 2, 1)
-        X = arb_mat(n + 2, 1)
-        dX = arb_mat(n + 2, 1)
-        for i in range(n + 2):
+        m = arb_mat(N, 1)
+        X = arb_mat(N, 1)
+        dX = arb_mat(N, 1)
+        for i in range(N):
             m[i, 0] = arb(center[i])
             dX[i, 0] = _hull(-radii[i], radii[i])
             X[i, 0] = m[i, 0] + dX[i, 0]
@@ -335,8 +346,8 @@ def prove_orbit_box(
         for i in range(n):
             zc[i, 0] = m[i, 0]
             zX[i, 0] = X[i, 0]
-        at_m = evaluate_orbit_map(first, second, c, xc, zc, m[n, 0], m[n + 1, 0])
-        over_X = evaluate_orbit_map(first, second, c, xc, zX, X[n, 0], X[n + 1, 0])
+        at_m = evaluate_orbit_map(first, second, c, xc, zc, [m[n + j, 0] for j in range(p)])
+        over_X = evaluate_orbit_map(first, second, c, xc, zX, [X[n + j, 0] for j in range(p)])
         Jm = _midpoint_float(at_m.J)
         if not np.all(np.isfinite(Jm)):
             return OrbitProof(False, "the Jacobian is not finite at the center")
@@ -347,39 +358,28 @@ def prove_orbit_box(
         if not np.all(np.isfinite(Yf)):
             return OrbitProof(False, "the Jacobian is singular at the center")
         Y = _rational_float_matrix(Yf)
-        eye = arb_mat(fmpq_mat(n + 2, n + 2, [1 if i == j else 0 for i in range(n + 2)
-                                               for j in range(n + 2)]))
+        eye = arb_mat(fmpq_mat(N, N, [1 if i == j else 0 for i in range(N) for j in range(N)]))
         K = m - Y * at_m.f + (eye - Y * over_X.J) * dX
         contraction = 0.0
-        for i in range(n + 2):
+        for i in range(N):
             d = (K[i, 0] - m[i, 0]).abs_upper()
-            ratio = d / arb(radii[i])
-            rf = float(ratio.upper())
+            rf = float((d / arb(radii[i])).upper())
             contraction = max(contraction, rf if math.isfinite(rf) else math.inf)
             if not (d < arb(radii[i])):
                 return OrbitProof(False, f"Krawczyk test failed: K(X) is not inside the box in "
                                   f"component {i} (|K - m| / r = {rf:.3g})", contraction)
-        reasons: list[str] = []
         margins: list[float] = []
-        z1X = over_X.z1
-        for label, mode, other, zs, lo, hi, sd, nreq in (
-                ("first phase", first, second, zX, t_lo[0], t_hi[0], side, subdivisions[0]),
-                ("second phase", second, first, z1X, t_lo[1], t_hi[1], -side, subdivisions[1])):
-            r, mg = _phase_check(mode, other, c, xc, zs, lo, hi, sd, int(nreq), label)
+        for j in range(p):
+            mode, other = (first, second) if j % 2 == 0 else (second, first)
+            sd = side if j % 2 == 0 else -side
+            label = f"phase {j}"
+            r, mg = _phase_check(mode, other, c, xc, over_X.starts[j], t_lo[j], t_hi[j], sd,
+                                 int(subdivisions[j]), label)
+            if not r:
+                r = _end_crossing(other, c, over_X.starts[j + 1], sd, label)
             if r:
                 return OrbitProof(False, r, contraction, tuple(margins))
             margins.append(mg)
-        r = _end_crossing(second, c, z1X, side, "first phase")
-        if r:
-            reasons.append(r)
-        z2X = arb_mat(n, 1)
-        E2, g2 = _block((_augmented(second) * X[n + 1, 0]).exp(), n)
-        z2X = E2 * z1X + g2
-        r = _end_crossing(first, c, z2X, -side, "second phase")
-        if r:
-            reasons.append(r)
-        if reasons:
-            return OrbitProof(False, reasons[0], contraction, tuple(margins))
         return OrbitProof(True, "", contraction, tuple(margins))
     finally:
         ctx.prec = old
@@ -390,9 +390,9 @@ def prove_orbit_box(
 # ----------------------------------------------------------------------------
 
 
-def floquet_multipliers(first: AffineMode, second: AffineMode, t1: fmpq, t2: fmpq
+def floquet_multipliers(first: AffineMode, second: AffineMode, durations: Sequence[fmpq]
                         ) -> tuple[complex, ...]:
-    """Float eigenvalues of ``exp(M2 T2) exp(M1 T1)``, sorted by modulus (largest first).
+    """Float eigenvalues of ``prod_j exp(M_j T_j)``, sorted by modulus (largest first).
 
     The monodromy matrix of an orbit whose switches are transversal and whose
     field is continuous on the surface (the screen's) needs no saltation
@@ -403,9 +403,11 @@ def floquet_multipliers(first: AffineMode, second: AffineMode, t1: fmpq, t2: fmp
     old = ctx.prec
     ctx.prec = 128
     try:
-        E1, _ = _block((_augmented(first) * arb(t1)).exp(), n)
-        E2, _ = _block((_augmented(second) * arb(t2)).exp(), n)
-        Mon = _midpoint_float(E2 * E1)
+        P = arb_mat(fmpq_mat(n, n, [1 if i == j else 0 for i in range(n) for j in range(n)]))
+        for j, t in enumerate(durations):
+            E, _ = _block((_augmented(first if j % 2 == 0 else second) * arb(t)).exp(), n)
+            P = E * P
+        Mon = _midpoint_float(P)
     finally:
         ctx.prec = old
     lam = np.linalg.eigvals(Mon)
@@ -436,7 +438,7 @@ class PeriodicOrbitOutcome:
         ``xc``.
     unit : str
     period : float
-        ``T1 + T0`` (s), from the box center.
+        ``sum T_j`` (s), from the box center.
     contraction : float
         Krawczyk ``max |K - m| / r`` (``< 1`` when proven; ``nan`` if not reached).
     floquet_multipliers : tuple of complex
@@ -575,7 +577,7 @@ class ScreenOrbitClaim:
     center: tuple[fmpq, ...]
     radii: tuple[fmpq, ...]
     precision: int
-    subdivisions: tuple[int, int]
+    subdivisions: tuple[int, ...]
     unit: str
 
 
@@ -627,9 +629,11 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
         raise _bad("contact.unit", unit, "a short string")
     orbit = _object(doc, "orbit")
     z0 = _exact_list(orbit, "switching_point", "orbit", n)
-    t1 = _exact_pair(orbit, "contact_duration", "orbit")
-    t0 = _exact_pair(orbit, "free_duration", "orbit")
-    radii = _exact_list(orbit, "radii", "orbit", n + 2)
+    phases = _integer(_field(orbit, "phases", "orbit"), "orbit.phases", 2, MAX_PHASES)
+    if phases % 2:
+        raise _bad("orbit.phases", phases, "even (contact and free phases alternate)")
+    durations = _exact_list(orbit, "durations", "orbit", phases)
+    radii = _exact_list(orbit, "radii", "orbit", n + phases)
     for i, r in enumerate(radii):
         if r <= 0:
             raise _bad(f"orbit.radii_exact[{i}]", exact.rational_str(r), "positive")
@@ -640,14 +644,14 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
     prec = _integer(_field(proof, "precision_bits", "proof"), "proof.precision_bits",
                     MIN_PRECISION, MAX_PRECISION)
     subs = _field(proof, "subdivisions", "proof")
-    if not isinstance(subs, list) or len(subs) != 2:
-        raise _bad("proof.subdivisions", subs, "a list of two integers")
+    if not isinstance(subs, list) or len(subs) != phases:
+        raise _bad("proof.subdivisions", subs, f"a list of {phases} integers (one per phase)")
     sub = tuple(_integer(s, f"proof.subdivisions[{i}]", 1, MAX_SUBDIVISIONS)
                 for i, s in enumerate(subs))
     return ScreenOrbitClaim(
         A=exact.rational_matrix(A), B=exact.rational_matrix(B), C=exact.rational_matrix(C),
-        k=k, xc=xc, center=(*z0, t1, t0), radii=tuple(radii), precision=prec,
-        subdivisions=(int(sub[0]), int(sub[1])), unit=unit)
+        k=k, xc=xc, center=(*z0, *durations), radii=tuple(radii), precision=prec,
+        subdivisions=tuple(int(v) for v in sub), unit=unit)
 
 
 def check_screen_orbit(claim: ScreenOrbitClaim) -> OrbitProof:
@@ -664,8 +668,8 @@ def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
     The schema is validated fully (a malformed or missing field raises
     :class:`~lurecert.errors.VerificationError` naming it); then the contact
     and free modes are rebuilt exactly from ``A, B, C`` (the exact rationals of
-    their stored floats), ``k`` and ``xc``, and the Krawczyk test and both cell
-    checks are redone at the stored precision and subdivisions. Nothing the
+    their stored floats), ``k`` and ``xc``, and the Krawczyk test and every cell
+    check are redone at the stored precision and subdivisions. Nothing the
     file says about itself (status, contraction, multipliers) is used.
 
     Returns
@@ -676,12 +680,12 @@ def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
     k = Fraction(int(claim.k.p), int(claim.k.q))
     xc = Fraction(int(claim.xc.p), int(claim.xc.q))
     n = claim.A.nrows()
-    period = _to_float(claim.center[n] + claim.center[n + 1])
+    period = _to_float(sum(claim.center[n:], fmpq(0)))
     proof = check_screen_orbit(claim)
     if not proof.passed:
         return PeriodicOrbitOutcome(False, proof.reason, k=k, location=xc, unit=claim.unit,
                                     period=period, contraction=proof.contraction)
     contact, free = screen_modes(claim.A, claim.B, claim.C, claim.k, claim.xc)
-    mult = floquet_multipliers(contact, free, claim.center[n], claim.center[n + 1])
+    mult = floquet_multipliers(contact, free, claim.center[n:])
     return PeriodicOrbitOutcome(True, "", k=k, location=xc, unit=claim.unit, period=period,
                                 contraction=proof.contraction, floquet_multipliers=mult)

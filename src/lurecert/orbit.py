@@ -94,21 +94,24 @@ def _flow(M: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarra
 def _residual(md: _FloatModes, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.checks_orbit`)."""
     n = md.M1.shape[0]
-    z0, t1, t0 = u[:n], float(u[n]), float(u[n + 1])
-    E1, g1 = _flow(md.M1, md.b1, t1)
-    E0, g0 = _flow(md.M0, md.b0, t0)
-    z1 = E1 @ z0 + g1
-    z2 = E0 @ z1 + g0
-    v1 = md.M1 @ z1 + md.b1
-    v2 = md.M0 @ z2 + md.b0
-    f = np.concatenate([z2 - z0, [md.c @ z0 - md.xc, md.c @ z1 - md.xc]])
-    J = np.zeros((n + 2, n + 2))
-    J[:n, :n] = E0 @ E1 - np.eye(n)
-    J[:n, n] = E0 @ v1
-    J[:n, n + 1] = v2
-    J[n, :n] = md.c
-    J[n + 1, :n] = md.c @ E1
-    J[n + 1, n] = md.c @ v1
+    p = len(u) - n
+    N = n + p
+    z = np.array(u[:n], dtype=float)
+    Dz = np.zeros((n, N))
+    Dz[:, :n] = np.eye(n)
+    f = np.zeros(N)
+    J = np.zeros((N, N))
+    for j in range(p):
+        M, b = (md.M1, md.b1) if j % 2 == 0 else (md.M0, md.b0)
+        f[n + j] = md.c @ z - md.xc
+        J[n + j] = md.c @ Dz
+        E, g = _flow(M, b, float(u[n + j]))
+        z = E @ z + g
+        Dz = E @ Dz
+        Dz[:, n + j] += M @ z + b
+    f[:n] = z - u[:n]
+    J[:n] = Dz
+    J[:n, :n] -= np.eye(n)
     return f, J
 
 
@@ -165,13 +168,16 @@ def _valid(md: _FloatModes, u: np.ndarray) -> bool:
     n = md.M1.shape[0]
     if np.any(u[n:] <= 0):
         return False
-    z0, t1 = u[:n], float(u[n])
-    if not md.c @ (md.M1 @ z0 + md.b1) > 0:
+    z = np.array(u[:n], dtype=float)
+    if not md.c @ (md.M1 @ z + md.b1) > 0:
         return False
-    if not _phase_ok(md.M1, md.b1, md.c, md.xc, z0, t1, 1):
-        return False
-    E1, g1 = _flow(md.M1, md.b1, t1)
-    return _phase_ok(md.M0, md.b0, md.c, md.xc, E1 @ z0 + g1, float(u[n + 1]), -1)
+    for j in range(len(u) - n):
+        M, b, side = (md.M1, md.b1, 1) if j % 2 == 0 else (md.M0, md.b0, -1)
+        if not _phase_ok(M, b, md.c, md.xc, z, float(u[n + j]), side):
+            return False
+        E, g = _flow(M, b, float(u[n + j]))
+        z = E @ z + g
+    return True
 
 
 def _next_switch(M: np.ndarray, b: np.ndarray, c: np.ndarray, xc: float, z: np.ndarray,
@@ -196,9 +202,17 @@ def _next_switch(M: np.ndarray, b: np.ndarray, c: np.ndarray, xc: float, z: np.n
     return None
 
 
+#: Most phases per period the seed looks for (contact and free alternate).
+MAX_SEED_PHASES = 8
+
+
 def _seed_from_state(md: _FloatModes, z: np.ndarray, *, dt: float, t_max: float
                      ) -> np.ndarray | None:
-    """From a state on (or near) the cycle, one contact phase and one free phase."""
+    """From a state on (or near) the cycle: the next contact entry and the phases after it.
+
+    The number of phases ``p`` (even) is the smallest after which the state is back
+    near the entry point (one impact per period: ``p = 2``; an extra touch: ``p = 4``).
+    """
     side = 1 if md.c @ z - md.xc > 0 else -1
     if side == 1:  # finish the contact phase first
         r = _next_switch(md.M1, md.b1, md.c, md.xc, z, 1, dt, t_max)
@@ -209,13 +223,23 @@ def _seed_from_state(md: _FloatModes, z: np.ndarray, *, dt: float, t_max: float
     if r is None:
         return None
     z0 = r[0]
-    r1 = _next_switch(md.M1, md.b1, md.c, md.xc, z0, 1, dt, t_max)
-    if r1 is None:
-        return None
-    r0 = _next_switch(md.M0, md.b0, md.c, md.xc, r1[0], -1, dt, t_max)
-    if r0 is None:
-        return None
-    return np.concatenate([z0, [r1[1], r0[1]]])
+    zz, durations, best = z0, [], None
+    scale = float(np.max(np.abs(z0)))
+    for j in range(MAX_SEED_PHASES):
+        M, b, sd = (md.M1, md.b1, 1) if j % 2 == 0 else (md.M0, md.b0, -1)
+        rr = _next_switch(M, b, md.c, md.xc, zz, sd, dt, t_max)
+        if rr is None:
+            return None
+        zz = rr[0]
+        durations.append(rr[1])
+        if j % 2 == 1:
+            gap = float(np.max(np.abs(zz - z0))) / scale
+            if best is None or gap < best[0]:
+                best = (gap, list(durations))
+            if gap < 1e-3:
+                break
+    assert best is not None
+    return np.concatenate([z0, best[1]])
 
 
 # ----------------------------------------------------------------------------
@@ -233,8 +257,8 @@ class PeriodicOrbit:
         ``k`` and ``xc``.
     switching_point : ndarray, shape (n,)
         ``z0`` on ``C z = xc`` where contact begins.
-    contact_duration, free_duration : float
-        ``T1`` and ``T0``, s.
+    durations : tuple of float
+        The phase durations ``T_0, T_1, ...`` (s): contact, free, contact, ...
     iterations : int
         Newton iterations of the last solve.
     """
@@ -242,8 +266,7 @@ class PeriodicOrbit:
     stiffness: float
     location: float
     switching_point: FloatArray
-    contact_duration: float
-    free_duration: float
+    durations: tuple[float, ...]
     iterations: int
 
     def __post_init__(self) -> None:
@@ -252,11 +275,20 @@ class PeriodicOrbit:
 
     @property
     def period(self) -> float:
-        return self.contact_duration + self.free_duration
+        return float(sum(self.durations))
+
+    @property
+    def phases(self) -> int:
+        """Contact and free phases per period (2 for one impact per period)."""
+        return len(self.durations)
+
+    @property
+    def contact_duration(self) -> float:
+        """Total time in contact per period, s."""
+        return float(sum(self.durations[0::2]))
 
     def unknowns(self) -> np.ndarray:
-        return np.concatenate([np.asarray(self.switching_point),
-                               [self.contact_duration, self.free_duration]])
+        return np.concatenate([np.asarray(self.switching_point), list(self.durations)])
 
 
 @dataclass(frozen=True)
@@ -310,7 +342,7 @@ class OrbitResult:
     contraction: float
     floquet_multipliers: tuple[complex, ...]
     precision: int
-    subdivisions: tuple[int, int]
+    subdivisions: tuple[int, ...]
     seconds_locate: float
     seconds_prove: float
 
@@ -444,8 +476,7 @@ def _solve(md: _FloatModes, u0: np.ndarray, k: float, xc: float) -> PeriodicOrbi
                          f"stiffness={k!r}")
     n = md.M1.shape[0]
     return PeriodicOrbit(stiffness=k, location=xc, switching_point=u[:n],
-                         contact_duration=float(u[n]), free_duration=float(u[n + 1]),
-                         iterations=it)
+                         durations=tuple(float(v) for v in u[n:]), iterations=it)
 
 
 def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> PeriodicOrbit:
@@ -479,7 +510,12 @@ def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> Pe
                 orb = _solve(md, u0, kk, xc)
             except OrbitError:
                 continue
-            return orb if kk == k else _continue(lure, orb, k)
+            if kk == k:
+                return orb
+            try:
+                return _continue(lure, orb, k)
+            except OrbitError:
+                continue
     raise OrbitError(f"no bouncing cycle found by simulation at stiffness={k!r} or above")
 
 
@@ -523,20 +559,21 @@ def _polish(modes: tuple[AffineMode, AffineMode], c: Any, xc: fmpq, u: np.ndarra
     Returns the polished center (dyadic rationals of ``prec`` bits) and the size of
     the last Newton step per component (an error estimate of the center).
     """
-    n = len(u) - 2
+    n = modes[0].M.nrows()
+    N = len(u)
     old = ctx.prec
     ctx.prec = prec
     try:
         m = [fmpq(*float(v).as_integer_ratio()) for v in u]
-        step = np.full(n + 2, np.inf)
+        step = np.full(N, np.inf)
         for _ in range(iterations):
             z = arb_mat(n, 1)
             for i in range(n):
                 z[i, 0] = arb(m[i])
-            ev = evaluate_orbit_map(modes[0], modes[1], c, xc, z, arb(m[n]), arb(m[n + 1]))
+            ev = evaluate_orbit_map(modes[0], modes[1], c, xc, z, [arb(v) for v in m[n:]])
             du = ev.J.mid().solve(ev.f.mid())
-            step = np.array([abs(float(du[i, 0].mid())) for i in range(n + 2)])
-            m = [_to_fmpq(arb(m[i]) - du[i, 0].mid()) for i in range(n + 2)]
+            step = np.array([abs(float(du[i, 0].mid())) for i in range(N)])
+            m = [_to_fmpq(arb(m[i]) - du[i, 0].mid()) for i in range(N)]
         return m, step
     finally:
         ctx.prec = old
@@ -555,7 +592,7 @@ def _num(x: fmpq) -> float:
 
 def _build_certificate(lure: LureSystem, info: Mapping[str, str], kq: fmpq, xq: fmpq,
                        center: Sequence[fmpq], radii: Sequence[fmpq], prec: int,
-                       subs: tuple[int, int], proof: OrbitProof,
+                       subs: tuple[int, ...], proof: OrbitProof,
                        mult: tuple[complex, ...]) -> OrbitCertificate:
     n = lure.n_states
     z0 = center[:n]
@@ -577,11 +614,11 @@ def _build_certificate(lure: LureSystem, info: Mapping[str, str], kq: fmpq, xq: 
         "orbit": {
             "switching_point": [_num(v) for v in z0],
             "switching_point_exact": [exact.rational_str(v) for v in z0],
-            "contact_duration": _num(center[n]),
-            "contact_duration_exact": exact.rational_str(center[n]),
-            "free_duration": _num(center[n + 1]),
-            "free_duration_exact": exact.rational_str(center[n + 1]),
-            "period": _num(center[n] + center[n + 1]),
+            "phases": len(center) - n,
+            "phase_modes": ["contact" if j % 2 == 0 else "free" for j in range(len(center) - n)],
+            "durations": [_num(v) for v in center[n:]],
+            "durations_exact": [exact.rational_str(v) for v in center[n:]],
+            "period": _num(sum(center[n:], fmpq(0))),
             "radii": [_num(r) for r in radii],
             "radii_exact": [exact.rational_str(r) for r in radii],
             "floquet_multipliers": [{"re": z.real, "im": z.imag} for z in mult],
@@ -612,25 +649,25 @@ def _prove_located(lure: LureSystem, info: Mapping[str, str], orbit: PeriodicOrb
     eps = 2.0 ** (-precision + 24)
     proof = OrbitProof(False, "not attempted")
     radii: list[fmpq] = []
-    subs = (subdivisions, subdivisions)
+    p = len(center) - n
+    subs = (subdivisions,) * p
     for rho in (eps, eps * 2 ** 16, 1e-12, 1e-9):
         r = np.maximum(np.maximum(1e3 * step, rho * scale), 1e-300)
         radii = [_round_radius(float(v)) for v in r]
-        subs = (subdivisions, subdivisions)
+        subs = (subdivisions,) * p
         while True:
             proof = prove_orbit_box(first=modes[0], second=modes[1], c=C, xc=xq, side=1,
                                     center=center, radii=radii, precision=precision,
                                     subdivisions=subs)
             # a cell check that failed for lack of resolution: refine that phase's grid
-            phase = next((i for i, lab in enumerate(("first phase", "second phase"))
-                          if proof.reason.startswith(lab)), None)
+            phase = next((j for j in range(p) if proof.reason.startswith(f"phase {j}:")), None)
             if (proof.passed or phase is None or "other mode" in proof.reason
                     or subs[phase] >= MAX_PROVER_SUBDIVISIONS):
                 break
-            subs = (subs[0] * 2, subs[1]) if phase == 0 else (subs[0], subs[1] * 2)
+            subs = tuple(v * 2 if j == phase else v for j, v in enumerate(subs))
         if proof.passed or not proof.reason.startswith("Krawczyk"):
             break
-    mult = floquet_multipliers(modes[0], modes[1], center[n], center[n + 1])
+    mult = floquet_multipliers(modes[0], modes[1], center[n:])
     cert = None
     if proof.passed:
         if any(len(exact.rational_str(v)) > MAX_NUMBER_CHARS for v in (*center, *radii)):
