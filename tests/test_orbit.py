@@ -232,3 +232,29 @@ def test_option_validation():
         prove_periodic_orbit(case, stiffness=1326.4, precision=16)
     with pytest.raises(ValueError, match="subdivisions"):
         prove_periodic_orbit(case, stiffness=1326.4, subdivisions=0)
+
+
+@pytest.mark.slow
+def test_continuation_through_the_graze_proves_a_lower_orbit(paper_result):
+    # the single-impact branch grazes the screen near 1325.885 N/rad; past it the orbit has a
+    # second, short touch per period, and continuation on that branch goes lower still
+    from lurecert.orbit import lowest_proven_orbit
+
+    case = load_case(PAPER)
+    lo = lowest_proven_orbit(case, stiffness=paper_result.stiffness, start=paper_result.orbit,
+                             rtol=5e-4)
+    assert lo.grazes and lo.phases == 4
+    assert lo.result is not None and lo.result.proven
+    assert lo.lowest_proven is not None and lo.lowest_proven < 1325.8
+    out = verify_periodic_orbit(json.loads(lo.result.certificate.to_json()))
+    assert out.passed, out.reason
+    # replay with solve_ivp: three switches inside the period, back at the start
+    orb = lo.result.orbit
+    z0 = np.asarray(orb.switching_point)
+    T = orb.period
+    sim = simulate(case, stiffness=orb.stiffness, location=orb.location, x0=list(z0[:4]),
+                   xhat0=list(z0[4:]), t_end=T, dt=T / 400, method="ivp")
+    inner = [t for t in sim.switch_times if 1e-6 < t < T - 1e-6]
+    assert len(inner) == 3
+    assert np.allclose(inner, np.cumsum(orb.durations)[:3], atol=1e-6)
+    assert np.max(np.abs(np.asarray(sim.z[-1]) - z0)) < 1e-6 * np.max(np.abs(z0))

@@ -10,7 +10,11 @@ asymptotically stable at ``k``.
 
 :func:`lowest_proven_orbit` follows the orbit downwards in ``k`` by continuation
 on the Newton system (no simulation) to the fold where it disappears, and
-proves the lowest orbit it can.
+proves the lowest orbit it can. On the way the orbit may graze the screen (a
+free flight that starts to touch it); the continuation then inserts the new
+touch and goes on with two more phases per period. On the paper's case the
+single-impact orbit grazes near 1325.885 N/rad and the two-touch orbit folds
+just below 1324.8444 N/rad (see ``notes/orbit.md``).
 
 Pipeline: ``case -> seed cycle (simulation) -> PeriodicOrbit (float Newton)
 -> polished center (arb Newton) -> OrbitResult (proof + certificate)``.
@@ -178,6 +182,41 @@ def _valid(md: _FloatModes, u: np.ndarray) -> bool:
         E, g = _flow(M, b, float(u[n + j]))
         z = E @ z + g
     return True
+
+
+def _split_grazes(md: _FloatModes, u: np.ndarray, samples: int = 4000) -> np.ndarray | None:
+    """Insert the phase a grazing orbit has just acquired.
+
+    Past a grazing bifurcation the Newton zero ``u`` still exists but one phase crosses
+    the surface inside (a free flight that now touches the screen, or a contact that
+    lifts off). Each such phase ``T_j`` with one sampled run ``[t1, t2]`` on the wrong
+    side becomes ``(t1, t2 - t1, T_j - t2)``: the modes still alternate. ``None`` if no
+    phase needs it, or a phase crosses more than once.
+    """
+    n = md.M1.shape[0]
+    z = np.array(u[:n], dtype=float)
+    new: list[float] = []
+    changed = False
+    for j, T in enumerate(float(v) for v in u[n:]):
+        M, b, side = (md.M1, md.b1, 1) if j % 2 == 0 else (md.M0, md.b0, -1)
+        E, g = _flow(M, b, T / samples)
+        zz = z.copy()
+        wrong = np.zeros(samples + 1, dtype=bool)
+        for i in range(1, samples):
+            zz = E @ zz + g
+            wrong[i] = side * (md.c @ zz - md.xc) <= 0
+        idx = np.flatnonzero(wrong)
+        if idx.size:
+            if np.any(np.diff(idx) != 1):
+                return None
+            t1, t2 = (idx[0] - 0.5) * T / samples, (idx[-1] + 0.5) * T / samples
+            new += [t1, t2 - t1, T - t2]
+            changed = True
+        else:
+            new.append(T)
+        Et, gt = _flow(M, b, T)
+        z = Et @ z + gt
+    return np.concatenate([u[:n], new]) if changed else None
 
 
 def _next_switch(M: np.ndarray, b: np.ndarray, c: np.ndarray, xc: float, z: np.ndarray,
@@ -373,6 +412,10 @@ class OrbitContinuation:
         The proof at ``lowest_proven``.
     steps : int
         Newton solves of the continuation.
+    grazes : tuple of float
+        Stiffnesses where the orbit grazed the surface and gained two phases.
+    phases : int
+        Phases per period of the lowest located orbit.
     """
 
     start_stiffness: float
@@ -380,6 +423,8 @@ class OrbitContinuation:
     lowest_proven: float | None
     result: OrbitResult | None
     steps: int
+    grazes: tuple[float, ...]
+    phases: int
     seconds: float
 
 
@@ -477,6 +522,21 @@ def _solve(md: _FloatModes, u0: np.ndarray, k: float, xc: float) -> PeriodicOrbi
     n = md.M1.shape[0]
     return PeriodicOrbit(stiffness=k, location=xc, switching_point=u[:n],
                          durations=tuple(float(v) for v in u[n:]), iterations=it)
+
+
+def _through_graze(md: _FloatModes, u0: np.ndarray, k: float, xc: float
+                   ) -> PeriodicOrbit | None:
+    """The orbit with the phase gained at a graze, if Newton finds a valid one."""
+    u, ok, _ = _newton(md, u0)
+    if not ok or _valid(md, u):
+        return None
+    split = _split_grazes(md, u)
+    if split is None or len(split) - md.M1.shape[0] > MAX_SEED_PHASES:
+        return None
+    try:
+        return _solve(md, split, k, xc)
+    except OrbitError:
+        return None
 
 
 def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> PeriodicOrbit:
@@ -750,6 +810,7 @@ def lowest_proven_orbit(
     rtol: float = 1e-6,
     precision: int = DEFAULT_PRECISION,
     subdivisions: int = DEFAULT_SUBDIVISIONS,
+    grazing: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> OrbitContinuation:
     """Follow the orbit down in stiffness to its fold and prove the lowest one possible.
@@ -767,6 +828,11 @@ def lowest_proven_orbit(
         Where to start (an orbit must be locatable there).
     rtol : float
         Relative resolution in ``k`` (``0 < rtol < 0.05``).
+    grazing : bool
+        Follow the orbit through a grazing bifurcation: when the branch's Newton
+        zero starts to cross the surface inside a phase (a free flight touching the
+        screen), insert the new touch (:func:`_split_grazes`) and go on with two
+        more phases per period.
     Other parameters as for :func:`prove_periodic_orbit`.
     """
     _check_options(precision, subdivisions)
@@ -782,6 +848,7 @@ def lowest_proven_orbit(
                                   start=start)
     xc = float(location)
     accepted = [orbit]
+    grazes: list[float] = []
     prev: PeriodicOrbit | None = None
     h = 0.02
     steps = 0
@@ -797,9 +864,18 @@ def lowest_proven_orbit(
         try:
             nxt = _solve(md, u0, kk, xc)
         except OrbitError:
-            h *= 0.5
+            nxt = _through_graze(md, u0, kk, xc) if grazing else None
+            if nxt is None:
+                h *= 0.5
+                if progress:
+                    progress(f"continuation k = {kk:.9g}: lost (h = {h:.3g})")
+                continue
+            grazes.append(kk)
             if progress:
-                progress(f"continuation k = {kk:.9g}: lost (h = {h:.3g})")
+                progress(f"continuation k = {kk:.9g}: grazing, now {nxt.phases} phases")
+            accepted.append(nxt)
+            prev = None  # the unknowns changed: no secant predictor across the graze
+            h = max(h, 16 * rtol)
             continue
         if progress:
             progress(f"continuation k = {kk:.9g}: located")
@@ -818,5 +894,6 @@ def lowest_proven_orbit(
             break
     return OrbitContinuation(start_stiffness=float(stiffness), lowest_located=lowest,
                              lowest_proven=None if result is None else result.stiffness,
-                             result=result, steps=steps,
+                             result=result, steps=steps, grazes=tuple(grazes),
+                             phases=accepted[-1].phases,
                              seconds=time.perf_counter() - t_start)
