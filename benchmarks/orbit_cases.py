@@ -50,8 +50,9 @@ def main() -> None:
               f"stable={r.stable} ({time.perf_counter() - t0:.1f} s)")
         lo = lowest_proven_orbit(case, stiffness=fr.falsified_k, start=r.orbit)
         res = lo.result
-        print(f"  continuation: lowest located {lo.lowest_located:.10g}, lowest proven "
-              f"{lo.lowest_proven}, {lo.steps} Newton solves, {lo.seconds:.1f} s")
+        print(f"  continuation: lowest located {lo.lowest_located:.10g} ({lo.phases} phases, "
+              f"grazes at {[round(g, 4) for g in lo.grazes]}, Newton lost at {lo.lost_at}), "
+              f"lowest proven {lo.lowest_proven}, {lo.steps} Newton solves, {lo.seconds:.1f} s")
         if res is not None and res.certificate is not None:
             mods = sorted((abs(z) for z in res.floquet_multipliers), reverse=True)
             print(f"    multipliers |.| {[round(m, 4) for m in mods[:4]]}, subdivisions "

@@ -413,7 +413,12 @@ class OrbitContinuation:
     steps : int
         Newton solves of the continuation.
     grazes : tuple of float
-        Stiffnesses where the orbit grazed the surface and gained two phases.
+        Stiffnesses where the continuation first located the orbit with two more
+        phases (the graze itself lies between this and the previous accepted
+        stiffness).
+    lost_at : float or None
+        The last stiffness tried where Newton lost the branch (just below
+        ``lowest_located``; the fold lies in between, not proven).
     phases : int
         Phases per period of the lowest located orbit.
     """
@@ -424,6 +429,7 @@ class OrbitContinuation:
     result: OrbitResult | None
     steps: int
     grazes: tuple[float, ...]
+    lost_at: float | None
     phases: int
     seconds: float
 
@@ -849,6 +855,7 @@ def lowest_proven_orbit(
     xc = float(location)
     accepted = [orbit]
     grazes: list[float] = []
+    last_lost: float | None = None
     prev: PeriodicOrbit | None = None
     h = 0.02
     steps = 0
@@ -866,6 +873,7 @@ def lowest_proven_orbit(
         except OrbitError:
             nxt = _through_graze(md, u0, kk, xc) if grazing else None
             if nxt is None:
+                last_lost = kk
                 h *= 0.5
                 if progress:
                     progress(f"continuation k = {kk:.9g}: lost (h = {h:.3g})")
@@ -895,5 +903,6 @@ def lowest_proven_orbit(
     return OrbitContinuation(start_stiffness=float(stiffness), lowest_located=lowest,
                              lowest_proven=None if result is None else result.stiffness,
                              result=result, steps=steps, grazes=tuple(grazes),
+                             lost_at=last_lost,
                              phases=accepted[-1].phases,
                              seconds=time.perf_counter() - t_start)
