@@ -258,3 +258,19 @@ def test_continuation_through_the_graze_proves_a_lower_orbit(paper_result):
     assert len(inner) == 3
     assert np.allclose(inner, np.cumsum(orb.durations)[:3], atol=1e-6)
     assert np.max(np.abs(np.asarray(sim.z[-1]) - z0)) < 1e-6 * np.max(np.abs(z0))
+
+
+def test_checker_is_trusted_code():
+    # the checker must not pull in solvers or plotting (it runs in `lurecert verify`)
+    import subprocess
+    import sys
+
+    code = ("import sys, lurecert.checks_orbit; "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'cvxpy', 'clarabel', 'matplotlib', 'hypothesis', 'typst', 'scipy'})); "
+            "print(sorted(m for m in sys.modules if m.startswith('lurecert')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out[0] == "[]"
+    assert out[1] == str(["lurecert", "lurecert.checks_orbit", "lurecert.errors",
+                          "lurecert.exact"])
