@@ -274,3 +274,38 @@ def test_checker_is_trusted_code():
     assert out[0] == "[]"
     assert out[1] == str(["lurecert", "lurecert.checks_orbit", "lurecert.errors",
                           "lurecert.exact"])
+
+
+def test_bare_loop_with_a_start_state(paper_result):
+    # the LureSystem path: seed from a state near the cycle, no case file
+    from lurecert.lure import assemble
+
+    lure = assemble(load_case(PAPER)).lure
+    start = np.asarray(paper_result.orbit.switching_point) * (1 + 1e-4)
+    r = prove_periodic_orbit(lure, stiffness=1326.4, location=-0.05, start=start)
+    assert r.proven, r.reason
+    assert np.allclose(r.orbit.switching_point, paper_result.orbit.switching_point, atol=1e-9)
+    with pytest.raises(ValueError, match="location"):
+        prove_periodic_orbit(lure, stiffness=1326.4, start=start)
+    with pytest.raises(ValueError, match="start"):
+        prove_periodic_orbit(lure, stiffness=1326.4, location=-0.05)
+
+
+def test_no_orbit_from_a_start_that_settles():
+    # well below the fold the trajectory from near the contact equilibrium never leaves the
+    # screen: no orbit, a clean error rather than a certificate
+    from lurecert.lure import assemble
+    from lurecert.orbit import OrbitError
+    from lurecert.simulate import contact_equilibrium
+
+    lure = assemble(load_case(PAPER)).lure
+    eq = np.asarray(contact_equilibrium(lure, 1000.0, -0.05).z)
+    with pytest.raises(OrbitError):
+        prove_periodic_orbit(lure, stiffness=1000.0, location=-0.05, start=eq * (1 + 1e-3))
+
+
+def test_continuation_option_validation():
+    from lurecert.orbit import lowest_proven_orbit
+
+    with pytest.raises(ValueError, match="rtol"):
+        lowest_proven_orbit(load_case(PAPER), stiffness=1326.4, rtol=0.5)
