@@ -2,7 +2,7 @@
 
 :func:`lurecert.falsify.falsify` finds a bouncing cycle by simulation. Here the
 cycle is located as the zero of the periodicity map (Newton on the switching
-point on the surface ``Cc x = xc`` and the two phase durations, see
+point on the surface ``Cc x = xc`` and the phase durations, see
 :mod:`lurecert.checks_orbit`), polished in high-precision ball arithmetic, and
 proven by a Krawczyk test plus an enclosure of ``Cc x(t) - xc`` over each whole
 phase. A proven orbit at stiffness ``k`` proves that the loop is not globally
@@ -66,7 +66,7 @@ class OrbitError(LurecertError):
 
 
 # ----------------------------------------------------------------------------
-# Float model of the two phases
+# Float model of the two modes
 # ----------------------------------------------------------------------------
 
 
@@ -137,7 +137,8 @@ def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float =
     n = md.M1.shape[0]
     small = 0
     for it in range(1, max_iter + 1):
-        f, J = _residual(md, u)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging iterate: caught below
+            f, J = _residual(md, u)
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(J))):
             return u, False, it
         try:
@@ -587,7 +588,10 @@ def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> Pe
 
 def _continue(lure: LureSystem, orbit: PeriodicOrbit, k: float, *, h0: float = 0.02,
               h_min: float = 1e-7) -> PeriodicOrbit:
-    """Natural-parameter continuation of ``orbit`` to stiffness ``k`` on the Newton system."""
+    """Natural-parameter continuation of ``orbit`` to stiffness ``k`` on the Newton system.
+
+    Through a graze the orbit gains two phases (:func:`_through_graze`).
+    """
     xc = orbit.location
     cur = orbit
     while cur.stiffness != k:
@@ -596,10 +600,15 @@ def _continue(lure: LureSystem, orbit: PeriodicOrbit, k: float, *, h0: float = 0
             step = k - cur.stiffness
             kk = k if abs(step) <= h * cur.stiffness else cur.stiffness + math.copysign(
                 h * cur.stiffness, step)
+            md = _float_modes(lure, kk, xc)
             try:
-                cur = _solve(_float_modes(lure, kk, xc), cur.unknowns(), kk, xc)
+                cur = _solve(md, cur.unknowns(), kk, xc)
                 break
             except OrbitError:
+                grazed = _through_graze(md, cur.unknowns(), kk, xc)
+                if grazed is not None:
+                    cur = grazed
+                    break
                 h *= 0.5
                 if h < h_min:
                     raise OrbitError(f"continuation lost the orbit at stiffness "
