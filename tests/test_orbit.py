@@ -202,6 +202,8 @@ def test_perturbed_certificate_fails(doc, what):
     lambda d: d["orbit"]["switching_point_exact"].__setitem__(0, "1" * 5000 + "/3"),
     lambda d: d["proof"].__setitem__("subdivisions", [10 ** 9, 4]),
     lambda d: d["proof"].__setitem__("precision_bits", 10 ** 6),
+    lambda d: d["proof"].__setitem__("subdivisions", [1 << 17, 1 << 17]),
+    lambda d: d["orbit"]["durations_exact"].__setitem__(1, str(10 ** 7)),
     lambda d: d["orbit"]["durations"].__setitem__(0, 0.5),   # exact no longer rounds to it
     lambda d: d["orbit"].__setitem__("phases", 3),
     lambda d: d["orbit"]["radii_exact"].__setitem__(0, "-1/10"),
@@ -209,6 +211,7 @@ def test_perturbed_certificate_fails(doc, what):
     lambda d: d["system"]["B"].pop(),
 ], ids=["no-radii", "no-point-floats", "no-contact", "no-precision", "version", "criterion",
         "5000-digit", "5000-digit-point", "huge-subdivisions", "huge-precision",
+        "huge-total-subdivisions", "huge-duration",
         "float-mismatch", "odd-phases", "negative-radius", "feedthrough", "B-shape"])
 def test_malformed_certificate_is_a_clean_error(doc, edit):
     with pytest.raises(VerificationError) as exc:

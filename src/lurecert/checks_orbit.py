@@ -69,8 +69,12 @@ KNOWN_VERSIONS = frozenset({1})
 
 #: Bounds on what a certificate may ask the checker to do (a file is untrusted input).
 MAX_STATES = 64
-MIN_PRECISION, MAX_PRECISION = 53, 4096
+MIN_PRECISION, MAX_PRECISION = 53, 1024
 MAX_SUBDIVISIONS = 1 << 17
+#: Bound on the total sub-intervals over all phases (bounds the checker's work).
+MAX_TOTAL_SUBDIVISIONS = 1 << 17
+#: Longest phase a certificate may claim, s (bounds the exponentials' work).
+MAX_DURATION = 10 ** 6
 MAX_NUMBER_CHARS = 1200
 MAX_PHASES = 16
 
@@ -268,7 +272,6 @@ def _phase_check(mode: AffineMode, other: AffineMode, c: fmpq_mat, xc: fmpq, z_s
             return (f"{label}: cannot prove that C z - xc keeps its sign near t = {t:.6g} "
                     f"(sub-interval {i} of {N})", math.nan)
         margin = min(margin, float((S[i] * side).lower()))
-    # the other mode's field at the end of the phase must also leave this side
     return "", margin
 
 
@@ -633,6 +636,10 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
     if phases % 2:
         raise _bad("orbit.phases", phases, "even (contact and free phases alternate)")
     durations = _exact_list(orbit, "durations", "orbit", phases)
+    for i, t in enumerate(durations):
+        if not 0 < t <= MAX_DURATION:
+            raise _bad(f"orbit.durations_exact[{i}]", exact.rational_str(t),
+                       f"in (0, {MAX_DURATION}]")
     radii = _exact_list(orbit, "radii", "orbit", n + phases)
     for i, r in enumerate(radii):
         if r <= 0:
@@ -648,6 +655,8 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
         raise _bad("proof.subdivisions", subs, f"a list of {phases} integers (one per phase)")
     sub = tuple(_integer(s, f"proof.subdivisions[{i}]", 1, MAX_SUBDIVISIONS)
                 for i, s in enumerate(subs))
+    if sum(sub) > MAX_TOTAL_SUBDIVISIONS:
+        raise _bad("proof.subdivisions", subs, f"at most {MAX_TOTAL_SUBDIVISIONS} in total")
     return ScreenOrbitClaim(
         A=exact.rational_matrix(A), B=exact.rational_matrix(B), C=exact.rational_matrix(C),
         k=k, xc=xc, center=(*z0, *durations), radii=tuple(radii), precision=prec,

@@ -43,6 +43,7 @@ from lurecert.certificate import FORMAT, FORMAT_VERSION, system_dict
 from lurecert.checks_orbit import (
     CRITERION,
     MAX_NUMBER_CHARS,
+    MAX_PRECISION,
     AffineMode,
     OrbitProof,
     evaluate_orbit_map,
@@ -760,8 +761,8 @@ def _prove_located(lure: LureSystem, info: Mapping[str, str], orbit: PeriodicOrb
 
 def _check_options(precision: int, subdivisions: int) -> None:
     if isinstance(precision, bool) or not isinstance(precision, int) or not (
-            64 <= precision <= 4096):
-        raise ValueError(f"precision={precision!r} must be an integer in [64, 4096]")
+            64 <= precision <= MAX_PRECISION):
+        raise ValueError(f"precision={precision!r} must be an integer in [64, {MAX_PRECISION}]")
     if isinstance(subdivisions, bool) or not isinstance(subdivisions, int) or not (
             1 <= subdivisions <= MAX_PROVER_SUBDIVISIONS):
         raise ValueError(f"subdivisions={subdivisions!r} must be an integer in "
@@ -791,7 +792,7 @@ def prove_periodic_orbit(
     start : array or PeriodicOrbit, optional
         See :func:`locate_periodic_orbit`.
     precision : int
-        Ball-arithmetic precision of the proof, bits (64-4096).
+        Ball-arithmetic precision of the proof, bits (64-1024).
     subdivisions : int
         Initial sub-intervals per phase of the cell check (doubled as needed).
 
