@@ -14,7 +14,7 @@ proves the lowest orbit it can. On the way the orbit may graze the screen (a
 free flight that starts to touch it); the continuation then inserts the new
 touch and goes on with two more phases per period. On the paper's case the
 single-impact orbit grazes near 1325.885 N/rad and the two-touch orbit folds
-just below 1324.8444 N/rad (see ``notes/orbit.md``).
+just below 1324.843 N/rad (see ``notes/orbit.md``).
 
 Pipeline: ``case -> seed cycle (simulation) -> PeriodicOrbit (float Newton)
 -> polished center (arb Newton) -> OrbitResult (proof + certificate)``.
@@ -151,10 +151,13 @@ def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float =
         while lam > 1e-4 and np.any(u[n:] - lam * du[n:] <= 0):
             lam *= 0.5
         u = u - lam * du
-        if lam == 1.0 and np.all(np.abs(du) <= tol * _scales(u, n)):
+        rel = float(np.max(np.abs(du) / _scales(u, n)))
+        if lam == 1.0 and rel <= tol:
             small += 1
             if small == 2:
                 return u, True, it
+        elif it >= 10 and rel > 1e-4:
+            return u, False, it  # not in the quadratic regime after 10 steps: give up early
     return u, False, max_iter
 
 
