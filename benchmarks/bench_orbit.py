@@ -9,8 +9,10 @@ All in one process on the same machine:
 - ``verify``: :func:`lurecert.checks_orbit.verify_periodic_orbit` of the certificate (the whole
   proof redone from the file);
 - baselines: one ``simulate`` of the loop over ``falsify``'s 5 s horizon (exact integrator; the
-  falsification needs dozens of them and proves nothing), and one float ``scipy.linalg.expm``
-  of the 9 x 9 augmented contact matrix.
+  falsification needs dozens of them and proves nothing), and one float matrix exponential of
+  the 9 x 9 augmented contact matrix (``lurecert.simulate.expm_small``, the exact
+  integrator's Pade-13; ``scipy.linalg.expm`` is printed too, but its BLAS threads make it
+  vary 50x on a loaded machine, so it is no yardstick).
 
     python benchmarks/bench_orbit.py [--repeat N]
 """
@@ -31,7 +33,7 @@ from lurecert.case import load_case
 from lurecert.checks_orbit import verify_periodic_orbit
 from lurecert.lure import assemble
 from lurecert.orbit import locate_periodic_orbit, prove_periodic_orbit
-from lurecert.simulate import simulate
+from lurecert.simulate import expm_small, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"
@@ -73,8 +75,10 @@ def main() -> None:
     aug = np.zeros((9, 9))
     aug[:8, :8] = A - K * B @ C
     aug[:8, 8] = K * orbit.location * B[:, 0]
-    t_expm = median_seconds(lambda: [sla.expm(aug * orbit.contact_duration) for _ in range(100)],
+    T0 = orbit.durations[0]
+    t_expm = median_seconds(lambda: [expm_small(aug * T0) for _ in range(100)],
                             args.repeat) / 100
+    t_scipy = median_seconds(lambda: [sla.expm(aug * T0) for _ in range(20)], args.repeat) / 20
 
     print(f"paper case, k = {K} N/rad: orbit proven, period {orbit.period * 1e3:.2f} ms, "
           f"Krawczyk contraction {first.contraction:.3f}, subdivisions {first.subdivisions}, "
@@ -83,7 +87,8 @@ def main() -> None:
             ("prove (polish + Krawczyk + cell checks)", t_prove),
             ("verify_periodic_orbit (from the file)", t_verify),
             ("baseline: one 5 s simulate (exact integrator)", t_sim),
-            ("baseline: one float expm of the 9x9 augmented matrix", t_expm)]
+            ("baseline: one float expm_small of the 9x9 augmented matrix", t_expm),
+            ("  (scipy.linalg.expm of the same, for reference)", t_scipy)]
     for name, t in rows:
         print(f"  {name:55s} {t * 1e3:10.2f} ms")
     print(f"  ratio prove / one simulate: {t_prove / t_sim:.2f}x; verify / one simulate: "

@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 from flint import arb, arb_mat, ctx, fmpq
 
 from lurecert import __version__, exact
@@ -53,6 +52,7 @@ from lurecert.checks_orbit import (
 )
 from lurecert.errors import LurecertError
 from lurecert.lure import LureSystem, assemble
+from lurecert.simulate import expm_small
 
 #: Default ball-arithmetic precision of the proof, bits.
 DEFAULT_PRECISION = 128
@@ -92,7 +92,7 @@ def _flow(M: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarra
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = M
     aug[:n, n] = b
-    E = sla.expm(aug * T)
+    E = expm_small(aug * T)  # not scipy's expm: its BLAS threads cost ms on a loaded machine
     return E[:n, :n], E[:n, n]
 
 
