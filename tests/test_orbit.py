@@ -237,7 +237,6 @@ def test_option_validation():
         prove_periodic_orbit(case, stiffness=1326.4, subdivisions=0)
 
 
-@pytest.mark.slow
 def test_continuation_through_the_graze_proves_a_lower_orbit(paper_result):
     # the single-impact branch grazes the screen near 1325.885 N/rad; past it the orbit has a
     # second, short touch per period, and continuation on that branch goes lower still

@@ -129,10 +129,13 @@ def _scales(u: np.ndarray, n: int) -> np.ndarray:
 
 def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float = 1e-9
             ) -> tuple[np.ndarray, bool, int]:
-    """Damped Newton; converged when a full step is below ``tol`` relative (then one more).
+    """Damped Newton; converged after two full steps below ``tol`` relative, or two with
+    the residual at the rounding floor (``1e-11`` relative).
 
-    Float rounding keeps the step near 1e-13 relative; the ball-arithmetic polish
-    (:func:`_polish`) takes the center the rest of the way.
+    Near a fold or a fresh graze the Jacobian is ill-conditioned and float rounding in
+    ``f`` keeps the step above ``tol`` although the residual cannot get smaller; the
+    ball-arithmetic polish (:func:`_polish`) takes the center the rest of the way, and
+    only the interval proof decides.
     """
     u = np.array(u0, dtype=float)
     n = md.M1.shape[0]
@@ -142,6 +145,8 @@ def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float =
             f, J = _residual(md, u)
         if not (np.all(np.isfinite(f)) and np.all(np.isfinite(J))):
             return u, False, it
+        zs = max(float(np.max(np.abs(u[:n]))), abs(md.xc), 1e-300)
+        floor = float(np.max(np.abs(f))) <= 1e-11 * zs
         try:
             du = np.linalg.solve(J, f)
         except np.linalg.LinAlgError:
@@ -152,12 +157,10 @@ def _newton(md: _FloatModes, u0: np.ndarray, *, max_iter: int = 30, tol: float =
             lam *= 0.5
         u = u - lam * du
         rel = float(np.max(np.abs(du) / _scales(u, n)))
-        if lam == 1.0 and rel <= tol:
+        if lam == 1.0 and (rel <= tol or (floor and rel <= 1e-5)):
             small += 1
             if small == 2:
                 return u, True, it
-        elif it >= 10 and rel > 1e-4:
-            return u, False, it  # not in the quadratic regime after 10 steps: give up early
     return u, False, max_iter
 
 
