@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from flint import fmpq, fmpq_mat
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from lurecert.case import load_case
 from lurecert.checks_orbit import (
@@ -311,3 +313,19 @@ def test_continuation_option_validation():
 
     with pytest.raises(ValueError, match="rtol"):
         lowest_proven_orbit(load_case(PAPER), stiffness=1326.4, rtol=0.5)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(i=st.integers(min_value=0, max_value=9), exponent=st.floats(min_value=-25, max_value=-3),
+       sign=st.sampled_from([-1, 1]))
+def test_any_box_away_from_the_orbit_is_rejected(doc, i, exponent, sign):
+    # the proven zero lies within r (about 1e-33 relative) of the stored center; a center
+    # moved by far more than 2 r leaves it outside the box, and Krawczyk can then never pass
+    d = copy.deepcopy(doc)
+    n = len(d["orbit"]["switching_point"])
+    key, j = ("switching_point", i) if i < n else ("durations", i - n)
+    q = Fraction(d["orbit"][f"{key}_exact"][j])
+    if q == 0:
+        q = Fraction(1, 10 ** 3)
+    _set_exact(d, "orbit", key, q * (1 + sign * Fraction(10.0 ** exponent)), j)
+    assert not verify_periodic_orbit(d).passed
