@@ -340,7 +340,18 @@ class PeriodicOrbit:
 
 @dataclass(frozen=True)
 class OrbitCertificate:
-    """A periodic-orbit certificate document (see :mod:`lurecert.checks_orbit`)."""
+    """A periodic-orbit certificate document (see :mod:`lurecert.checks_orbit`).
+
+    Attributes
+    ----------
+    k : Fraction
+        The stiffness at which the orbit is proven (exactly the stored ``stiffness_exact``).
+    data : dict
+        The JSON document; re-check it with
+        :func:`lurecert.checks_orbit.verify_periodic_orbit`.
+    criterion : str
+        ``"periodic-orbit"``.
+    """
 
     k: Fraction
     data: Mapping[str, Any] = field(repr=False)
@@ -377,6 +388,10 @@ class OrbitResult:
         Krawczyk ``max |K - m| / r``.
     floquet_multipliers : tuple of complex
         Float estimates (reported, not proven).
+    precision : int
+        Ball-arithmetic precision of the proof, bits.
+    subdivisions : tuple of int
+        Sub-intervals of each phase's cell check (as stored in the certificate).
     seconds_locate, seconds_prove : float
         Time to seed and locate, and time of the interval proof.
     """
