@@ -1,0 +1,700 @@
+"""Interval proof of a bouncing periodic orbit, and its certificate check (trusted).
+
+A periodic orbit of the contact loop proves that the loop is **not** globally
+asymptotically stable at that stiffness (the in-contact equilibrium does not
+attract the orbit), so a proven orbit is a proven upper end of the true limit.
+
+The loop ``z' = A z - B F``, ``F = k max(0, C z - xc)`` has two affine modes,
+contact ``z' = (A - k B C) z + k B xc`` (where ``C z >= xc``) and free
+``z' = A z`` (where ``C z <= xc``). A bouncing orbit enters contact at a point
+``z0`` of the surface ``C z = xc``, stays ``T_0`` in contact, leaves, flies free
+for ``T_1``, and so on: ``p`` alternating phases (``p = 2`` for one impact per
+period, ``p = 4`` when a second, shorter touch follows) until it is back at ``z0``.
+With ``Phi_j(T, z)`` the flow of the mode of phase ``j`` (an exact matrix
+exponential of ``[[M, b], [0, 0]] T``) and ``z_{j+1} = Phi_j(T_j, z_j)``, the
+unknowns ``u = (z0, T_0, ..., T_{p-1})`` solve the square system
+
+    f(u) = [z_p - z0,  C z_0 - xc,  ...,  C z_{p-1} - xc] = 0.
+
+The proof, in ball arithmetic (python-flint ``arb`` / ``arb_mat``, whose matrix
+exponential is validated), has two parts:
+
+1. **Krawczyk test.** For the box ``X = m +- r`` and a float approximate inverse
+   ``Y`` of ``f'(m)``, ``K(X) = m - Y f(m) + (I - Y f'(X)) (X - m)``, with
+   ``f'(X)`` an enclosure of the Jacobian over the whole box. ``K(X)`` strictly
+   inside ``X`` proves that ``f`` has exactly one zero ``u*`` in ``X``.
+2. **Cell check.** Over every point of ``X``, the switching function
+   ``s(t) = C z(t) - xc`` keeps its sign on each phase: each phase is cut into
+   ``N`` sub-intervals of dyadic length ``h``; on each, ``s`` and ``s'`` are
+   enclosed (``s' = C v`` with ``v = M z + b`` and ``v' = M v``, so
+   ``v(t_i + [0, h]) in exp(M [0, h]) v(t_i)`` and
+   ``s(t_i + [0, h]) in s(t_i) + [0, h] s'(...)``). An initial run of
+   sub-intervals where ``s'`` has the sign of the phase (``s`` leaves 0
+   strictly), a middle where ``s`` itself has that sign, and a final run from
+   before the earliest possible end ``T_lo`` where ``s'`` has the opposite sign
+   (``s`` returns to 0 strictly monotonically) prove ``s != 0`` on the open
+   phase: no extra crossing, no grazing, transversal switches. The other mode's
+   field must cross the surface the same way at both switching points (this is
+   automatic for the screen, whose field is continuous there, and is what makes
+   the concatenation a solution for a discontinuous field such as a relay).
+
+Then ``u*`` is a genuine periodic solution (the screen's field is the mode's
+field on each closed half-space and is Lipschitz, so solutions are unique), of
+period ``sum T_j > 0``, which never reaches the equilibrium.
+
+This module is trusted: it imports only the standard library, numpy, flint
+and ``lurecert.exact`` / ``lurecert.errors``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
+
+from lurecert import exact
+from lurecert.errors import VerificationError
+
+#: The certificate kind (``criterion``) of a periodic-orbit certificate.
+CRITERION = "periodic-orbit"
+#: Certificate container format and the versions this module reads.
+FORMAT = "lurecert-certificate"
+KNOWN_VERSIONS = frozenset({1})
+
+#: Bounds on what a certificate may ask the checker to do (a file is untrusted input).
+MAX_STATES = 64
+MIN_PRECISION, MAX_PRECISION = 53, 1024
+MAX_SUBDIVISIONS = 1 << 17
+#: Bound on the total sub-intervals over all phases (bounds the checker's work).
+MAX_TOTAL_SUBDIVISIONS = 1 << 17
+#: Longest phase a certificate may claim, s (bounds the exponentials' work).
+MAX_DURATION = 10 ** 6
+MAX_NUMBER_CHARS = 1200
+MAX_PHASES = 16
+
+_RATIONAL_RE = re.compile(r"^-?[0-9]+(/[0-9]+)?$")
+
+
+# ----------------------------------------------------------------------------
+# The proof on two affine modes (generic: screen, relay, on/off loops)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AffineMode:
+    """``z' = M z + b``, active on the side ``side * (c z - xc) >= 0`` of the surface.
+
+    Attributes
+    ----------
+    M : fmpq_mat, shape (n, n)
+    b : fmpq_mat, shape (n, 1)
+    """
+
+    M: fmpq_mat
+    b: fmpq_mat
+
+
+@dataclass(frozen=True)
+class OrbitProof:
+    """The outcome of :func:`prove_orbit_box`.
+
+    Attributes
+    ----------
+    passed : bool
+        Krawczyk inclusion and every phase's cell check held.
+    reason : str
+        ``""`` when passed, else the first condition that failed.
+    contraction : float
+        ``max_i |K_i - m_i| / r_i`` (upper bound, rounded); ``< 1`` when the
+        Krawczyk test passed, ``nan`` if it was not reached.
+    margins : tuple of float
+        Per phase, the smallest proven ``|s|`` over the middle sub-intervals
+        (``inf`` when the monotone runs cover the phase).
+    """
+
+    passed: bool
+    reason: str
+    contraction: float = math.nan
+    margins: tuple[float, ...] = ()
+
+
+def _arb_mat(m: fmpq_mat) -> arb_mat:
+    return arb_mat(m)
+
+
+def _augmented(mode: AffineMode) -> arb_mat:
+    n = mode.M.nrows()
+    rows = [[mode.M[i, j] for j in range(n)] + [mode.b[i, 0]] for i in range(n)]
+    rows.append([fmpq(0)] * (n + 1))
+    return arb_mat(fmpq_mat(rows))
+
+
+def _block(E: arb_mat, n: int) -> tuple[arb_mat, arb_mat]:
+    """``exp([[M, b], [0, 0]] T) = [[Phi, g], [0, 1]]``: return ``Phi`` and ``g``."""
+    Phi = arb_mat(n, n)
+    g = arb_mat(n, 1)
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = E[i, j]
+        g[i, 0] = E[i, n]
+    return Phi, g
+
+
+def _hull(lo: fmpq, hi: fmpq) -> arb:
+    """A ball that contains the closed interval ``[lo, hi]``."""
+    return arb(lo).union(arb(hi))
+
+
+@dataclass(frozen=True)
+class _Evaluation:
+    f: arb_mat  # (n + p) x 1
+    J: arb_mat  # (n + p) x (n + p)
+    starts: tuple[arb_mat, ...]  # state at the start of each phase, and at the end (p + 1)
+
+
+def evaluate_orbit_map(first: AffineMode, second: AffineMode, c: fmpq_mat, xc: fmpq,
+                       z0: arb_mat, durations: Sequence[arb]) -> _Evaluation:
+    """Enclose ``f(u)`` and its Jacobian for ``u = (z0, T_0, ..., T_{p-1})`` in balls.
+
+    Phase ``j`` runs ``first`` for even ``j`` and ``second`` for odd ``j``; ``p`` is
+    even. ``f = [z_p - z0, c z_0 - xc, ..., c z_{p-1} - xc]`` with ``z_j`` the state
+    at the start of phase ``j``. Every argument may be a ball; the results contain
+    ``f`` and ``f'`` at every point of the balls (precision: ``flint.ctx.prec``).
+    The Jacobian is propagated phase by phase: ``dz_{j+1} = E_j dz_j + v_j e_{n+j}'``,
+    with ``v_j`` the field of phase ``j`` at its end.
+    """
+    n = first.M.nrows()
+    p = len(durations)
+    N = n + p
+    modes = [(_arb_mat(md.M), _arb_mat(md.b), _augmented(md)) for md in (first, second)]
+    cb = _arb_mat(c)
+    z = z0
+    Dz = arb_mat(n, N)
+    for i in range(n):
+        Dz[i, i] = 1
+    starts = [z0]
+    f = arb_mat(N, 1)
+    J = arb_mat(N, N)
+    for j in range(p):
+        M, b, aug = modes[j % 2]
+        s = (cb * z)[0, 0] - arb(xc)
+        row = cb * Dz
+        f[n + j, 0] = s
+        for q in range(N):
+            J[n + j, q] = row[0, q]
+        E, g = _block((aug * durations[j]).exp(), n)
+        z = E * z + g
+        v = M * z + b
+        Dz = E * Dz
+        for i in range(n):
+            Dz[i, n + j] = Dz[i, n + j] + v[i, 0]
+        starts.append(z)
+    for i in range(n):
+        f[i, 0] = z[i, 0] - z0[i, 0]
+        for q in range(N):
+            J[i, q] = Dz[i, q] - (1 if q == i else 0)
+    return _Evaluation(f=f, J=J, starts=tuple(starts))
+
+
+def _midpoint_float(m: arb_mat) -> np.ndarray:
+    return np.array([[float(m[i, j].mid()) for j in range(m.ncols())] for i in range(m.nrows())])
+
+
+def _rational_float_matrix(a: np.ndarray) -> arb_mat:
+    return arb_mat(exact.rational_matrix(a))
+
+
+def _dyadic_step(t_hi: fmpq, n_req: int) -> tuple[fmpq, int]:
+    """A dyadic step ``h >= t_hi / n_req`` (30 significant bits) and ``N = ceil(t_hi / h)``."""
+    x = Fraction(int(t_hi.p), int(t_hi.q)) / n_req
+    e = math.floor(math.log2(x)) - 29
+    mant = math.ceil(x / Fraction(2) ** e)
+    h = Fraction(mant) * Fraction(2) ** e
+    N = math.ceil(Fraction(int(t_hi.p), int(t_hi.q)) / h)
+    return fmpq(h.numerator, h.denominator), int(N)
+
+
+def _phase_check(mode: AffineMode, other: AffineMode, c: fmpq_mat, xc: fmpq, z_start: arb_mat,
+                 t_lo: fmpq, t_hi: fmpq, side: int, n_req: int, label: str
+                 ) -> tuple[str, float]:
+    """Prove ``side * s(t) > 0`` on the open phase for every start in ``z_start``.
+
+    Returns ``(reason, margin)``; ``reason == ""`` when proven.
+    """
+    n = mode.M.nrows()
+    M, b = _arb_mat(mode.M), _arb_mat(mode.b)
+    cb = _arb_mat(c)
+    axc = arb(xc)
+    h, N = _dyadic_step(t_hi, n_req)
+    Eh, gh = _block((_augmented(mode) * arb(h)).exp(), n)
+    Ebox = (M * _hull(fmpq(0), h)).exp()  # exp(M sigma), sigma in [0, h]
+    hbox = _hull(fmpq(0), h)
+    # the other mode must cross the surface in the same direction at the start
+    d_other = (cb * (_arb_mat(other.M) * z_start + _arb_mat(other.b)))[0, 0]
+    if not (d_other * side > 0):
+        return (f"{label}: the other mode's field does not cross the surface transversally "
+                "into this phase at its start", math.nan)
+    z = z_start
+    D: list[arb] = []
+    S: list[arb] = []
+    for _ in range(N):
+        v = M * z + b
+        dv = (cb * (Ebox * v))[0, 0]
+        s = (cb * z)[0, 0] - axc
+        D.append(dv)
+        S.append(s + hbox * dv)
+        z = Eh * z + gh
+    a = 0
+    while a < N and D[a] * side > 0:
+        a += 1
+    bidx = N
+    while bidx > 0 and D[bidx - 1] * side < 0:
+        bidx -= 1
+    if a == 0:
+        return (f"{label}: the phase does not start transversally (s' has no sign on the "
+                "first sub-interval)", math.nan)
+    if bidx == N:
+        return (f"{label}: the phase does not end transversally (s' has no sign on the last "
+                "sub-interval)", math.nan)
+    if fmpq(bidx) * h > t_lo:
+        return (f"{label}: the final monotone run starts after the earliest possible end of the "
+                "phase", math.nan)
+    margin = math.inf
+    for i in range(a, bidx):
+        if not (S[i] * side > 0):
+            t = float(Fraction(int(h.p), int(h.q)) * i)
+            return (f"{label}: cannot prove that C z - xc keeps its sign near t = {t:.6g} "
+                    f"(sub-interval {i} of {N})", math.nan)
+        margin = min(margin, float((S[i] * side).lower()))
+    return "", margin
+
+
+def _end_crossing(other: AffineMode, c: fmpq_mat, z_end: arb_mat, side: int, label: str) -> str:
+    d_other = (_arb_mat(c) * (_arb_mat(other.M) * z_end + _arb_mat(other.b)))[0, 0]
+    if not (d_other * side < 0):
+        return (f"{label}: the other mode's field does not cross the surface transversally out "
+                "of this phase at its end")
+    return ""
+
+
+def prove_orbit_box(
+    *,
+    first: AffineMode,
+    second: AffineMode,
+    c: fmpq_mat,
+    xc: fmpq,
+    side: int,
+    center: Sequence[fmpq],
+    radii: Sequence[fmpq],
+    precision: int,
+    subdivisions: Sequence[int],
+) -> OrbitProof:
+    """Prove a unique periodic orbit of a two-mode affine system in a box.
+
+    Parameters
+    ----------
+    first, second : AffineMode
+        The mode of the even phases (active where ``side (c z - xc) >= 0``) and of
+        the odd ones (the other side). Phases alternate, starting with ``first``.
+    c : fmpq_mat, shape (1, n)
+    xc : fmpq
+        The switching surface ``c z = xc``.
+    side : {+1, -1}
+        The side of the first mode.
+    center, radii : sequence of fmpq, length n + p
+        The box ``u = (z0, T_0, ..., T_{p-1})`` in ``m +- r`` form, ``p >= 2`` even
+        phases, ``r > 0``.
+    precision : int
+        Ball-arithmetic precision in bits.
+    subdivisions : sequence of p int
+        Sub-intervals requested for the cell check of each phase.
+
+    Returns
+    -------
+    OrbitProof
+    """
+    n = first.M.nrows()
+    p = len(center) - n
+    if p < 2 or p % 2 or len(radii) != n + p or len(subdivisions) != p:
+        raise ValueError(f"center and radii must have length n + p (p >= 2 even phases) and "
+                         f"subdivisions length p; got {len(center)}, {len(radii)}, "
+                         f"{len(subdivisions)} with n = {n}")
+    if side not in (1, -1):
+        raise ValueError(f"side={side!r} must be +1 or -1")
+    if any(r <= 0 for r in radii):
+        return OrbitProof(False, "every enclosure radius must be positive")
+    t_lo = [center[n + i] - radii[n + i] for i in range(p)]
+    t_hi = [center[n + i] + radii[n + i] for i in range(p)]
+    if min(t_lo) <= 0:
+        return OrbitProof(False, "a phase duration is not proven positive (T - r <= 0)")
+    N = n + p
+    old = ctx.prec
+    ctx.prec = int(precision)
+    try:
+        m = arb_mat(N, 1)
+        X = arb_mat(N, 1)
+        dX = arb_mat(N, 1)
+        for i in range(N):
+            m[i, 0] = arb(center[i])
+            dX[i, 0] = _hull(-radii[i], radii[i])
+            X[i, 0] = m[i, 0] + dX[i, 0]
+        zc = arb_mat(n, 1)
+        zX = arb_mat(n, 1)
+        for i in range(n):
+            zc[i, 0] = m[i, 0]
+            zX[i, 0] = X[i, 0]
+        at_m = evaluate_orbit_map(first, second, c, xc, zc, [m[n + j, 0] for j in range(p)])
+        over_X = evaluate_orbit_map(first, second, c, xc, zX, [X[n + j, 0] for j in range(p)])
+        Jm = _midpoint_float(at_m.J)
+        if not np.all(np.isfinite(Jm)):
+            return OrbitProof(False, "the Jacobian is not finite at the center")
+        try:
+            Yf = np.linalg.inv(Jm)
+        except np.linalg.LinAlgError:
+            return OrbitProof(False, "the Jacobian is singular at the center")
+        if not np.all(np.isfinite(Yf)):
+            return OrbitProof(False, "the Jacobian is singular at the center")
+        Y = _rational_float_matrix(Yf)
+        eye = arb_mat(fmpq_mat(N, N, [1 if i == j else 0 for i in range(N) for j in range(N)]))
+        K = m - Y * at_m.f + (eye - Y * over_X.J) * dX
+        contraction = 0.0
+        for i in range(N):
+            d = (K[i, 0] - m[i, 0]).abs_upper()
+            rf = float((d / arb(radii[i])).upper())
+            contraction = max(contraction, rf if math.isfinite(rf) else math.inf)
+            if not (d < arb(radii[i])):
+                return OrbitProof(False, f"Krawczyk test failed: K(X) is not inside the box in "
+                                  f"component {i} (|K - m| / r = {rf:.3g})", contraction)
+        margins: list[float] = []
+        for j in range(p):
+            mode, other = (first, second) if j % 2 == 0 else (second, first)
+            sd = side if j % 2 == 0 else -side
+            label = f"phase {j}"
+            r, mg = _phase_check(mode, other, c, xc, over_X.starts[j], t_lo[j], t_hi[j], sd,
+                                 int(subdivisions[j]), label)
+            if not r:
+                r = _end_crossing(other, c, over_X.starts[j + 1], sd, label)
+            if r:
+                return OrbitProof(False, r, contraction, tuple(margins))
+            margins.append(mg)
+        return OrbitProof(True, "", contraction, tuple(margins))
+    finally:
+        ctx.prec = old
+
+
+# ----------------------------------------------------------------------------
+# Monodromy (reported, not proven)
+# ----------------------------------------------------------------------------
+
+
+def floquet_multipliers(first: AffineMode, second: AffineMode, durations: Sequence[fmpq]
+                        ) -> tuple[complex, ...]:
+    """Float eigenvalues of ``prod_j exp(M_j T_j)``, sorted by modulus (largest first).
+
+    The monodromy matrix of an orbit whose switches are transversal and whose
+    field is continuous on the surface (the screen's) needs no saltation
+    factor; one multiplier is 1 (the flow direction). Floating point: reported,
+    not proven.
+    """
+    n = first.M.nrows()
+    old = ctx.prec
+    ctx.prec = 128
+    try:
+        P = arb_mat(fmpq_mat(n, n, [1 if i == j else 0 for i in range(n) for j in range(n)]))
+        for j, t in enumerate(durations):
+            E, _ = _block((_augmented(first if j % 2 == 0 else second) * arb(t)).exp(), n)
+            P = E * P
+        Mon = _midpoint_float(P)
+    finally:
+        ctx.prec = old
+    lam = np.linalg.eigvals(Mon)
+    return tuple(complex(v) for v in sorted(lam, key=lambda z: -abs(z)))
+
+
+# ----------------------------------------------------------------------------
+# The certificate file (schema, then the whole proof again)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PeriodicOrbitOutcome:
+    """The verdict on one periodic-orbit certificate.
+
+    Attributes
+    ----------
+    passed : bool
+        True only when the whole interval proof was redone and held.
+    reason : str
+        ``""`` when passed; otherwise the first condition that failed.
+    criterion : str
+        ``"periodic-orbit"``.
+    k : Fraction or None
+        The stiffness at which the orbit is claimed (proven only when
+        ``passed``); ``None`` if it could not be read.
+    location : Fraction or None
+        ``xc``.
+    unit : str
+    period : float
+        ``sum T_j`` (s), from the box center.
+    contraction : float
+        Krawczyk ``max |K - m| / r`` (``< 1`` when proven; ``nan`` if not reached).
+    floquet_multipliers : tuple of complex
+        Float estimates (reported, not proven); empty if the proof failed.
+    """
+
+    passed: bool
+    reason: str
+    criterion: str = CRITERION
+    k: Fraction | None = None
+    location: Fraction | None = None
+    unit: str = ""
+    period: float = math.nan
+    contraction: float = math.nan
+    floquet_multipliers: tuple[complex, ...] = ()
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the float multipliers other than the trivial one are inside the unit circle."""
+        if not self.floquet_multipliers:
+            return None
+        # drop the multiplier closest to 1 (the flow direction)
+        i = min(range(len(self.floquet_multipliers)),
+                key=lambda j: abs(self.floquet_multipliers[j] - 1))
+        rest = [abs(z) for j, z in enumerate(self.floquet_multipliers) if j != i]
+        return all(r < 1 for r in rest)
+
+
+def _short(value: Any) -> str:
+    r = repr(value)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _bad(name: str, value: Any, must: str) -> VerificationError:
+    return VerificationError(f"{name}={_short(value)} must be {must}")
+
+
+def _field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
+    name = f"{prefix}.{key}" if prefix else key
+    if not isinstance(doc, Mapping):
+        raise _bad(prefix or "document", doc, "an object")
+    if key not in doc:
+        raise VerificationError(f"{name} is missing")
+    return doc[key]
+
+
+def _object(doc: Mapping[str, Any], key: str, prefix: str = "") -> Mapping[str, Any]:
+    v = _field(doc, key, prefix)
+    if not isinstance(v, Mapping):
+        raise _bad(f"{prefix}.{key}" if prefix else key, v, "an object")
+    return v
+
+
+def _float(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _bad(name, value, "a number")
+    if isinstance(value, int) and abs(value) > 10 ** 308:
+        raise _bad(name, value, "a float-sized number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise _bad(name, value, "finite")
+    return x
+
+
+def _rational(value: Any, name: str) -> fmpq:
+    if not isinstance(value, str) or len(value) > MAX_NUMBER_CHARS:
+        raise _bad(name, value, f"an exact rational string 'p/q' of at most {MAX_NUMBER_CHARS} "
+                   "characters")
+    if not _RATIONAL_RE.match(value):
+        raise _bad(name, value, "an exact rational string 'p/q' or 'p'")
+    num, _, den = value.partition("/")
+    if den and int(den) == 0:
+        raise _bad(name, value, "an exact rational 'p/q' with q > 0")
+    return fmpq(int(num), int(den) if den else 1)
+
+
+def _exact_pair(doc: Mapping[str, Any], key: str, prefix: str) -> fmpq:
+    """An exact ``<key>_exact`` string whose float rounds to the stored ``<key>``."""
+    q = _rational(_field(doc, f"{key}_exact", prefix), f"{prefix}.{key}_exact")
+    x = _float(_field(doc, key, prefix), f"{prefix}.{key}")
+    if _to_float(q) != x:
+        raise VerificationError(f"{prefix}.{key}_exact does not round to {prefix}.{key}")
+    return q
+
+
+def _exact_list(doc: Mapping[str, Any], key: str, prefix: str, length: int) -> list[fmpq]:
+    name = f"{prefix}.{key}"
+    vals = _field(doc, f"{key}_exact", prefix)
+    floats = _field(doc, key, prefix)
+    for nm, v in ((f"{name}_exact", vals), (name, floats)):
+        if not isinstance(v, list) or len(v) != length:
+            raise _bad(nm, v, f"a list of {length} entries")
+    out = []
+    for i, (s, x) in enumerate(zip(vals, floats, strict=True)):
+        q = _rational(s, f"{name}_exact[{i}]")
+        if _to_float(q) != _float(x, f"{name}[{i}]"):
+            raise VerificationError(f"{name}_exact[{i}] does not round to {name}[{i}]")
+        out.append(q)
+    return out
+
+
+def _to_float(q: fmpq) -> float:
+    try:
+        return float(Fraction(int(q.p), int(q.q)))
+    except OverflowError:
+        return math.inf
+
+
+def _float_matrix(value: Any, name: str, rows: int | None, cols: int | None) -> np.ndarray:
+    if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
+        raise _bad(name, value, "a non-empty list of rows")
+    if rows is not None and len(value) != rows:
+        raise _bad(name, value, f"a matrix with {rows} rows")
+    ncols = len(value[0]) if cols is None else cols
+    if ncols < 1 or any(len(r) != ncols for r in value):
+        raise _bad(name, value, f"a matrix with rows of {ncols} entries")
+    return np.array([[_float(v, f"{name}[{i}][{j}]") for j, v in enumerate(r)]
+                     for i, r in enumerate(value)])
+
+
+def _integer(value: Any, name: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _bad(name, value, f"an integer in [{lo}, {hi}]")
+    return value
+
+
+@dataclass(frozen=True)
+class ScreenOrbitClaim:
+    """A parsed periodic-orbit certificate (schema-checked, not yet proven)."""
+
+    A: fmpq_mat
+    B: fmpq_mat
+    C: fmpq_mat
+    k: fmpq
+    xc: fmpq
+    center: tuple[fmpq, ...]
+    radii: tuple[fmpq, ...]
+    precision: int
+    subdivisions: tuple[int, ...]
+    unit: str
+
+
+def screen_modes(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, k: fmpq, xc: fmpq
+                 ) -> tuple[AffineMode, AffineMode]:
+    """Contact ``(A - k B C, k xc B)`` and free ``(A, 0)`` modes of the screen loop, exactly."""
+    n = A.nrows()
+    contact = AffineMode(M=A - B * C * k, b=B * (k * xc))
+    free = AffineMode(M=A, b=fmpq_mat(n, 1))
+    return contact, free
+
+
+def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
+    """Validate the schema of a periodic-orbit certificate and read its exact data.
+
+    Raises
+    ------
+    VerificationError
+        Naming the first malformed or missing field.
+    """
+    if not isinstance(doc, Mapping):
+        raise VerificationError("the certificate must be a JSON object")
+    meta = _object(doc, "meta")
+    if meta.get("format") != FORMAT:
+        raise _bad("meta.format", meta.get("format"), f"{FORMAT!r}")
+    version = _field(meta, "version", "meta")
+    if isinstance(version, bool) or version not in KNOWN_VERSIONS:
+        raise _bad("meta.version", version, f"one of {sorted(KNOWN_VERSIONS)}")
+    crit = _field(doc, "criterion", "")
+    if crit != CRITERION:
+        raise _bad("criterion", crit, f"{CRITERION!r}")
+    sysd = _object(doc, "system")
+    A = _float_matrix(_field(sysd, "A", "system"), "system.A", None, None)
+    n = A.shape[0]
+    if A.shape != (n, n) or n > MAX_STATES:
+        raise _bad("system.A", f"shape {A.shape}", f"square with at most {MAX_STATES} rows")
+    B = _float_matrix(_field(sysd, "B", "system"), "system.B", n, 1)
+    C = _float_matrix(_field(sysd, "C", "system"), "system.C", 1, n)
+    D = _float_matrix(_field(sysd, "D", "system"), "system.D", 1, 1)
+    if D[0, 0] != 0.0:
+        raise _bad("system.D", D.tolist(), "[[0]] (the screen loop is strictly proper)")
+    contact = _object(doc, "contact")
+    k = _exact_pair(contact, "stiffness", "contact")
+    if k <= 0:
+        raise _bad("contact.stiffness_exact", exact.rational_str(k), "positive")
+    xc = _exact_pair(contact, "location", "contact")
+    unit = contact.get("unit", "")
+    if not isinstance(unit, str) or len(unit) > 40:
+        raise _bad("contact.unit", unit, "a short string")
+    orbit = _object(doc, "orbit")
+    z0 = _exact_list(orbit, "switching_point", "orbit", n)
+    phases = _integer(_field(orbit, "phases", "orbit"), "orbit.phases", 2, MAX_PHASES)
+    if phases % 2:
+        raise _bad("orbit.phases", phases, "even (contact and free phases alternate)")
+    durations = _exact_list(orbit, "durations", "orbit", phases)
+    for i, t in enumerate(durations):
+        if not 0 < t <= MAX_DURATION:
+            raise _bad(f"orbit.durations_exact[{i}]", exact.rational_str(t),
+                       f"in (0, {MAX_DURATION}]")
+    radii = _exact_list(orbit, "radii", "orbit", n + phases)
+    for i, r in enumerate(radii):
+        if r <= 0:
+            raise _bad(f"orbit.radii_exact[{i}]", exact.rational_str(r), "positive")
+    proof = _object(doc, "proof")
+    method = _field(proof, "method", "proof")
+    if method != "krawczyk":
+        raise _bad("proof.method", method, "'krawczyk'")
+    prec = _integer(_field(proof, "precision_bits", "proof"), "proof.precision_bits",
+                    MIN_PRECISION, MAX_PRECISION)
+    subs = _field(proof, "subdivisions", "proof")
+    if not isinstance(subs, list) or len(subs) != phases:
+        raise _bad("proof.subdivisions", subs, f"a list of {phases} integers (one per phase)")
+    sub = tuple(_integer(s, f"proof.subdivisions[{i}]", 1, MAX_SUBDIVISIONS)
+                for i, s in enumerate(subs))
+    if sum(sub) > MAX_TOTAL_SUBDIVISIONS:
+        raise _bad("proof.subdivisions", subs, f"at most {MAX_TOTAL_SUBDIVISIONS} in total")
+    return ScreenOrbitClaim(
+        A=exact.rational_matrix(A), B=exact.rational_matrix(B), C=exact.rational_matrix(C),
+        k=k, xc=xc, center=(*z0, *durations), radii=tuple(radii), precision=prec,
+        subdivisions=tuple(int(v) for v in sub), unit=unit)
+
+
+def check_screen_orbit(claim: ScreenOrbitClaim) -> OrbitProof:
+    """Run the whole interval proof for a parsed claim (contact phase first, side +1)."""
+    contact, free = screen_modes(claim.A, claim.B, claim.C, claim.k, claim.xc)
+    return prove_orbit_box(first=contact, second=free, c=claim.C, xc=claim.xc, side=1,
+                           center=claim.center, radii=claim.radii, precision=claim.precision,
+                           subdivisions=claim.subdivisions)
+
+
+def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
+    """Re-check a periodic-orbit certificate from the document alone.
+
+    The schema is validated fully (a malformed or missing field raises
+    :class:`~lurecert.errors.VerificationError` naming it); then the contact
+    and free modes are rebuilt exactly from ``A, B, C`` (the exact rationals of
+    their stored floats), ``k`` and ``xc``, and the Krawczyk test and every cell
+    check are redone at the stored precision and subdivisions. Nothing the
+    file says about itself (status, contraction, multipliers) is used.
+
+    Returns
+    -------
+    PeriodicOrbitOutcome
+    """
+    claim = read_orbit_certificate(doc)
+    k = Fraction(int(claim.k.p), int(claim.k.q))
+    xc = Fraction(int(claim.xc.p), int(claim.xc.q))
+    n = claim.A.nrows()
+    period = _to_float(sum(claim.center[n:], fmpq(0)))
+    proof = check_screen_orbit(claim)
+    if not proof.passed:
+        return PeriodicOrbitOutcome(False, proof.reason, k=k, location=xc, unit=claim.unit,
+                                    period=period, contraction=proof.contraction)
+    contact, free = screen_modes(claim.A, claim.B, claim.C, claim.k, claim.xc)
+    mult = floquet_multipliers(contact, free, claim.center[n:])
+    return PeriodicOrbitOutcome(True, "", k=k, location=xc, unit=claim.unit, period=period,
+                                contraction=proof.contraction, floquet_multipliers=mult)
