@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from lurecert.case import load_case
-from lurecert.checks_orbit import verify_periodic_orbit
 from lurecert.falsify import falsify
 from lurecert.orbit import lowest_proven_orbit, prove_periodic_orbit
+from lurecert.trusted.orbit import verify_periodic_orbit
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = [ROOT / "cases" / f"{n}.toml" for n in ("irb2000_joint1", "irb2000_kp5",

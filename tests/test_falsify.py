@@ -36,8 +36,22 @@ def test_sandwich_on_paper_case(paper, result):
     assert result.certified_k_max <= below < result.falsified_k <= kh
     assert result.falsified_k - below <= 2 * 2e-3 * result.falsified_k
     s = result.sandwich()
-    assert s.index("certified") < s.index("true limit") < s.index("falsified") < s.index("Hurwitz")
+    upper = "proven periodic orbit" if result.proven else "falsified"
+    assert s.index("certified") < s.index("true limit") < s.index(upper) < s.index("Hurwitz")
     assert result.confirmed
+
+
+def test_the_bouncing_cycle_is_proven_and_reverifies(result):
+    # the simulated cycle becomes a theorem: a periodic orbit proven in interval arithmetic,
+    # re-checked here from its certificate document alone by the trusted verifier
+    import json
+
+    from lurecert.verify import verify_certificate
+
+    assert result.proven and result.orbit.certificate is not None
+    out = verify_certificate(json.loads(result.orbit.certificate.to_json()))
+    assert out.passed and float(out.k) == pytest.approx(result.falsified_k, rel=1e-12)
+    assert result.to_json()["proven"] is True
 
 
 def test_counterexample_replays_as_sustained_bouncing(paper, result):

@@ -16,16 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lurecert.case import load_case
-from lurecert.checks_orbit import (
+from lurecert.errors import VerificationError
+from lurecert.exact import to_rational
+from lurecert.orbit import prove_periodic_orbit
+from lurecert.simulate import simulate
+from lurecert.trusted.orbit import (
     CRITERION,
     AffineMode,
     prove_orbit_box,
     verify_periodic_orbit,
 )
-from lurecert.errors import VerificationError
-from lurecert.exact import to_rational
-from lurecert.orbit import prove_periodic_orbit
-from lurecert.simulate import simulate
 
 PAPER = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 
@@ -269,15 +269,15 @@ def test_checker_is_trusted_code():
     import subprocess
     import sys
 
-    code = ("import sys, lurecert.checks_orbit; "
+    code = ("import sys, lurecert.trusted.orbit; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & "
             "{'cvxpy', 'clarabel', 'matplotlib', 'hypothesis', 'typst', 'scipy'})); "
             "print(sorted(m for m in sys.modules if m.startswith('lurecert')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out[0] == "[]"
-    assert out[1] == str(["lurecert", "lurecert.checks_orbit", "lurecert.errors",
-                          "lurecert.exact"])
+    assert set(eval(out[1])) == {"lurecert", "lurecert.trusted", "lurecert.trusted.orbit",
+                                 "lurecert.errors", "lurecert.exact"}
 
 
 def test_bare_loop_with_a_start_state(paper_result):

@@ -107,6 +107,14 @@ class FalsifyResult:
     confirmed : bool or None
         Whether the counterexample still neither converges nor decays over a
         four times longer horizon.
+    proven : bool
+        Whether a periodic orbit at ``falsified_k`` was proven in interval arithmetic
+        (:func:`lurecert.orbit.prove_periodic_orbit`): then ``falsified_k`` is a theorem
+        (the loop is not globally asymptotically stable there), not a simulation.
+    orbit : OrbitResult or None
+        The proof attempt; ``orbit.certificate`` is the re-checkable certificate.
+    orbit_reason : str
+        Why the proof failed, when it did.
     """
 
     case_name: str
@@ -126,6 +134,9 @@ class FalsifyResult:
     simulations: int
     seconds: float
     rtol: float
+    proven: bool = False
+    orbit: Any = None
+    orbit_reason: str = ""
 
     def sandwich(self) -> str:
         def f(v: float | None) -> str:
@@ -134,7 +145,8 @@ class FalsifyResult:
             return "inf" if math.isinf(v) else f"{v:.7g}"
 
         by = f" ({self.certified_by})" if self.certified_by else ""
-        return (f"certified k_max {f(self.certified_k_max)}{by} <= true limit <= falsified k "
+        how = "proven periodic orbit at" if self.proven else "falsified (simulated) k"
+        return (f"certified k_max {f(self.certified_k_max)}{by} <= true limit <= {how} "
                 f"{f(self.falsified_k)} <= Hurwitz limit {f(self.hurwitz_limit)}")
 
     def to_json(self) -> dict[str, Any]:
@@ -158,6 +170,8 @@ class FalsifyResult:
             "rtol": self.rtol,
             "simulations": self.simulations,
             "seconds": self.seconds,
+            "proven": self.proven,
+            "orbit_reason": self.orbit_reason or None,
             "sandwich": self.sandwich(),
         }
 
@@ -218,6 +232,7 @@ def falsify(
     scan_points: int = 16,
     progress: Callable[[str], None] | None = None,
     proven: Mapping[str, CriterionResult] | None = None,
+    prove: bool = True,
 ) -> FalsifyResult:
     """Search for the smallest stiffness with a non-converging trajectory.
 
@@ -240,6 +255,8 @@ def falsify(
         Results already certified for this case (``certify --falsify`` passes its own);
         default: every registered criterion valid for the contact is run. The search
         starts at the best proven bound among them.
+    prove : bool
+        Try to prove the found bouncing cycle as a periodic orbit (interval arithmetic).
     progress : callable, optional
         Called with a short message after each tested stiffness.
     """
@@ -354,6 +371,19 @@ def falsify(
     if found is not None:
         M = asm.lure.closed_loop_matrix(found[0])
         lin = bool(np.max(np.linalg.eigvals(M).real) >= 0)
+    orbit, why = None, ""
+    if found is not None and prove and not lin:
+        # Turn the simulated cycle into a theorem: locate the orbit from the last state of
+        # the falsifying run (on the cycle) and prove it in interval arithmetic.
+        from lurecert.orbit import OrbitError, prove_periodic_orbit
+
+        say(f"proving the periodic orbit at k = {found[0]:.7g}")
+        try:
+            orbit = prove_periodic_orbit(case, stiffness=found[0], location=found[1].location,
+                                         start=np.asarray(found[2].z[-1]))
+            why = "" if orbit.proven else str(getattr(orbit, "reason", ""))
+        except OrbitError as exc:
+            why = " ".join(str(exc).split())
     return FalsifyResult(
         case_name=case.name, certified_k_max=k_cert, certified_by=cert_name,
         hurwitz_limit=float(kh),
@@ -363,4 +393,5 @@ def falsify(
         decay_ratio=None if found is None else decay_ratio(found[2]), linear_unstable=lin,
         not_falsified_below=below, confirmed=confirmed, stiffness_range=(lo, hi), t_end=T,
         simulations=counter["sims"], seconds=time.perf_counter() - t0, rtol=rtol,
+        proven=bool(orbit is not None and orbit.proven), orbit=orbit, orbit_reason=why,
     )

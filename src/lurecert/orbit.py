@@ -3,7 +3,7 @@
 :func:`lurecert.falsify.falsify` finds a bouncing cycle by simulation. Here the
 cycle is located as the zero of the periodicity map (Newton on the switching
 point on the surface ``Cc x = xc`` and the phase durations, see
-:mod:`lurecert.checks_orbit`), polished in high-precision ball arithmetic, and
+:mod:`lurecert.trusted.orbit`), polished in high-precision ball arithmetic, and
 proven by a Krawczyk test plus an enclosure of ``Cc x(t) - xc`` over each whole
 phase. A proven orbit at stiffness ``k`` proves that the loop is not globally
 asymptotically stable at ``k``.
@@ -39,7 +39,10 @@ from lurecert import __version__, exact
 from lurecert._util import FloatArray, atomic_write_text, frozen_array
 from lurecert.case import ImpedanceCase
 from lurecert.certificate import FORMAT, FORMAT_VERSION, system_dict
-from lurecert.checks_orbit import (
+from lurecert.errors import LurecertError
+from lurecert.lure import LureSystem, assemble
+from lurecert.simulate import expm_small
+from lurecert.trusted.orbit import (
     CRITERION,
     MAX_NUMBER_CHARS,
     MAX_PRECISION,
@@ -50,9 +53,6 @@ from lurecert.checks_orbit import (
     prove_orbit_box,
     screen_modes,
 )
-from lurecert.errors import LurecertError
-from lurecert.lure import LureSystem, assemble
-from lurecert.simulate import expm_small
 
 #: Default ball-arithmetic precision of the proof, bits.
 DEFAULT_PRECISION = 128
@@ -97,7 +97,7 @@ def _flow(M: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarra
 
 
 def _residual(md: _FloatModes, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.checks_orbit`)."""
+    """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.trusted.orbit`)."""
     n = md.M1.shape[0]
     p = len(u) - n
     N = n + p
@@ -340,7 +340,7 @@ class PeriodicOrbit:
 
 @dataclass(frozen=True)
 class OrbitCertificate:
-    """A periodic-orbit certificate document (see :mod:`lurecert.checks_orbit`).
+    """A periodic-orbit certificate document (see :mod:`lurecert.trusted.orbit`).
 
     Attributes
     ----------
@@ -348,7 +348,7 @@ class OrbitCertificate:
         The stiffness at which the orbit is proven (exactly the stored ``stiffness_exact``).
     data : dict
         The JSON document; re-check it with
-        :func:`lurecert.checks_orbit.verify_periodic_orbit`.
+        :func:`lurecert.trusted.orbit.verify_periodic_orbit`.
     criterion : str
         ``"periodic-orbit"``.
     """

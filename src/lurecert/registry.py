@@ -63,6 +63,9 @@ BUILTIN: tuple[Entry, ...] = (
           "lurecert.trusted.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA),
+    Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
+          "periodic orbit", "exactly this unilateral spring, time-invariant",
+          describe="lurecert.trusted.orbit:describe"),
 )
 
 _entries: dict[str, Entry] = {e.name: e for e in BUILTIN}

@@ -216,7 +216,8 @@ def _check_case(doc: Mapping[str, Any], case: Case) -> None:
         # an odd-only multiplier (sign-free Zames-Falb) proves nothing for a non-odd phi
         raise CheckFailed(f"certificate is for another system (odd = {str(bool(odd)).lower()}, "
                           f"the case gives odd = {str(lure.odd).lower()})")
-    unit = str(doc["sector"]["unit"])
+    where = doc.get("sector") if isinstance(doc.get("sector"), Mapping) else doc.get("contact", {})
+    unit = str(where.get("unit", "")) if isinstance(where, Mapping) else ""
     if unit != lure.unit:
         raise CheckFailed(f"certificate is for another system (unit {unit!r}, the case "
                           f"gives {lure.unit!r})")

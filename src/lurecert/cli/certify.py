@@ -124,11 +124,13 @@ def certify(
         fail("--falsify needs an impedance-control case (a [contact] table)")
     res = certify_case(c, criterion)  # type: ignore[arg-type]
     falsified: float | None = None
+    falsified_proven = False
     if with_falsify:
         from lurecert.falsify import falsify
 
         assert isinstance(c, ImpedanceCase)
-        falsified = falsify(c, proven=res.results).falsified_k
+        fres = falsify(c, proven=res.results)
+        falsified, falsified_proven = fres.falsified_k, fres.proven
     paths = default_cert_paths(res, out)
     if any(p is not None for p in paths.values()):
         if out.exists() and not out.is_dir():
@@ -141,13 +143,17 @@ def certify(
         doc = certify_json(res, paths)
         if with_falsify:
             doc["falsified"] = falsified  # an upper bound on the true limit; null: none found
+            # true: a periodic orbit at `falsified` is proven (interval arithmetic)
+            doc["falsified_proven"] = falsified_proven
         print_json(doc)
     else:
         # A table narrower than ~130 columns wraps the numbers; widen it when piped.
         print_table(res, paths, Console(width=max(130, shutil.get_terminal_size().columns)))
         if with_falsify:
             print("falsified: " + ("no non-converging trajectory found" if falsified is None
-                                   else f"a trajectory does not converge at k = {falsified:.7g}"))
+                                   else f"a trajectory does not converge at k = {falsified:.7g}"
+                                   + (" (periodic orbit proven)" if falsified_proven
+                                      else " (simulated)")))
     if res.solve_failed:
         raise typer.Exit(EXIT_ERROR)
     if res.certified is False:

@@ -40,6 +40,13 @@ def falsify_cmd(
     t_end: float | None = typer.Option(None, "--t-end", help="Horizon of each simulation, s."),
     rtol: float = typer.Option(DEFAULT_RTOL, "--rtol", help="Relative bisection resolution."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    out: Path = typer.Option(Path("certificates"), "--out",
+                             help="Directory for the periodic-orbit certificate."),
+    prove: bool = typer.Option(True, "--prove/--no-prove",
+                               help="Prove the bouncing cycle as a periodic orbit (interval "
+                               "arithmetic)."),
+    lowest: bool = typer.Option(False, "--lowest", help="Also follow the proven orbit down "
+                                "in k (continuation on the Newton system) and prove the lowest."),
 ) -> None:
     """Search for a bouncing (non-converging) contact; print the stability sandwich."""
     if stiffness_range is not None:
@@ -60,9 +67,32 @@ def falsify_cmd(
         raise CaseError("lure", "falsify needs an impedance-control case (a [contact] table)")
     err = Console(stderr=True)
     with err.status("falsifying") as status:
-        res = falsify(c, stiffness_range=stiffness_range, t_end=t_end, rtol=rtol,
+        res = falsify(c, stiffness_range=stiffness_range, t_end=t_end, rtol=rtol, prove=prove,
                       progress=lambda msg: status.update(f"falsifying: {msg}"))
+        low = None
+        if lowest and res.proven:
+            from lurecert.orbit import OrbitError, lowest_proven_orbit
+
+            status.update("following the proven orbit down in k")
+            try:
+                low = lowest_proven_orbit(c, stiffness=float(res.falsified_k or 0.0),
+                                          start=res.orbit.orbit)
+            except OrbitError as exc:
+                err.print(f"lowest orbit: {' '.join(str(exc).split())}", highlight=False)
     doc = res.to_json()
+    paths: list[Path] = []
+    if res.proven:
+        if out.exists() and not out.is_dir():
+            fail(f"--out {out}: exists and is not a directory")
+        out.mkdir(parents=True, exist_ok=True)
+        p = res.orbit.certificate.write(out / f"{c.name}-at-falsified-k-periodic-orbit.json")
+        doc["certificate"] = str(p)
+        paths.append(p)
+    if low is not None and low.result is not None and low.result.certificate is not None:
+        p = low.result.certificate.write(out / f"{c.name}-periodic-orbit.json")
+        doc["lowest_proven"] = {"stiffness": low.lowest_proven, "certificate": str(p),
+                                "lowest_located": low.lowest_located, "lost_at": low.lost_at}
+        paths.append(p)
     if res.counterexample is not None:
         doc["counterexample"]["replay"] = replay_command(case, res)
     if as_json:
@@ -85,5 +115,15 @@ def falsify_cmd(
                       f"{4 * res.t_end:g} s: {res.confirmed}; linear contact mode unstable: "
                       f"{res.linear_unstable}")
             con.print(f"  replay: {replay_command(case, res)}")
-        con.print(res.sandwich())
+        if res.proven:
+            con.print(f"periodic orbit at k = {res.falsified_k:.7g} PROVEN (interval "
+                      f"arithmetic): {doc['certificate']}", highlight=False)
+        elif res.counterexample is not None and prove:
+            con.print(f"periodic orbit not proven ({res.orbit_reason or 'no orbit located'}); "
+                      "the upper bound stays a simulation", highlight=False)
+        if "lowest_proven" in doc:
+            lp = doc["lowest_proven"]
+            con.print(f"lowest proven periodic orbit: k = {lp['stiffness']:.10g}: "
+                      f"{lp['certificate']}", highlight=False)
+        con.print(res.sandwich(), highlight=False)
     raise typer.Exit(EXIT_OK)

@@ -698,3 +698,26 @@ def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
     mult = floquet_multipliers(contact, free, claim.center[n:])
     return PeriodicOrbitOutcome(True, "", k=k, location=xc, unit=claim.unit, period=period,
                                 contraction=proof.contraction, floquet_multipliers=mult)
+
+
+# ----------------------------------------------------------------------------
+# Registry adapters (lurecert.registry: the "periodic-orbit" certificate kind)
+# ----------------------------------------------------------------------------
+
+
+def verify_document(doc: Mapping[str, Any]) -> Any:
+    """:func:`verify_periodic_orbit` as the registry's ``VerifyOutcome`` (``k``: the
+    stiffness of the proven orbit, an upper bound on the true stability limit)."""
+    from lurecert.trusted.schema import VerifyOutcome
+
+    out = verify_periodic_orbit(doc)
+    return VerifyOutcome(out.passed, CRITERION, out.k, out.unit, out.reason)
+
+
+def describe(outcome: Any) -> str:
+    """The PASS claim of a verified periodic-orbit certificate (not a sector)."""
+    from lurecert.verify import format_k
+
+    unit = f" {outcome.unit}" if outcome.unit else ""
+    return (f"periodic orbit at k = {format_k(outcome.k)}{unit}: the loop is not globally "
+            "asymptotically stable at this stiffness")
