@@ -84,3 +84,25 @@ def test_candidate_poles_span_the_modes():
 def test_wide_validates_options(kw, match):
     with pytest.raises(ValueError, match=match):
         certify_zames_falb_wide(FITTS, **kw)
+
+
+@pytest.mark.slow
+def test_wide_basis_and_limit_do_not_depend_on_the_realisation():
+    """The same G in other (scaled, non-modal) state coordinates x = T z: same limit and
+    k_max. (With T = diag(3e3, 0.7, 1e-2, 40) the default-basis KYP search itself fails
+    today: see notes/zfdual.md.)"""
+    T = np.diag([30.0, 0.7, 0.1, 4.0]) @ np.array(
+        [[1.0, 0.2, 0.0, 0.0], [0.0, 1.0, 0.3, 0.0], [0.0, 0.0, 1.0, -0.4], [0.1, 0.0, 0.0, 1.0]])
+    Ti = np.linalg.inv(T)
+    A, B, C = (np.asarray(m) for m in (FITTS.A, FITTS.B, FITTS.C))
+    other = LureSystem(A=Ti @ A @ T, B=Ti @ B, C=C @ T, D=np.asarray(FITTS.D))
+    assert np.allclose(other.transfer(1j * np.array([0.5, 1.1])),
+                       FITTS.transfer(1j * np.array([0.5, 1.1])), rtol=1e-6)
+    res = []
+    for lure in (FITTS, other):
+        hl = hurwitz_limit(lure)
+        lim = zames_falb_limit(lure, n_grid=120)
+        wide = certify_zames_falb_wide(lure, hurwitz=hl, order=4, limit=lim)
+        res.append((lim.k, wide.k_max))
+    assert res[1][0] == pytest.approx(res[0][0], rel=1e-4)
+    assert res[1][1] == pytest.approx(res[0][1], rel=3e-3)
