@@ -17,14 +17,17 @@ Steps:
    damped mode) is linear in the coefficients; ``maximise t`` is one HiGHS LP and the
    largest ``k`` with ``t > 0`` is found by bisection. The LP value is an estimate of
    the dictionary's optimum (the grid only relaxes it).
-2. **Selection.** Each candidate pole is scored by the LP limit of its own chain
-   (one pole, all orders ``1..order``); the best pole is kept, then a second (and
-   third) pole is added greedily while the LP limit of the joint basis still grows.
-   The common chain order is the highest order the LP uses, at least 2.
+2. **Selection.** Within a budget of ``order`` terms per side (the KYP LMI then has at
+   most ``n + 2 order`` states), two shapes are compared by their LP limits: one pole
+   with a chain of ``order`` terms, and two poles with ``order // 2`` each (the best
+   single pole at that order plus the best second one). The chain is then cut to the
+   highest order the LP solution uses (at least 2).
 3. **Proof.** :func:`lurecert.criteria.zames_falb.certify_zames_falb` with those poles
    and that order: the KYP LMI, back-off and exact rational verification as for the
    default basis, so the certificate is checked by the existing ``zames-falb``
-   verifier unchanged.
+   verifier unchanged. Its search is capped at the proven Zames-Falb limit of
+   :mod:`lurecert.criteria.zf_dual` (passed as the ``hurwitz`` cap, which is not stored),
+   since no certificate of the class can lie above it.
 
 The result is the better of the default basis and the wide basis, so it is never below
 the default result; it can never exceed the Zames-Falb limit of
