@@ -203,3 +203,10 @@ def test_check_validates_arguments():
     with pytest.raises(ValueError, match="weights"):
         check_dual(FITTS, k=Fraction(1), w0=Fraction(1), harmonics=(1, 2),
                    weights=(Fraction(1),), odd=False)
+
+
+def test_check_rejects_a_frequency_at_a_pole():
+    osc = tf_lure([1.0], [1.0, 0.0, 4.0])  # poles at +-2j
+    res = check_dual(osc, k=Fraction(1), w0=Fraction(1), harmonics=(1, 2),
+                     weights=(Fraction(1, 2), Fraction(1, 2)), odd=False)
+    assert not res.passed and "pole" in res.reason

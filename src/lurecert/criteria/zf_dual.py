@@ -313,7 +313,10 @@ def check_dual(lure: LureSystem, *, k: Fraction, w0: Fraction, harmonics: Sequen
     delta = 1 / k
     re_g, im_g = [], []
     for m in hs:
-        re, im = exact_frequency_response(lure, m * w0)
+        try:
+            re, im = exact_frequency_response(lure, m * w0)
+        except ZeroDivisionError:  # (jwI - A) singular: G has a pole at this frequency
+            return fail(f"G has a pole at the test frequency {float(m * w0)!r}")
         re_g.append(_fq(re + delta))
         im_g.append(_fq(im))
     lam = [_fq(x) for x in ws]
