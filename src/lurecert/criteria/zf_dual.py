@@ -348,31 +348,40 @@ def _pair_weights(m: Sequence[int], b: np.ndarray) -> np.ndarray | None:
     return lam / lam.sum()
 
 
+def _delta_bounds(m: Sequence[int], lam: np.ndarray, G: np.ndarray, theta: np.ndarray,
+                  odd: bool) -> np.ndarray:
+    """Largest ``delta = 1/k`` with ``p+ >= 0`` (and ``p- >= 0``) on the ``theta`` grid.
+
+    ``lam`` and ``G`` have shape ``(n, len(m))`` (one row per base frequency).
+    """
+    ma = np.asarray(m, dtype=float)[:, None]
+    Cm, Sm = np.cos(ma * theta[None, :]), np.sin(ma * theta[None, :])
+    LG = lam * G
+    # Re[(x + jy)(cos - j sin - 1)] = x (cos - 1) + y sin
+    Fp = LG.real @ (Cm - 1) + LG.imag @ Sm
+    Wp = lam @ (1 - Cm)
+    tiny = 1e-12
+
+    def ratio_min(F: np.ndarray, W: np.ndarray) -> np.ndarray:
+        ok = W > tiny
+        d = np.where(ok, F / np.where(ok, W, 1.0), np.inf).min(axis=1)
+        d[np.any(~ok & (F < -tiny), axis=1)] = -np.inf
+        return d
+
+    d = ratio_min(Fp, Wp)
+    m2 = ma[:, 0] ** 2
+    # theta -> 0: the ratio tends to -sum lam m^2 Re G / sum lam m^2
+    d = np.minimum(d, -(lam * m2 * G.real).sum(axis=1) / (lam * m2).sum(axis=1))
+    if odd:
+        Fm = -(LG.real @ (Cm + 1) + LG.imag @ Sm)
+        d = np.minimum(d, ratio_min(Fm, lam @ (1 + Cm)))
+    return d
+
+
 def _delta_bound(m: Sequence[int], lam: np.ndarray, G: np.ndarray, theta: np.ndarray,
                  odd: bool) -> float:
-    """Largest ``delta = 1/k`` with ``p+ >= 0`` (and ``p- >= 0``) on the ``theta`` grid."""
-    ma = np.asarray(m, dtype=float)[:, None]
-    E = np.exp(-1j * ma * theta[None, :])
-    Gc = (lam * G)[:, None]
-    Fp = np.real(Gc * (E - 1)).sum(axis=0)
-    Wp = (lam[:, None] * (1 - np.cos(ma * theta[None, :]))).sum(axis=0)
-    tiny = 1e-12
-    ok = Wp > tiny
-    if np.any(Fp[~ok] < -1e-12):
-        return -math.inf
-    d = float(np.min(Fp[ok] / Wp[ok]))
-    # theta -> 0: the ratio tends to -sum lam m^2 Re G / sum lam m^2
-    m2 = ma[:, 0] ** 2
-    d = min(d, float(-(lam * m2 * G.real).sum() / (lam * m2).sum()))
-    if odd:
-        Fm = -np.real(Gc * (E + 1)).sum(axis=0)
-        Wm = (lam[:, None] * (1 + np.cos(ma * theta[None, :]))).sum(axis=0)
-        okm = Wm > tiny
-        if np.any(Fm[~okm] < -1e-12):
-            return -math.inf
-        if np.any(okm):
-            d = min(d, float(np.min(Fm[okm] / Wm[okm])))
-    return d
+    """:func:`_delta_bounds` at one base frequency."""
+    return float(_delta_bounds(m, lam[None, :], G[None, :], theta, odd)[0])
 
 
 def _theta_grid(M: int, per: int) -> np.ndarray:
@@ -549,26 +558,31 @@ def zames_falb_limit(lure: LureSystem, *, odd: bool | None = None,
     cands: list[_Candidate] = []
     for m in sets:
         theta = _theta_grid(max(m), 192)
-        for iw, w0 in enumerate(grid):
-            G = Gtab[iw, [mi - 1 for mi in m]]
-            b = G.imag
-            if len(m) == 2:
-                lam = _pair_weights(m, b)
-                if lam is None:
-                    continue
-                d = _delta_bound(m, lam, G, theta, is_odd)
-                if d > 0:
-                    cands.append(_Candidate(d, float(w0), m, 0.0))
-            else:
-                ends = _segment_ends(m, b)
+        G = Gtab[:, [mi - 1 for mi in m]]
+        b = G.imag
+        ma = np.asarray(m, dtype=float)
+        if len(m) == 2:
+            rows = np.nonzero(b[:, 0] * b[:, 1] < 0)[0]
+            if rows.size == 0:
+                continue
+            lam = np.stack([ma[1] * np.abs(b[rows, 1]), ma[0] * np.abs(b[rows, 0])], axis=1)
+            lam /= lam.sum(axis=1, keepdims=True)
+            d = _delta_bounds(m, lam, G[rows], theta, is_odd)
+            cands += [_Candidate(float(dv), float(grid[r]), m, 0.0)
+                      for dv, r in zip(d, rows, strict=True) if dv > 0]
+        else:
+            for r in range(n_grid):
+                ends = _segment_ends(m, b[r])
                 if len(ends) != 2:
                     continue
                 e = (ends[0], ends[1])
-                for sv in np.linspace(0, 1, N_SEGMENT):
-                    d = _delta_bound(m, _weights_on_segment(m, b, e, float(sv)), G, theta,
-                                     is_odd)
-                    if d > 0:
-                        cands.append(_Candidate(d, float(w0), m, float(sv), e[0], e[1]))
+                lam = np.stack([_weights_on_segment(m, b[r], e, float(sv))
+                                for sv in np.linspace(0, 1, N_SEGMENT)])
+                d = _delta_bounds(m, lam, np.repeat(G[r][None, :], N_SEGMENT, axis=0), theta,
+                                  is_odd)
+                cands += [_Candidate(float(dv), float(grid[r]), m, float(sv), e[0], e[1])
+                          for dv, sv in zip(d, np.linspace(0, 1, N_SEGMENT), strict=True)
+                          if dv > 0]
     if not cands:
         return ZamesFalbLimit(status="not-found", k=None, k_exact=None, odd=is_odd,
                               reason="no frequency set refutes any k > 0",
