@@ -210,3 +210,11 @@ def test_check_rejects_a_frequency_at_a_pole():
     res = check_dual(osc, k=Fraction(1), w0=Fraction(1), harmonics=(1, 2),
                      weights=(Fraction(1, 2), Fraction(1, 2)), odd=False)
     assert not res.passed and "pole" in res.reason
+
+
+def test_no_limit_where_zames_falb_proves_every_slope():
+    """IQCbeta's iqc_slope example: the shipped Zames-Falb certificate proves [0, inf)
+    (README), so the dual test must find nothing, in either class."""
+    lure = assemble(load_case(CASES / "iqc_slope_odd.toml")).lure
+    for odd in (False, True):
+        assert not zames_falb_limit(lure, odd=odd, n_grid=120).proven
