@@ -118,3 +118,16 @@ def test_falsify_flag_sandwich(tmp_path: Path):
     bad = run("certify", str(THIRD), "--falsify", "--out", str(tmp_path / "x"))
     assert bad.exit_code == 1 and "impedance" in bad.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_wide_basis_reports_the_proven_class_limit(tmp_path: Path):
+    # 1/(s+1)^3: every multiplier class is capped by the Hurwitz limit 8 (textbook), and the
+    # dual test must prove a limit just above the certified wide-basis bound
+    res = run("certify", str(THIRD), "--criterion", "zames-falb", "--basis", "wide", "--json",
+              "--out", str(tmp_path))
+    assert res.exit_code == 0, res.output
+    zf = json.loads(res.stdout)["criteria"]["zames-falb"]
+    lim = zf["zames_falb_limit"]
+    assert zf["basis"] == "wide" and zf["status"] == "verified"
+    assert lim["status"] == "proven" and zf["k_max"] <= 8.0 <= lim["k"] <= 8.0 * (1 + 1e-4)
+    assert run("certify", str(THIRD), "--basis", "widest").exit_code == 2

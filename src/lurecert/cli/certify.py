@@ -17,6 +17,7 @@ from lurecert.cli._common import (
     EXIT_ERROR,
     EXIT_NOT_CERTIFIED,
     EXIT_OK,
+    EXIT_USAGE,
     fail,
     guarded,
     print_json,
@@ -110,6 +111,9 @@ def certify(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     out: Path = typer.Option(Path("certificates"), "--out", help="Certificate directory."),
+    basis: str = typer.Option(
+        "default", "--basis", help="Multiplier basis of the criteria that take one: default, "
+        "or wide (an LP-selected wide basis, with the class limit of the dual test)."),
     with_falsify: bool = typer.Option(
         False, "--falsify",
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
@@ -122,7 +126,11 @@ def certify(
     c = load_case(case)
     if with_falsify and not isinstance(c, ImpedanceCase):
         fail("--falsify needs an impedance-control case (a [contact] table)")
-    res = certify_case(c, criterion)  # type: ignore[arg-type]
+    if basis not in ("default", "wide"):
+        fail(f"--basis={basis!r} must be 'default' or 'wide'", EXIT_USAGE)
+    opts = {n: {"basis": basis} for n in criterion  # type: ignore[union-attr]
+            if basis != "default" and "basis" in registry.get_criterion(n).options}
+    res = certify_case(c, criterion, options=opts)  # type: ignore[arg-type]
     falsified: float | None = None
     falsified_proven = False
     if with_falsify:

@@ -53,6 +53,8 @@ class CriterionResult:
     multiplier: dict[str, Any] = field(default_factory=dict)
     solve_seconds: float = 0.0
     lower: float = 0.0
+    #: criterion-specific findings that are not the multiplier (e.g. a proven class limit)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def certified(self) -> bool:

@@ -890,6 +890,46 @@ def _rebase(doc: Mapping[str, Any], loop: Any) -> dict[str, Any]:
     return out
 
 
+def certify_zames_falb_basis(lure: LureSystem, *, basis: str = "default",
+                             hurwitz: HurwitzLimit | None = None,
+                             case_info: Mapping[str, str] | None = None,
+                             **options: Any) -> CriterionResult:
+    """The registry's Zames-Falb entry: the default basis, or ``basis="wide"``.
+
+    ``"wide"`` (:mod:`lurecert.criteria.zf_wide`) also computes the class limit of the
+    dual test (:func:`lurecert.criteria.zf_dual.zames_falb_limit`): no Zames-Falb
+    multiplier certifies a larger ``k``. It is reported in ``result.extra`` and in the
+    JSON entry as ``zames_falb_limit``, and caps the wide search. Never below the default.
+    """
+    if basis not in ("default", "wide"):
+        raise ValueError(f"basis={basis!r} must be 'default' or 'wide'")
+    if basis == "default":
+        return certify_zames_falb(lure, hurwitz=hurwitz, case_info=case_info, **options)
+    import dataclasses
+
+    from lurecert.criteria.zf_dual import zames_falb_limit
+    from lurecert.criteria.zf_wide import certify_zames_falb_wide
+
+    odd = options.pop("odd", None)
+    default = certify_zames_falb(lure, hurwitz=hurwitz, case_info=case_info, odd=odd,
+                                 **{k: v for k, v in options.items() if k in ("popov",)})
+    lim = zames_falb_limit(lure, odd=odd)
+    wide = certify_zames_falb_wide(lure, hurwitz=hurwitz, case_info=case_info, odd=odd,
+                                   default=default, limit=lim,
+                                   **{k: v for k, v in options.items()
+                                      if k in ("poles", "order", "popov", "rel_tol")})
+    return dataclasses.replace(wide, extra={**wide.extra, "basis": "wide",
+                                            "zames_falb_limit": lim.to_json()})
+
+
+def _json_entry(result: CriterionResult) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if "zames_falb_limit" in result.extra:
+        out["zames_falb_limit"] = result.extra["zames_falb_limit"]
+        out["basis"] = result.extra.get("basis", "default")
+    return out
+
+
 def _definition() -> Any:
     from lurecert.criteria.base import Criterion
 
@@ -897,11 +937,12 @@ def _definition() -> Any:
         name=CRITERION,
         title=registry.entry("zames-falb").title,
         assumptions=registry.entry("zames-falb").assumptions,
-        certify=certify_zames_falb,
+        certify=certify_zames_falb_basis,
         frequency_check=_frequency_entry,
+        json_entry=_json_entry,
         report_section=_report_section,
         strength=2,
-        options=("poles", "n_poles", "order", "popov", "rel_tol"),
+        options=("basis", "poles", "n_poles", "order", "popov", "rel_tol"),
         rebase=_rebase,
     )
 
