@@ -277,7 +277,8 @@ def test_checker_is_trusted_code():
                          check=True).stdout.splitlines()
     assert out[0] == "[]"
     assert set(eval(out[1])) == {"lurecert", "lurecert.trusted", "lurecert.trusted.orbit",
-                                 "lurecert.errors", "lurecert.exact"}
+                                 "lurecert.trusted.schema", "lurecert.errors",
+                                 "lurecert.exact"}
 
 
 def test_bare_loop_with_a_start_state(paper_result):

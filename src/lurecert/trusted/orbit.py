@@ -60,6 +60,7 @@ from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.errors import VerificationError
+from lurecert.trusted.schema import _bad
 
 #: The certificate kind (``criterion``) of a periodic-orbit certificate.
 CRITERION = "periodic-orbit"
@@ -468,15 +469,6 @@ class PeriodicOrbitOutcome:
                 key=lambda j: abs(self.floquet_multipliers[j] - 1))
         rest = [abs(z) for j, z in enumerate(self.floquet_multipliers) if j != i]
         return all(r < 1 for r in rest)
-
-
-def _short(value: Any) -> str:
-    r = repr(value)
-    return r if len(r) <= 60 else r[:57] + "..."
-
-
-def _bad(name: str, value: Any, must: str) -> VerificationError:
-    return VerificationError(f"{name}={_short(value)} must be {must}")
 
 
 def _field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
