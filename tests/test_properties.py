@@ -68,7 +68,7 @@ def test_lyapunov_check_can_fail(paper):
 
 
 def test_campaign_on_paper_case_passes(paper, popov):
-    res = run_campaign(paper, examples=12, seed=3)
+    res = run_campaign(paper, examples=12, seed=3, criteria=("circle", "popov"))
     assert res.passed and not res.violations
     assert res.examples == 12 and res.certified == 12  # nominal plant, certified sector
     # the range ends at the largest float not above the exact certified k
@@ -95,13 +95,14 @@ def test_campaign_is_reproducible_by_seed(paper):
 
 def test_stiffness_beyond_the_sector_is_not_certified_and_not_a_failure(paper, popov):
     lo = float(popov.k_max) * 1.2
-    res = run_campaign(paper, examples=4, seed=0, stiffness_range=(lo, lo * 1.1))
+    res = run_campaign(paper, examples=4, seed=0, stiffness_range=(lo, lo * 1.1),
+                       criteria=("popov",))
     assert res.passed and res.certified == 0 and res.examples == 4
 
 
 def test_perturbed_loops_are_recertified():
     case = load_case(UNCERTAIN)
-    res = run_campaign(case, examples=10, seed=5)
+    res = run_campaign(case, examples=10, seed=5, criteria=("popov",))
     assert res.passed
     assert res.certifications >= 5  # a new perturbation, a new certificate
     kmax = {o.k_max for o in res.outcomes if o.k_max is not None}

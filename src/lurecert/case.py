@@ -66,6 +66,7 @@ class ContactSpec:
     location: float
     input: FloatArray  # physical force path, (n,)
     gear_ratio: float | None = None
+    unit: str = "N/rad"  # of the stiffness: force unit / position unit of Cc x
 
 
 @dataclass(frozen=True)
@@ -461,7 +462,7 @@ def _parse_observer(t: dict | None, n: int, p: int) -> ObserverSpec:
 
 def _parse_contact(t: dict | None, n: int) -> ContactSpec:
     assert t is not None
-    _no_unknown(t, {"output", "stiffness", "location", "input", "gear_ratio"}, "contact")
+    _no_unknown(t, {"output", "stiffness", "location", "input", "gear_ratio", "unit"}, "contact")
     out = _vector(_require(t, "output", "contact"), "contact.output", length=n)
     if not np.any(out):
         raise CaseError("contact.output", "must not be all zeros")
@@ -475,8 +476,14 @@ def _parse_contact(t: dict | None, n: int) -> ContactSpec:
         gear = _number(t["gear_ratio"], "contact.gear_ratio")
         if gear == 0:
             raise CaseError("contact.gear_ratio", "must be nonzero")
+    unit = t.get("unit", "N/rad")
+    if (not isinstance(unit, str) or len(unit) > 20 or unit.count("/") != 1
+            or not all(part.strip() and part == part.strip() for part in unit.split("/"))
+            or not unit.isprintable()):
+        raise CaseError("contact.unit", f"{unit!r} must be FORCE/POSITION, such as \"N/rad\" "
+                        "or \"N/m\" (at most 20 characters)")
     return ContactSpec(output=out, stiffness=stiffness, location=location, input=inp,
-                       gear_ratio=gear)
+                       gear_ratio=gear, unit=unit)
 
 
 def _parse_simulation(t: dict | None, n: int) -> SimulationSpec:

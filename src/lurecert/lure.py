@@ -212,7 +212,7 @@ def impedance_lure(
     contact: ContactSpec,
     *,
     name: str = "",
-    unit: str = "N/rad",
+    unit: str | None = None,
 ) -> LureSystem:
     """Assemble plant, observer and controller with the contact force in Lur'e form.
 
@@ -231,6 +231,7 @@ def impedance_lure(
     B = np.vstack([Bt @ c - Bf, Bd @ c])
     C = np.hstack([np.asarray(contact.output).reshape(1, n), np.zeros((1, n))])
     names = tuple(f"x{i + 1}" for i in range(n)) + tuple(f"xhat{i + 1}" for i in range(n))
+    unit = getattr(contact, "unit", "N/rad") if unit is None else unit  # [contact] unit
     return LureSystem(A=A, B=B, C=C, D=np.zeros((1, 1)), name=name, kind="impedance",
                       state_names=names, unit=unit)
 

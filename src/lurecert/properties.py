@@ -1,11 +1,17 @@
-"""Property-based campaigns: certificates against simulations, driven by hypothesis.
+"""Property-based campaigns: certificates against simulations, shrunk by hypothesis.
 
 Each example draws a stiffness ``k``, a screen location ``xc``, an initial plant
 state ``x0``, an initial observer error ``x0 - xhat0`` (up to a tenth of the
-state range) and a plant perturbation within the
-case's ``[uncertainty]`` table. For each draw the perturbed loop (true plant
-perturbed, controller and observer nominal) is re-certified with the Popov
-criterion. If ``k`` lies in the certified sector, two properties must hold:
+state range) and a plant perturbation within the case's ``[uncertainty]`` table.
+The draws are **stratified** (:func:`plan_draws`): half of the stiffnesses are spread
+over the whole range ``[0, k_max]`` (one per stratum), the other half over its top
+tenth, near the proven bound; the screen locations are stratified too (paired with
+the stiffnesses by a random permutation, a Latin hypercube), and every third draw
+starts with the contact output just at the screen, where contact switches. The
+range ends at the best bound **proven** for the nominal loop by the requested
+criteria; each draw's perturbed loop (true plant perturbed, controller and observer
+nominal) is re-certified with that criterion, through :mod:`lurecert.registry`.
+If ``k`` lies in the certified sector, two properties must hold:
 
 1. the simulation converges to the predicted equilibrium
    (:attr:`lurecert.simulate.SimulationResult.converged`);
@@ -20,10 +26,16 @@ criterion. If ``k`` lies in the certified sector, two properties must hold:
    monotone with slope in ``[0, k]``, so the certificate applies to the
    shifted loop.)
 
-A draw that is not certified is recorded, not a failure. hypothesis runs at
-run time (``@given`` on an inner function with an explicit ``settings``
-object, ``@seed`` for reproducibility, no example database) and shrinks a
-violation to a minimal counterexample that :func:`replay` re-simulates.
+   Property 2 is checked when the certificate's storage function is a function of
+   the loop's state alone (a Lur'e-Postnikov or quadratic function); a certificate
+   with multiplier states (Zames-Falb) proves convergence, which property 1 checks.
+
+A draw that is not certified is recorded, not a failure. A violation is shrunk by
+hypothesis at run time (``@given`` on an inner function with an explicit
+``settings`` object, ``@seed`` for reproducibility, no example database): each
+part of the draw moves from the violating draw towards the case's own scenario
+(its stiffness, screen, ``x0``, no perturbation), and the minimal counterexample
+is the closest draw that still violates; :func:`replay` re-simulates it.
 """
 
 from __future__ import annotations
@@ -32,7 +44,7 @@ import math
 import tempfile
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -43,8 +55,9 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings
 from hypothesis import seed as hseed
 from hypothesis import strategies as st
 
+from lurecert import registry
 from lurecert.case import ImpedanceCase
-from lurecert.criteria.popov import certify_criterion
+from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
@@ -55,6 +68,7 @@ from lurecert.simulate import (
     ContactLoop,
     SimulationResult,
     contact_loop,
+    decay_horizon,
     simulate,
 )
 from lurecert.uncertainty import parameter_ranges, perturbed_plant
@@ -113,7 +127,13 @@ class CampaignResult:
     Attributes
     ----------
     examples : int
-        Examples drawn before the first violation (all of them without one).
+        Examples evaluated up to the first violation (all of them without one).
+    criterion : str
+        The criterion that proved the nominal range and re-certified every draw.
+    sampling : str
+        How the draws were spread (one sentence, for reports).
+    lyapunov_checked : bool
+        Whether property 2 (non-increasing ``V``) was checked (see the module docstring).
     certified : int
         How many of those were certified.
     violations : tuple of Outcome
@@ -135,6 +155,9 @@ class CampaignResult:
     certifications: int
     nominal_k_max: float
     outcomes: tuple[Outcome, ...] = field(default=(), repr=False)
+    criterion: str = ""
+    sampling: str = ""
+    lyapunov_checked: bool = True
 
     @property
     def fraction_certified(self) -> float:
@@ -160,6 +183,9 @@ class CampaignResult:
             "location_range": list(self.location_range),
             "t_end": self.t_end,
             "nominal_k_max": self.nominal_k_max,
+            "criterion": self.criterion,
+            "sampling": self.sampling,
+            "lyapunov_checked": self.lyapunov_checked,
             "certifications": self.certifications,
             "seconds": self.seconds,
             "examples_per_second": self.examples / self.seconds if self.seconds > 0 else None,
@@ -198,13 +224,86 @@ def lyapunov_values(loop: ContactLoop, sim: SimulationResult, P: np.ndarray, q: 
     return np.asarray(quad + 2.0 * q * integral)
 
 
-def _decay_horizon(lure_A: np.ndarray, lure_B: np.ndarray, lure_C: np.ndarray, k: float) -> float:
-    """A horizon of 14 time constants of the slower linear mode (free or in contact)."""
-    rates = []
-    for M in (lure_A, lure_A - k * lure_B @ lure_C):
-        rates.append(-float(np.max(np.linalg.eigvals(M).real)))
-    sigma = min(rates)
-    return 14.0 / sigma if sigma > 0 else math.inf
+#: Fraction of the stiffness range, at its top, that half of the draws stratify.
+NEAR_BOUND = 0.1
+SAMPLING = ("stratified: half of the stiffnesses one per stratum of [lo, hi], half one per "
+            "stratum of its top tenth (near the proven bound); screen locations one per "
+            "stratum, paired at random (a Latin hypercube); every third draw starts with the "
+            "contact output at the screen")
+
+
+def plan_draws(n: int, *, seed: int, k_range: tuple[float, float],
+               x_range: tuple[float, float], x0: np.ndarray, radius: float,
+               perturbations: Sequence[tuple[str, float]], screen_state: int,
+               screen_gain: float) -> list[Draw]:
+    """``n`` stratified draws (see the module docstring and :data:`SAMPLING`).
+
+    Every draw falls in its own stiffness stratum, so the draws cover the range and do not
+    pile up at its end points; ``seed`` fixes them.
+    """
+    rng = np.random.default_rng(seed)
+    k_lo, k_hi = k_range
+    x_lo, x_hi = x_range
+    n_top = n // 2
+    n_all = n - n_top
+    u_all = (rng.permutation(n_all) + rng.random(n_all)) / max(n_all, 1)
+    u_top = (rng.permutation(n_top) + rng.random(n_top)) / max(n_top, 1)
+    ks = list(k_lo + (k_hi - k_lo) * u_all)
+    ks += list(k_hi - (k_hi - k_lo) * NEAR_BOUND * u_top)
+    order = rng.permutation(n)  # interleave the two halves
+    ks = [ks[i] for i in order]
+    xs = x_lo + (x_hi - x_lo) * (rng.permutation(n) + rng.random(n)) / max(n, 1)
+    draws: list[Draw] = []
+    for i in range(n):
+        x = x0 + rng.uniform(-radius, radius, size=x0.size)
+        xc = float(xs[i])
+        if i % 3 == 0:
+            # the contact output at the screen (within a tenth of the radius): contact switches
+            x[screen_state] = (xc + rng.uniform(-0.1, 0.1) * radius) / screen_gain
+        e = rng.uniform(-0.1 * radius, 0.1 * radius, size=x0.size)
+        pert = tuple((name, float(rng.uniform(-r, r))) for name, r in perturbations)
+        k = float(min(max(ks[i], k_lo), k_hi))
+        draws.append(Draw(stiffness=k, location=xc, x0=tuple(float(v) for v in x),
+                          xhat0=tuple(float(a + b) for a, b in zip(x, e, strict=True)),
+                          perturbation=pert))
+    return draws
+
+
+def campaign_criterion(case: ImpedanceCase, criteria: Sequence[str] | None = None,
+                       proven: Mapping[str, CriterionResult] | None = None,
+                       ) -> tuple[str, CriterionResult]:
+    """The requested criterion with the best proven bound on the nominal loop.
+
+    Only criteria valid for the unilateral contact (``applies_to_contact``) count; ties go
+    to the stronger one. ``proven`` reuses results already computed for the case.
+    """
+    names = registry.criterion_names() if criteria is None else tuple(criteria)
+    for n in names:
+        registry.get_criterion(n)  # a ValueError naming an unknown criterion
+    asm = assemble(case)
+    best: tuple[float, int, str, CriterionResult] | None = None
+    reasons = []
+    for n in names:
+        crit = registry.get_criterion(n)
+        if not crit.applies_to_contact:
+            continue
+        r = proven.get(n) if proven is not None else None
+        if r is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                r = crit.run(asm.lure, hurwitz=asm.hurwitz)
+        if r.certificate is None:
+            reasons.append(f"{crit.title}: {r.reason or 'not certified'}")
+            continue
+        k = math.inf if r.certificate.k is None else float(r.certificate.k)
+        key = (k, crit.strength, n, r)
+        if best is None or key[:2] > best[:2]:
+            best = key
+    if best is None:
+        raise CaseError("controller", "the nominal loop has no certificate ("
+                        + ("; ".join(reasons) or "no criterion applies to the contact")
+                        + "); nothing to check")
+    return best[2], best[3]
 
 
 def replay(case: ImpedanceCase, draw: Draw, *, t_end: float | None = None) -> SimulationResult:
@@ -226,18 +325,20 @@ def run_campaign(
     t_end: float | None = None,
     tail_tolerance: float = TAIL_TOLERANCE,
     progress: Callable[[int, int], None] | None = None,
+    criteria: Sequence[str] | None = None,
+    proven: Mapping[str, CriterionResult] | None = None,
 ) -> CampaignResult:
-    """Run a hypothesis campaign of certificate-vs-simulation properties.
+    """Run a campaign of certificate-vs-simulation properties; shrink a violation.
 
     Parameters
     ----------
     case : ImpedanceCase
     examples : int
-        Examples to draw (hypothesis ``max_examples``).
+        Stratified draws to evaluate (:func:`plan_draws`).
     seed : int
-        hypothesis seed; equal seeds give equal campaigns.
+        Seed of the draws and of hypothesis' shrinking; equal seeds give equal campaigns.
     stiffness_range : (lo, hi), optional
-        Default ``[0, k_max]`` of the nominal Popov certificate.
+        Default ``[0, k_max]`` of the best nominal certificate (:func:`campaign_criterion`).
     location_range : (lo, hi), optional
         Default ``xc +- max(|xc|, 0.01)``.
     x0_radius : float, optional
@@ -251,6 +352,11 @@ def run_campaign(
         Convergence tolerance passed to :func:`lurecert.simulate.simulate`.
     progress : callable, optional
         Called as ``progress(done, total)`` after each example.
+    criteria : sequence of str, optional
+        Criteria to consider (default: every registered one); the one with the best
+        nominal bound sets the range and re-certifies every draw.
+    proven : mapping of str to CriterionResult, optional
+        Nominal results already computed for ``case`` (the report passes its own).
 
     Returns
     -------
@@ -258,19 +364,16 @@ def run_campaign(
     """
     if not isinstance(case, ImpedanceCase):
         raise CaseError("lure", "campaigns need an impedance-control case (a [contact] table)")
-    if not (isinstance(examples, int) and examples >= 1):
+    if not (isinstance(examples, int) and not isinstance(examples, bool) and examples >= 1):
         raise ValueError(f"examples={examples!r} must be a positive integer")
     t0 = time.perf_counter()
-    asm = assemble(case)
     design = design_controller(case)
-    nominal = certify_criterion(asm.lure, "popov", hurwitz=asm.hurwitz)
-    if nominal.certificate is None:
-        raise CaseError("controller", f"the nominal loop has no Popov certificate "
-                        f"({nominal.reason}); nothing to check")
+    crit_name, nominal = campaign_criterion(case, criteria, proven)
+    crit = registry.get_criterion(crit_name)
+    assert nominal.certificate is not None
     k_nom = math.inf
     if nominal.certificate.k is not None:
-        # the largest float not above the exact certified k: float(k) may round up past it,
-        # and hypothesis likes to draw the end points
+        # the largest float not above the exact certified k: float(k) may round up past it
         k_nom = float(nominal.certificate.k)
         if Fraction(k_nom) > nominal.certificate.k:
             k_nom = math.nextafter(k_nom, 0.0)
@@ -299,15 +402,18 @@ def run_campaign(
     T_base = case.simulation.t_end or DEFAULT_T_END
     if t_end is not None:
         T_base = float(t_end)
+    out_row = np.asarray(case.contact.output, dtype=float)
+    screen_state = int(np.argmax(np.abs(out_row)))
 
     certs: dict[tuple[tuple[str, float], ...], Any] = {}
-    outcomes: list[Outcome] = []
-    violations: list[Outcome] = []
-    state = {"examples": 0, "certified": 0, "failed": False, "T": T_base}
+    state = {"T": T_base}
 
-    def certify_for(pert: tuple[tuple[str, float], ...]) -> tuple[Any, ContactLoop | None]:
+    def certify_for(pert: tuple[tuple[str, float], ...]) -> tuple[Any, Any]:
         if pert not in certs:
-            plant = perturbed_plant(case, dict(pert)) if pert else case.plant
+            if not pert:
+                certs[pert] = (nominal, case.plant)
+                return certs[pert]
+            plant = perturbed_plant(case, dict(pert))
             loop = contact_loop(case, stiffness=0.0, location=xc0, plant=plant, design=design)
             stable = bool(np.max(np.linalg.eigvals(np.asarray(loop.lure.A)).real) < 0)
             res = None
@@ -315,9 +421,11 @@ def run_campaign(
                 with warnings.catch_warnings():
                     # cvxpy warns on inaccurate solutions; those give no certificate anyway.
                     warnings.simplefilter("ignore", UserWarning)
-                    res = certify_criterion(loop.lure, "popov", hurwitz=hurwitz_limit(loop.lure))
+                    res = crit.run(loop.lure, hurwitz=hurwitz_limit(loop.lure))
             certs[pert] = (res, plant)
         return certs[pert]
+
+    checks_v = {"any": False}
 
     def evaluate(draw: Draw) -> Outcome:
         res, plant = certify_for(draw.perturbation)
@@ -329,66 +437,108 @@ def run_campaign(
             return Outcome(draw=draw, certified=False, k_max=kmax)
         loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
                             design=design)
-        A, B, C = (np.asarray(m) for m in (loop.lure.A, loop.lure.B, loop.lure.C))
-        T = max(T_base, _decay_horizon(A, B, C, draw.stiffness))
+        T = max(T_base, decay_horizon(loop.lure, draw.stiffness))
         state["T"] = max(state["T"], T)
         sim = simulate(case, stiffness=draw.stiffness, location=draw.location,
                        x0=list(draw.x0), xhat0=None if draw.xhat0 is None else list(draw.xhat0),
                        plant=plant, design=design, t_end=T,
                        tail_tolerance=tail_tolerance)
-        P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
-        q = float(cert.data["multiplier"].get("q", 0.0))
-        V = lyapunov_values(loop, sim, P, q)
-        v0 = float(V[0])
-        inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
         problems = []
         if not sim.converged:
             problems.append(f"certified (k_max={kmax}) but the simulation did not converge "
                             f"(max tail deviation {sim.max_tail_deviation:.3g} > "
                             f"{tail_tolerance:g})")
-        if not np.all(np.isfinite(V)) or inc > V_TOLERANCE:
-            problems.append(f"the Lur'e-Postnikov function increased by {inc:.3g} V(0) in one "
-                            f"step (tolerance {V_TOLERANCE:g})")
+        P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
+        inc: float | None = None
+        if P.shape == (2 * n, 2 * n):
+            # a function of the loop's state alone: Lur'e-Postnikov (q >= 0) or quadratic
+            checks_v["any"] = True
+            q = float(cert.data["multiplier"].get("q", 0.0))
+            V = lyapunov_values(loop, sim, P, q)
+            v0 = float(V[0])
+            inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
+            if not np.all(np.isfinite(V)) or inc > V_TOLERANCE:
+                problems.append(f"the Lur'e-Postnikov function increased by {inc:.3g} V(0) in "
+                                f"one step (tolerance {V_TOLERANCE:g})")
         return Outcome(draw=draw, certified=True, k_max=kmax, converged=sim.converged,
                        v_increase=inc, violation="; ".join(problems), t_end=T)
 
-    pert_strats = [st.floats(-r, r, allow_nan=False) for r in ranges.values()]
-    draw_strategy = st.builds(
-        lambda k, xc, x0, e, p: Draw(stiffness=float(k), location=float(xc),
-                                     x0=tuple(float(v) for v in x0),
-                                     xhat0=tuple(float(a + b) for a, b in zip(x0, e, strict=True)),
-                                     perturbation=tuple(zip(ranges, (float(v) for v in p),
-                                                            strict=True))),
-        st.floats(k_lo, k_hi, allow_nan=False),
-        st.floats(x_lo, x_hi, allow_nan=False),
-        st.tuples(*[st.floats(float(c) - rad, float(c) + rad, allow_nan=False) for c in x0c]),
-        st.tuples(*[st.floats(-0.1 * rad, 0.1 * rad, allow_nan=False) for _ in x0c]),
-        st.tuples(*pert_strats),
+    plan = plan_draws(examples, seed=seed, k_range=(k_lo, k_hi), x_range=(x_lo, x_hi),
+                      x0=np.asarray(x0c, dtype=float), radius=rad,
+                      perturbations=tuple(ranges.items()), screen_state=screen_state,
+                      screen_gain=float(out_row[screen_state]))
+    outcomes: list[Outcome] = []
+    violations: list[Outcome] = []
+    counterexample: Outcome | None = None
+    for i, draw in enumerate(plan):
+        out = evaluate(draw)
+        outcomes.append(out)
+        if progress is not None:
+            progress(i + 1, examples)
+        if out.violation:
+            violations.append(out)
+            counterexample = _shrink(out, evaluate, violations, seed=seed, case=case,
+                                     k_range=(k_lo, k_hi), n=n)
+            break
+    return CampaignResult(
+        case_name=case.name, examples=len(outcomes),
+        certified=sum(int(o.certified) for o in outcomes),
+        violations=tuple(violations), counterexample=counterexample, seed=seed,
+        stiffness_range=(k_lo, k_hi), location_range=(x_lo, x_hi), t_end=float(state["T"]),
+        seconds=time.perf_counter() - t0, certifications=len(certs), nominal_k_max=k_nom,
+        outcomes=tuple(outcomes), criterion=crit_name, sampling=SAMPLING,
+        lyapunov_checked=checks_v["any"] or not outcomes,
     )
+
+
+def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: list[Outcome], *,
+            seed: int, case: ImpedanceCase, k_range: tuple[float, float], n: int) -> Outcome:
+    """hypothesis' minimal draw between the case's own scenario and a violating draw.
+
+    Each number of the draw is ``target + t (violating - target)`` with its own ``t`` in
+    ``[0, 1]``; hypothesis shrinks the ``t`` towards 0, so the counterexample keeps only
+    what the violation needs. The targets: the case's stiffness (clamped into the range),
+    screen and ``x0``, an observer started on the plant state, no perturbation.
+    """
+    d = first.draw
+    k_lo, k_hi = k_range
+    k_case = case.contact.stiffness if case.contact.stiffness is not None else k_lo
+    k_t = min(max(float(k_case), k_lo), k_hi)
+    x0c = (np.zeros(n) if case.simulation.x0 is None
+           else np.asarray(case.simulation.x0, dtype=float))
+    xh = d.x0 if d.xhat0 is None else d.xhat0
+    err = [b - a for a, b in zip(d.x0, xh, strict=True)]
+    size = 2 + 2 * n + len(d.perturbation)
+
+    def build(ts: Sequence[float]) -> Draw:
+        it = iter(ts)
+        k = k_t + next(it) * (d.stiffness - k_t)
+        xc = case.contact.location + next(it) * (d.location - case.contact.location)
+        x0 = [float(c + next(it) * (v - c)) for c, v in zip(x0c, d.x0, strict=True)]
+        e = [float(next(it) * v) for v in err]
+        pert = tuple((name, float(next(it) * v)) for name, v in d.perturbation)
+        return Draw(stiffness=float(min(max(k, k_lo), k_hi)), location=float(xc),
+                    x0=tuple(x0), xhat0=tuple(a + b for a, b in zip(x0, e, strict=True)),
+                    perturbation=pert)
+
+    unit = st.floats(0.0, 1.0, allow_nan=False)
+    strategy = st.one_of(st.tuples(*[unit] * size), st.just((1.0,) * size))
+    best: dict[str, Outcome] = {}
 
     class _Violated(AssertionError):
         pass
 
-    last: dict[str, Outcome] = {}
-
-    @settings(max_examples=examples, database=None, deadline=None, derandomize=False,
+    @settings(max_examples=40, database=None, deadline=None, derandomize=False,
               verbosity=Verbosity.quiet, phases=(Phase.generate, Phase.shrink),
               suppress_health_check=list(HealthCheck), report_multiple_bugs=False,
               print_blob=False)
     @hseed(seed)
-    @given(draw_strategy)
-    def prop(draw: Draw) -> None:
-        out = evaluate(draw)
-        if not state["failed"]:
-            state["examples"] += 1
-            state["certified"] += int(out.certified)
-            outcomes.append(out)
-            if progress is not None:
-                progress(int(state["examples"]), examples)
+    @given(strategy)
+    def prop(ts: tuple[float, ...]) -> None:
+        out = evaluate(build(ts))
         if out.violation:
-            state["failed"] = True
             violations.append(out)
-            last["cx"] = out
+            best["cx"] = out  # hypothesis calls a smaller violating draw after a larger one
             raise _Violated(out.violation)
 
     # hypothesis caches constants under ./.hypothesis; keep the user's directory clean.
@@ -401,13 +551,8 @@ def run_campaign(
             pass
         finally:
             hyp_conf.set_hypothesis_home_dir(previous_home)
-    return CampaignResult(
-        case_name=case.name, examples=int(state["examples"]), certified=int(state["certified"]),
-        violations=tuple(violations), counterexample=last.get("cx"), seed=seed,
-        stiffness_range=(k_lo, k_hi), location_range=(x_lo, x_hi), t_end=float(state["T"]),
-        seconds=time.perf_counter() - t0, certifications=len(certs), nominal_k_max=k_nom,
-        outcomes=tuple(outcomes),
-    )
+    return best.get("cx", first)
 
 
-__all__ = ["CampaignResult", "Draw", "Outcome", "lyapunov_values", "replay", "run_campaign"]
+__all__ = ["CampaignResult", "Draw", "Outcome", "campaign_criterion", "lyapunov_values", "plan_draws",
+           "replay", "run_campaign"]

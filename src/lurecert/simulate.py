@@ -58,6 +58,10 @@ TAIL_FRACTION = 0.2
 DEFAULT_T_END = 5.0
 #: Output step, s.
 DEFAULT_DT = 1e-3
+#: Time constants of the slowest linear mode the horizon must cover (the campaign's rule).
+HORIZON_TIME_CONSTANTS = 14.0
+#: The horizon rule never extends a simulation beyond this, s.
+MAX_AUTO_T_END = 120.0
 
 Method = Literal["exact", "ivp"]
 
@@ -555,6 +559,23 @@ class SimulationResult:
     gear_ratio: float | None = None
     case_name: str = ""
     deviation: FloatArray = field(default_factory=lambda: frozen_array(np.zeros(0)), repr=False)
+    requested_t_end: float | None = None
+    unit: str = "N/rad"
+
+    @property
+    def horizon_extended(self) -> bool:
+        """Whether the horizon rule lengthened the case's (or default) horizon."""
+        return self.requested_t_end is not None and float(self.t[-1]) > self.requested_t_end
+
+    @property
+    def force_unit(self) -> str:
+        """The force unit of ``[contact] unit`` (``"N"`` of ``"N/rad"``)."""
+        return self.unit.partition("/")[0]
+
+    @property
+    def position_unit(self) -> str:
+        """The position unit of ``[contact] unit`` (``"rad"`` of ``"N/rad"``)."""
+        return self.unit.partition("/")[2]
 
     @property
     def z(self) -> np.ndarray:
@@ -563,9 +584,10 @@ class SimulationResult:
 
     @property
     def position_label(self) -> str:
+        u = self.position_unit
         if self.gear_ratio is not None:
-            return "arm position [rad]"
-        return "Cc x [raw output]"
+            return f"arm-side position [{u}]" if u else "arm-side position"
+        return f"contact output Cc x [{u}]" if u else "Cc x [raw output]"
 
     def display_position(self, y: np.ndarray | float) -> np.ndarray:
         """Raw output to displayed position (arm radians when ``gear_ratio`` is known)."""
@@ -595,12 +617,27 @@ class SimulationResult:
             "tail_tolerance": self.tail_tolerance,
             "switches": len(self.switch_times),
             "t_end": float(self.t[-1]),
+            "horizon_extended": self.horizon_extended,
             "gear_ratio": self.gear_ratio,
+            "unit": self.unit,
         }
 
     def plot(self, **kwargs: Any) -> SimulationPlot:
         """Position (screen dashed) and force against time; see :func:`simulation_plot`."""
         return simulation_plot(self, **kwargs)
+
+
+def decay_horizon(lure: LureSystem, stiffness: float) -> float:
+    """:data:`HORIZON_TIME_CONSTANTS` time constants of the slower linear mode, s.
+
+    The modes are those of the free loop (``k = 0``) and of the loop in permanent contact
+    (``A - k B C``); ``inf`` when either is not exponentially stable.
+    """
+    A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
+    rates = [-float(np.max(np.linalg.eigvals(M).real))
+             for M in (A, A - float(stiffness) * B @ C)]
+    sigma = min(rates)
+    return HORIZON_TIME_CONSTANTS / sigma if sigma > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -641,7 +678,8 @@ def simulation_plot(result: SimulationResult, *, figure: Any = None,
                           label="screen" if figure is None else "_nolegend_")
     (lf,) = ax_f.plot(result.t, result.F, label=lab)
     ax_p.set_ylabel(result.position_label)
-    ax_f.set_ylabel("contact force F")
+    fu = result.force_unit
+    ax_f.set_ylabel(f"contact force F [{fu}]" if fu else "contact force F")
     ax_f.set_xlabel("time [s]")
     ax_p.legend(loc="best", fontsize="small")
     fig.tight_layout()
@@ -701,7 +739,12 @@ def simulate(
         (zero if absent) and ``xhat0`` (``x0`` if absent). A given ``x0`` without
         ``xhat0`` starts the observer at ``x0``.
     t_end : float, optional
-        Horizon, s; default ``[simulation] t_end`` or :data:`DEFAULT_T_END`.
+        Horizon, s. Default: ``[simulation] t_end`` (or :data:`DEFAULT_T_END`), extended
+        to :data:`HORIZON_TIME_CONSTANTS` time constants of the slower linear mode (free or
+        in contact, :func:`decay_horizon`; at most :data:`MAX_AUTO_T_END`), the rule of
+        the property campaign, so a slow but stable loop is not called non-converging.
+        ``SimulationResult.horizon_extended`` says when the rule lengthened it. A given
+        ``t_end`` is used as it is.
     dt : float, optional
         Output step, s (also the bracketing step of the exact integrator).
     method : {"exact", "ivp"}
@@ -737,11 +780,17 @@ def simulate(
     T = t_end if t_end is not None else (case.simulation.t_end or DEFAULT_T_END)
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"t_end={T!r} must be > 0")
-    if T / dt > 5e7:
-        raise ValueError(f"t_end/dt = {T / dt:.3g} output points is too many")
     loop = contact_loop(case, stiffness=0.0 if (phi is not None and stiffness is None
                                                  and case.contact.stiffness is None)
                         else stiffness, location=location, plant=plant, design=design)
+    requested = None
+    if t_end is None:
+        requested = float(T)
+        rule = decay_horizon(loop.lure, loop.stiffness)
+        if math.isfinite(rule) and rule > T:
+            T = min(rule, max(MAX_AUTO_T_END, requested))
+    if T / dt > 5e7:
+        raise ValueError(f"t_end/dt = {T / dt:.3g} output points is too many")
     n = loop.n_plant
     z0 = _initial_state(case, n, x0, xhat0)
     n_steps = max(1, int(round(T / dt)))
@@ -760,12 +809,12 @@ def simulate(
             Z, switches = _ivp_contact(loop, z0, t, ivp_method, rtol, atol)
         y = Z[:, :n] @ np.asarray(case.contact.output)
         F = loop.force(y)
-    return _finish(case, loop, t, Z, y, F, eq, switches, method, tail_tolerance)
+    return _finish(case, loop, t, Z, y, F, eq, switches, method, tail_tolerance, requested)
 
 
 def _finish(case: ImpedanceCase, loop: ContactLoop, t: np.ndarray, Z: np.ndarray, y: np.ndarray,
             F: np.ndarray, eq: Equilibrium, switches: list[float], method: str,
-            tail_tolerance: float) -> SimulationResult:
+            tail_tolerance: float, requested: float | None = None) -> SimulationResult:
     n = loop.n_plant
     L, c = np.asarray(loop.design.L), np.asarray(loop.design.c)
     u = -(Z[:, n:] @ L.T) - np.outer(F, c)
@@ -786,4 +835,5 @@ def _finish(case: ImpedanceCase, loop: ContactLoop, t: np.ndarray, Z: np.ndarray
         location=loop.location, equilibrium=eq, converged=converged, max_tail_deviation=mtd,
         tail_tolerance=tail_tolerance, method=method, switch_times=tuple(switches),
         gear_ratio=loop.gear_ratio, case_name=case.name, deviation=frozen_array(dev),
+        requested_t_end=requested, unit=loop.lure.unit,
     )

@@ -3,8 +3,10 @@
 Exit codes (also in the README):
 
 * 0: certified, all checks passed, or nothing to check;
-* 1: bad input (malformed case or certificate file) or a failure to solve;
-* 2: command-line usage error;
+* 1: bad input: a case or certificate file is missing, a directory, unreadable or
+  malformed, an output cannot be written, or the solver failed;
+* 2: command-line usage: an unknown command or option, a missing argument, an option
+  value of the wrong type, out of range or not one of its choices;
 * 3: not certified / a check failed (``certify``: the case's stiffness is not
   certified; ``verify``: a certificate failed; ``check``: a property was violated).
 """
@@ -12,10 +14,12 @@ Exit codes (also in the README):
 from __future__ import annotations
 
 import sys
+from pathlib import Path
+from typing import Any
 
 import typer
 
-from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail
+from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, error_line
 
 app = typer.Typer(
     name="lurecert",
@@ -51,12 +55,52 @@ from lurecert.cli import simulate as _simulate  # noqa: E402,F401
 from lurecert.cli import verify as _verify  # noqa: E402,F401
 
 
-def main() -> None:
+def _click_exceptions() -> Any:
+    """The click exceptions typer raises (recent typer versions vendor click as ``typer._click``)."""
     try:
-        app()
-    except KeyboardInterrupt:
-        fail("interrupted")
-    sys.exit(EXIT_OK)
+        from typer._click import exceptions
+    except ImportError:  # pragma: no cover - typer on top of the click distribution
+        from click import exceptions
+    return exceptions
+
+
+def _usage_code(exc: Exception, click: Any) -> int:
+    """2 for the command line itself, 1 when a well-formed path names an unusable file."""
+    if isinstance(exc, click.BadParameter) and not isinstance(exc, click.MissingParameter):
+        param = exc.param
+        ann = getattr(getattr(param, "type_descriptor", None), "annotation", None)
+        if ann is Path or type(getattr(param, "type", None)).__name__ == "Path":
+            return EXIT_ERROR  # a directory given as the case file is bad input, like a missing one
+    return EXIT_USAGE
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the command line; every error is one line ``lurecert: error: ...`` on stderr.
+
+    Exit 2 for command-line usage (unknown option, missing argument, a value of the wrong
+    type, out of range or not one of its choices), 1 for bad input (a case or certificate
+    file that is missing, a directory, unreadable or malformed).
+    """
+    click = _click_exceptions()
+    try:
+        rv = app(args=argv, prog_name="lurecert", standalone_mode=False)
+        code = rv if isinstance(rv, int) else EXIT_OK
+    except click.NoArgsIsHelpError as exc:
+        print(exc.ctx.get_help() if exc.ctx is not None else "lurecert --help")
+        code = EXIT_USAGE
+    except click.UsageError as exc:
+        cmd = exc.ctx.command_path if exc.ctx is not None else "lurecert"
+        hint = f" (see '{cmd} --help')"
+        error_line(exc.format_message() + hint)
+        code = _usage_code(exc, click)
+    except click.ClickException as exc:
+        error_line(exc.format_message())
+        code = exc.exit_code
+    except (KeyboardInterrupt, click.Abort):
+        error_line("interrupted")
+        code = EXIT_ERROR
+    sys.stdout.flush()
+    sys.exit(code)
 
 
 __all__ = ["EXIT_ERROR", "EXIT_NOT_CERTIFIED", "EXIT_OK", "EXIT_USAGE", "app", "main"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -53,21 +54,26 @@ def _fmt_multiplier(mult: dict[str, object]) -> str:
 
 
 def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Console) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     case = res.case
     unit = res.assembly.lure.unit
     u = f" [{unit}]" if unit else ""
-    console.print(f"[bold]{case.title}[/bold]  ({case.path})")
+    console.print(f"[bold]{escape(case.title)}[/bold]  ({escape(str(case.path))})")
     hk = res.assembly.hurwitz.k
     console.print(f"Hurwitz limit{u}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}")
-    table = Table(show_header=True, header_style="bold")
-    table.add_column("criterion")
-    table.add_column(f"k_max{u}", justify="right")
-    table.add_column("multiplier")
-    table.add_column("margin over stiffness", justify="right")
-    table.add_column("status")
-    table.add_column("certificate", overflow="fold")
+    written = {n: p for n, p in paths.items() if p is not None}
+    # Narrow terminals list the files under the table: names are never broken mid-word.
+    in_table = console.width >= 110
+    table = Table(show_header=True, header_style="bold", highlight=False)
+    table.add_column("criterion", no_wrap=True)
+    table.add_column(f"k_max{escape(u)}", justify="right", no_wrap=True)
+    table.add_column("multiplier", min_width=16, ratio=3)
+    table.add_column("margin", justify="right", no_wrap=True)
+    table.add_column("status", min_width=8, ratio=1)
+    if in_table:
+        table.add_column("certificate", no_wrap=True)
     for name, r in res.results.items():
         mult = _fmt_multiplier(r.multiplier)
         if r.certificate is None or res.stiffness is None:
@@ -84,9 +90,16 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         sector = _fmt_k(r.k_max, r.unbounded)
         if r.lower:
             sector = f"[{r.lower:g}, {sector}{')' if r.unbounded else ']'}"
-        table.add_row(crit.title, sector, mult, margin, status,
-                      str(p) if p else "-")
+        cells = [escape(crit.title), escape(sector), escape(mult), margin, escape(status)]
+        if in_table:
+            cells.append(escape(str(p)) if p else "-")
+        table.add_row(*cells)
     console.print(table)
+    if written and not in_table:
+        console.print("certificate files:", highlight=False)
+        for name, p in written.items():
+            console.print(f"  {registry.get_criterion(name).title}: {p}", highlight=False,
+                          markup=False, overflow="ignore", crop=False)
     for name in res.results:
         crit = registry.get_criterion(name)
         console.print(f"{crit.title} assumes: {crit.assumptions}", highlight=False)
@@ -97,7 +110,8 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
                           f"the SDP optimum {r.k_optimum:.9g}, so it holds with margin")
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
-        console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}")
+        console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}",
+                      highlight=False)
 
 
 @app.command()
@@ -143,8 +157,9 @@ def certify(
             doc["falsified"] = falsified  # an upper bound on the true limit; null: none found
         print_json(doc)
     else:
-        # A table narrower than ~130 columns wraps the numbers; widen it when piped.
-        print_table(res, paths, Console(width=max(130, shutil.get_terminal_size().columns)))
+        # the terminal's width; 100 columns when piped (numbers and file names never wrap)
+        width = shutil.get_terminal_size((100, 24)).columns if sys.stdout.isatty() else 100
+        print_table(res, paths, Console(width=width, highlight=False))
         if with_falsify:
             print("falsified: " + ("no non-converging trajectory found" if falsified is None
                                    else f"a trajectory does not converge at k = {falsified:.7g}"))

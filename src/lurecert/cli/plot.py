@@ -11,7 +11,7 @@ import typer
 from lurecert._util import atomic_write_bytes
 from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded
+from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded, output_file
 
 if TYPE_CHECKING:
     from lurecert.frequency import FrequencyCheck
@@ -53,7 +53,8 @@ def plot_cmd(
             try:
                 figure_format(p)
             except ValueError as exc:
-                fail(f"{opt}: {exc}")
+                fail(f"{opt}: {exc}", EXIT_USAGE)
+            output_file(opt, p)
     c = load_case(case)
     asm = assemble(c)
     # the loop of [0, k - lower]: with a lower bound the plots are of G / (1 + lower G)

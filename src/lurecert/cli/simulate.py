@@ -13,7 +13,15 @@ import typer
 from lurecert._util import atomic_write_bytes, atomic_write_text
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
-from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
+from lurecert.cli._common import (
+    EXIT_NOT_CERTIFIED,
+    EXIT_OK,
+    EXIT_USAGE,
+    fail,
+    guarded,
+    output_file,
+    print_json,
+)
 from lurecert.defaults import TAIL_TOLERANCE
 from lurecert.errors import CaseError
 
@@ -35,15 +43,27 @@ def csv_text(res: SimulationResult) -> str:
     return buf.getvalue()
 
 
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def plot_format(path: Path) -> str:
+    """The format of ``--plot PATH`` from its suffix; a usage error (exit 2) otherwise."""
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in PLOT_FORMATS:
+        fail(f"--plot {str(path)!r} must end in .png, .pdf or .svg", EXIT_USAGE)
+    return fmt
+
+
 def plot_bytes(res: SimulationResult, path: Path) -> bytes:
     """Render ``res.plot()`` to bytes in the format of ``path``'s suffix."""
     from lurecert.plots import figure_bytes
 
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    if fmt not in ("png", "pdf", "svg"):
-        raise ValueError(f"--plot={str(path)!r} must end in .png, .pdf or .svg")
+    fmt = plot_format(path)
     h = res.plot()
-    h.axes[0].set_title(f"{res.case_name}: k = {res.stiffness:g}, xc = {res.location:g}")
+    pu = f" {res.position_unit}" if res.position_unit else ""
+    # a figure title (not an axes title): tight_layout keeps it inside the canvas
+    h.figure.suptitle(f"{res.case_name}: k = {res.stiffness:g} {res.unit}, "
+                      f"xc = {res.location:g}{pu}", fontsize="medium")
     h.figure.tight_layout()
     return figure_bytes(h.figure, fmt, dpi=120)
 
@@ -95,6 +115,7 @@ def simulate_cmd(
 ) -> None:
     """Simulate the nonlinear contact loop of CASE; exit 3 if it does not converge."""
     from rich.console import Console
+    from rich.markup import escape
 
     from lurecert.simulate import simulate
     from lurecert.uncertainty import perturbed_plant
@@ -112,6 +133,10 @@ def simulate_cmd(
         fail(f"--tail-tolerance={tail_tolerance!r} must be > 0", EXIT_USAGE)
     if location is not None and not math.isfinite(location):
         fail(f"--location={location!r} must be finite", EXIT_USAGE)
+    if plot is not None:
+        plot_format(plot)
+    output_file("--csv", csv_out)
+    output_file("--plot", plot)
     c = load_case(case)
     plant = None
     if pert:
@@ -124,20 +149,37 @@ def simulate_cmd(
     # Render everything before writing anything, so a failure leaves no file behind.
     csv_doc = csv_text(res) if csv_out is not None else None
     png = plot_bytes(res, plot) if plot is not None else None
+    # on stderr when stdout carries --json
+    con_out = Console(stderr=as_json, highlight=False, soft_wrap=True)
     if csv_out is not None and csv_doc is not None:
         atomic_write_text(csv_out, csv_doc)
+        con_out.print(f"wrote {csv_out} ({res.t.size} rows: t, y, F, u, x, xhat)", markup=False)
     if plot is not None and png is not None:
         atomic_write_bytes(plot, png)
+        con_out.print(f"wrote {plot}", markup=False)
     if as_json:
         print_json(res.to_json())
     else:
-        con = Console()
+        con = Console(highlight=False, soft_wrap=True)
         eq = res.equilibrium
-        con.print(f"[bold]{c.title}[/bold]  k = {res.stiffness:g}, xc = {res.location:g}, "
-                  f"t_end = {res.t[-1]:g} s, method {res.method}")
+        pu = f" {res.position_unit}" if res.position_unit else ""
+        fu = f" {res.force_unit}" if res.force_unit else ""
+        side = " motor side" if res.gear_ratio is not None else ""
+
+        def pos(v: float) -> str:
+            text = f"{v:.7g}{pu}{side}"
+            if res.gear_ratio is not None:
+                text += f" ({v / res.gear_ratio:.7g}{pu} arm side)"
+            return text
+
+        con.print(f"[bold]{escape(c.title)}[/bold]  k = {res.stiffness:g} {res.unit}, "
+                  f"xc = {res.location:g}{pu}{side}, t_end = {res.t[-1]:g} s, method {res.method}")
+        if res.horizon_extended:
+            con.print(f"horizon extended from {res.requested_t_end:g} s to {res.t[-1]:g} s "
+                      "(14 time constants of the slower linear mode)")
         con.print(f"contact switches: {len(res.switch_times)}")
-        con.print(f"final:       position {res.y[-1]:.7g}, force {res.F[-1]:.7g}")
-        con.print(f"equilibrium: position {eq.position:.7g}, force {eq.force:.7g} "
+        con.print(f"final:       position {pos(float(res.y[-1]))}, force {res.F[-1]:.7g}{fu}")
+        con.print(f"equilibrium: position {pos(eq.position)}, force {eq.force:.7g}{fu} "
                   f"({'in contact' if eq.in_contact else 'free'})")
         verdict = "CONVERGED" if res.converged else "NOT CONVERGED"
         con.print(f"max tail deviation {res.max_tail_deviation:.3g} (tolerance "

@@ -18,6 +18,7 @@ import json
 import math
 import os
 import platform
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -154,6 +155,9 @@ class CriterionRow:
         How the certificate was checked, or why nothing was certified.
     certificate_file : str or None
         Where the certificate is written, when the report writes certificates.
+    stored_certificate : str or None
+        Otherwise, a stored file that proves the same bound for the same case file
+        (same SHA-256, accepted by the verifier), see :func:`shipped_certificate`.
     """
 
     criterion: str
@@ -172,6 +176,7 @@ class CriterionRow:
     k_optimum: float | None
     backoff: float | None
     solve_seconds: float
+    stored_certificate: str | None = None
 
 
 @dataclass(frozen=True)
@@ -308,20 +313,34 @@ class ReportData:
 # ----------------------------------------------------------------------------
 
 
+#: ``progress(stage, seconds)``: called after each report stage that ran.
+Progress = Callable[[str, float], None]
+
+
 @contextmanager
-def stage(name: str) -> Iterator[None]:
-    """Run a block as the report stage ``name``: any failure becomes a :class:`StageError`."""
+def stage(name: str, progress: Progress | None = None) -> Iterator[None]:
+    """Run a block as the report stage ``name``: any failure becomes a :class:`StageError`.
+
+    With ``progress``, ``progress(name, seconds)`` is called when the block succeeds.
+    """
+    t0 = time.perf_counter()
     try:
         yield
     except StageError:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure must name its stage
         raise StageError(name, _one_line(exc)) from exc
+    if progress is not None:
+        progress(name, time.perf_counter() - t0)
 
 
 def _one_line(exc: BaseException) -> str:
+    """The error's message as one line (no Python class names: it reaches the user)."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        return f"{where}{exc.strerror.lower()}"
     msg = " ".join(str(exc).split())
-    return msg if isinstance(exc, LurecertError) else f"{type(exc).__name__}: {msg}"
+    return msg or "failed without a message"
 
 
 def _versions() -> tuple[tuple[str, str], ...]:
@@ -365,6 +384,46 @@ def _optional(module: str) -> Any | None:
         raise
 
 
+def shipped_certificate(case: Case, name: str, k_max: float | None, unbounded: bool,
+                        folders: Sequence[Path]) -> str | None:
+    """A stored certificate file of ``case`` and criterion ``name`` that proves the same bound.
+
+    Looks for ``<folder>/<case>-<criterion>.json`` in ``folders`` and returns the first
+    whose case SHA-256 equals the case file's, whose bound equals the one just certified
+    and that the trusted verifier accepts against the case; ``None`` otherwise.
+    """
+    verify = _optional("verify")
+    if verify is None:
+        return None
+    for folder in folders:
+        path = folder / certificate_filename(case.name, name)
+        if not path.is_file():
+            continue
+        try:
+            doc = verify.load_certificate(path)
+            sector = doc.get("sector", {})
+            if (doc.get("case", {}).get("sha256") != case.sha256 or doc.get("criterion") != name
+                    or bool(sector.get("unbounded")) != unbounded
+                    or (not unbounded and sector.get("upper") != k_max)):
+                continue
+            if verify.verify_certificate(doc, case=case).passed:
+                return os.path.relpath(path) if path.is_absolute() else str(path)
+        except LurecertError:
+            continue
+    return None
+
+
+def certificate_folders(case: Case) -> tuple[Path, ...]:
+    """Where stored certificates of ``case`` are looked for: ``certificates/`` in the working
+    directory (``certify``'s default) and beside the case file's folder."""
+    out: list[Path] = [Path("certificates")]
+    if case.path:
+        beside = Path(case.path).resolve().parent.parent / "certificates"
+        if beside.resolve() != out[0].resolve():
+            out.append(beside)
+    return tuple(out)
+
+
 def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
          verify: Callable[[Certificate], tuple[bool, str]] | None) -> CriterionRow:
     r = res.results[name]
@@ -383,9 +442,13 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
             margin = math.inf
         else:
             margin = float(r.k_max or 0.0) / stiff
-    cert_file = None
+    cert_file = stored = None
     if certified and certificate_dir is not None:
         cert_file = str(certificate_dir / certificate_filename(res.case.name, name))
+    elif certified:
+        stored = shipped_certificate(res.case, name,
+                                     None if r.k_max is None else float(r.k_max),
+                                     bool(r.unbounded), certificate_folders(res.case))
     crit = registry.get_criterion(name)
     return CriterionRow(
         criterion=name,
@@ -401,6 +464,7 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
         reason=r.reason,
         verification=verification,
         certificate_file=cert_file,
+        stored_certificate=stored,
         k_optimum=r.k_optimum,
         backoff=r.backoff,
         solve_seconds=float(r.solve_seconds),
@@ -450,6 +514,7 @@ def build_report(
     examples: int = DEFAULT_EXAMPLES,
     certificate_dir: str | Path | None = None,
     created: _dt.datetime | None = None,
+    progress: Progress | None = None,
 ) -> ReportData:
     """Compute everything a report shows.
 
@@ -466,6 +531,8 @@ def build_report(
         Where the certificates will be written; only used to name them in the table.
     created : datetime, optional
         Report time (default: now in UTC, or ``SOURCE_DATE_EPOCH``).
+    progress : callable, optional
+        ``progress(stage, seconds)`` after each stage (``"certify"``, ``"verify"``, ...).
 
     Returns
     -------
@@ -489,16 +556,16 @@ def build_report(
     if created is not None and created.tzinfo is None:
         raise ValueError("created must be timezone-aware")
 
-    with stage("certify"):
+    with stage("certify", progress):
         res = certify_case(case, names)
     asm = res.assembly
     lure = asm.lure
 
     verify = _verifier(case)
-    with stage("verify"):
+    with stage("verify", progress):
         rows = tuple(_row(n, res, cdir, verify) for n in names)
 
-    with stage("model"):
+    with stage("model", progress):
         stiff = case.stiffness
         loop = LoopSection(
             kind=lure.kind, A=lure.A, B=lure.B, C=lure.C, D=lure.D,
@@ -523,11 +590,11 @@ def build_report(
             )
 
     # Optional stages: each runs only when its module exists (other issues add them).
-    frequency = _frequency_section(res)
-    simulations = _simulations(case, best_certified(rows))
-    campaign = _campaign(case, rows, examples)
-    sections = _criterion_sections(res, rows)
-    falsify = _falsify(case)
+    frequency = _frequency_section(res, progress)
+    simulations = _simulations(case, best_certified(rows), progress)
+    campaign = _campaign(case, res, rows, examples, progress)
+    sections = _criterion_sections(res, rows, progress)
+    falsify = _falsify(case, res, rows, progress)
     falsified = (float(falsify.result.falsified_k)
                  if falsify is not None and falsify.used else None)
     sandwich = _sandwich(res, rows, lure.unit, falsified)
@@ -592,9 +659,10 @@ def _design_section(case: ImpedanceCase, d: Any) -> DesignSection:
     )
 
 
-def _frequency_section(res: CertifyResult) -> FrequencySection | None:
+def _frequency_section(res: CertifyResult, progress: Progress | None = None
+                       ) -> FrequencySection | None:
     rows: list[FrequencyCheckRow] = []
-    with stage("frequency checks"):
+    with stage("frequency checks", progress):
         for name in res.results:
             entry = frequency_entry(res, name)
             if entry is not None:
@@ -602,8 +670,8 @@ def _frequency_section(res: CertifyResult) -> FrequencySection | None:
     return FrequencySection(checks=tuple(rows)) if rows else None
 
 
-def _criterion_sections(res: CertifyResult, rows: Sequence[CriterionRow]
-                        ) -> tuple[ReportSection, ...]:
+def _criterion_sections(res: CertifyResult, rows: Sequence[CriterionRow],
+                        progress: Progress | None = None) -> tuple[ReportSection, ...]:
     """Each criterion's own section (its plots, its multiplier), in registry order."""
     verified = {r.criterion for r in rows if r.certified}
     loop = res.loop if res.loop is not None else res.system
@@ -618,14 +686,15 @@ def _criterion_sections(res: CertifyResult, rows: Sequence[CriterionRow]
             continue  # re-verification failed: show nothing of it as proven
         # the loop and bounds of [0, k - lower]; the lifted bound for display
         shown = dataclasses.replace(r, k_max=lifted.k_max, lower=lifted.lower)
-        with stage(f"{name} section"):
+        with stage(f"{name} section", progress):
             sec = crit.report_section(loop, shown)
         if sec is not None:
             out.append(sec)
     return tuple(out)
 
 
-def _simulations(case: Case, best: float) -> tuple[SimulationRun, ...]:
+def _simulations(case: Case, best: float, progress: Progress | None = None
+                 ) -> tuple[SimulationRun, ...]:
     """Transients at the case's stiffness and at the best certified bound (impedance only)."""
     sim = _optional("simulate")
     if sim is None or not isinstance(case, ImpedanceCase):
@@ -636,33 +705,42 @@ def _simulations(case: Case, best: float) -> tuple[SimulationRun, ...]:
     if 0 < best < math.inf and (case.stiffness is None or best != case.stiffness):
         runs.append(("limit", "the certified limit", best))
     out: list[SimulationRun] = []
-    with stage("simulation"):
+    with stage("simulation", progress):
         for key, label, k in runs:
             out.append(SimulationRun(key=key, label=label, stiffness=k,
                                      result=sim.simulate(case, stiffness=k)))
     return tuple(out)
 
 
-def _campaign(case: Case, rows: Sequence[CriterionRow], examples: int) -> Any | None:
-    """The property campaign of :mod:`lurecert.properties` (impedance cases with a bounded
-    Popov certificate; ``examples = 0`` turns it off)."""
+def _proven(res: CertifyResult, rows: Sequence[CriterionRow]) -> dict[str, Any]:
+    """The nominal results the report verified (a re-verification failure is left out)."""
+    ok = {r.criterion for r in rows if r.certified}
+    return {n: r for n, r in res.results.items() if n in ok}
+
+
+def _campaign(case: Case, res: CertifyResult, rows: Sequence[CriterionRow], examples: int,
+              progress: Progress | None = None) -> Any | None:
+    """The property campaign of :mod:`lurecert.properties` up to the best proven bound
+    (impedance cases with a bounded certificate; ``examples = 0`` turns it off)."""
     props = _optional("properties")
     best = best_certified(rows)
     if (props is None or examples == 0 or not isinstance(case, ImpedanceCase)
             or not 0 < best < math.inf):
         return None
-    with stage("campaign"):
-        return props.run_campaign(case, examples=examples)
+    with stage("campaign", progress):
+        return props.run_campaign(case, examples=examples, criteria=tuple(res.results),
+                                  proven=_proven(res, rows))
 
 
-def _falsify(case: Case) -> FalsifySection | None:
+def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],
+             progress: Progress | None = None) -> FalsifySection | None:
     """Search a counterexample stiffness (impedance cases, when :mod:`lurecert.falsify` exists)."""
     mod = _optional("falsify")
     sim = _optional("simulate")
     if mod is None or sim is None or not isinstance(case, ImpedanceCase):
         return None
-    with stage("falsify"):
-        r = mod.falsify(case)
+    with stage("falsify", progress):
+        r = mod.falsify(case, proven=_proven(res, rows))
         replay = None
         cx = r.counterexample
         if r.falsified_k is not None and cx is not None:
