@@ -155,7 +155,7 @@ def test_cli_bad_extension_writes_nothing(tmp_path: Path, write_case) -> None:
     case = write_case(THIRD_ORDER)
     good, bad = tmp_path / "p.png", tmp_path / "n.jpeg"
     r = CliRunner().invoke(app, ["plot", str(case), "--popov", str(good), "--nyquist", str(bad)])
-    assert r.exit_code == 1
+    assert r.exit_code == 2  # an option value not among its choices: usage
     assert "--nyquist" in r.output and ".jpeg" in r.output
     assert len(r.output.strip().splitlines()) == 1
     assert not good.exists() and not bad.exists()

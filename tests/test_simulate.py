@@ -156,7 +156,7 @@ def test_plot_uses_arm_radians_with_gear_ratio(kp5, paper):
     assert "arm" in h.axes[0].get_ylabel()
     assert h.lines["screen"].get_linestyle() == "--"
     no_gear = parse_case(PAPER_CASE.read_text().replace("gear_ratio = -71.44", "# no gear ratio"))
-    assert "raw" in simulate(no_gear, t_end=0.1).plot().axes[0].get_ylabel()
+    assert "Cc x [rad]" in simulate(no_gear, t_end=0.1).plot().axes[0].get_ylabel()
     import matplotlib.pyplot as plt
 
     plt.close("all")
@@ -193,7 +193,7 @@ def test_perturbed_plant_physical_and_entries(paper):
     # The observer mismatch is in the loop: the transient changes. At rest the spring
     # forces x1 = x3 and u = 0, so (with the nominal observer) the stationary force does
     # not depend on J1 or k12.
-    r, r0 = simulate(paper, plant=pp), simulate(paper)
+    r, r0 = simulate(paper, plant=pp, t_end=5.0), simulate(paper, t_end=5.0)
     assert r.converged
     assert np.max(np.abs(r.F - r0.F)) > 1e-3 * r0.F[-1]
     assert math.isclose(r.F[-1], r0.F[-1], rel_tol=1e-6)

@@ -25,6 +25,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
 
 from lurecert._util import atomic_write_bytes
 from lurecert.frequency import PopovResponse
@@ -48,11 +49,14 @@ class FrequencyPlot:
     lines : mapping of str to tuple of Line2D
         ``"curve"`` always; ``"popov_line"``/``"circle_line"``, ``"point"`` (``-1/k``),
         ``"critical"``, ``"mirror"`` and ``"hurwitz_point"`` when drawn.
+    zoom_axes : matplotlib.axes.Axes or None
+        The zoomed panel of a Nyquist plot, when drawn.
     """
 
     figure: Figure
     axes: Axes
     lines: Mapping[str, tuple[Line2D, ...]]
+    zoom_axes: Axes | None = None
 
 
 def inverse_unit(unit: str) -> str:
@@ -167,14 +171,36 @@ def popov_plot(response: PopovResponse, *, ax: Axes | None = None, k: float | No
                     + (f" [{gu} · rad/s]" if gu else " [rad/s]"))
     axes.set_title(title if title is not None else
                    f"Popov plot{(' of ' + response.name) if response.name else ''}")
-    axes.legend(loc="best", fontsize="small")
+    _legend_below(fig, axes, ax is None)
     axes.grid(True, lw=0.3, alpha=0.5)
     return FrequencyPlot(figure=fig, axes=axes, lines=lines)
 
 
+def _legend_below(fig: Figure, axes: Axes, own_figure: bool) -> None:
+    """The legend under the axes, never over the curves (a figure legend in our own figure).
+
+    Two columns when they fit in the figure's width, else one.
+    """
+    handles, labels = axes.get_legend_handles_labels()
+    if not handles:
+        return
+    if not own_figure:
+        axes.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1,
+                    fontsize="small", frameon=False)
+        return
+    leg = fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize="small",
+                     frameon=False)
+    fig.draw_without_rendering()
+    if leg.get_window_extent().width > 0.98 * fig.bbox.width:
+        leg.remove()
+        fig.legend(handles, labels, loc="outside lower center", ncol=1, fontsize="small",
+                   frameon=False)
+
+
 def nyquist_plot(response: PopovResponse, *, ax: Axes | None = None, k: float | None = None,
                  certified: bool = False, title: str | None = None,
-                 figsize: tuple[float, float] = (6.4, 4.8)) -> FrequencyPlot:
+                 figsize: tuple[float, float] = (6.4, 4.8),
+                 zoom: bool | None = None) -> FrequencyPlot:
     """Draw the Nyquist plot with the circle-criterion line ``Re = -1/k`` and ``-1/k_Hurwitz``.
 
     Parameters
@@ -187,53 +213,94 @@ def nyquist_plot(response: PopovResponse, *, ax: Axes | None = None, k: float | 
         Whether ``k`` is an exactly verified bound (legend text only).
     title : str, optional
     figsize : (float, float), optional
+    zoom : bool, optional
+        Add a second panel zoomed on the origin, ``-1/k`` and ``-1/k_Hurwitz`` (default:
+        in a new figure, when that region is much smaller than the whole curve). The
+        legend goes under the panels, off the curves.
 
     Returns
     -------
     FrequencyPlot
+        ``zoom_axes`` is the zoomed panel, if drawn.
     """
     k = response.circle.k_max if k is None else float(k)
     if not k > 0:
         raise ValueError(f"k={k!r} must be > 0")
-    fig, axes = _axes(ax, figsize)
     G = np.asarray(response.response)
     gu = inverse_unit(response.unit)
-    lines: dict[str, tuple[Line2D, ...]] = {}
-    lines["curve"] = tuple(axes.plot(G.real, G.imag, color=_CURVE, lw=1.4,
-                                     label=r"$G(j\omega)$, $\omega > 0$"))
-    lines["mirror"] = tuple(axes.plot(G.real, -G.imag, color=_CURVE, lw=0.8, ls=":",
-                                      label=r"$\omega < 0$"))
-    xs, ys = [G.real], [G.imag, -G.imag]
     hk = response.hurwitz.k
+    xs, ys = [G.real], [G.imag, -G.imag]
     for kk in (k, hk):
         if math.isfinite(kk):
             xs.append(np.array([-1.0 / kk]))
     (xl, yl) = _limits(np.concatenate(xs), np.concatenate(ys))
-    if math.isfinite(k):
-        tag = "certified" if certified else "frequency domain"
-        lines["circle_line"] = tuple(axes.plot(
-            [-1.0 / k, -1.0 / k], list(yl), color=_LINE, lw=1.2, ls="--",
-            label=f"circle criterion ({tag}): Re = -1/k, k = {_fmt_k(k, response.unit)}"))
-    if math.isfinite(hk):
-        lines["hurwitz_point"] = tuple(axes.plot(
-            [-1.0 / hk], [0.0], ls="none", marker="x", color="k", ms=8,
-            label=f"-1/k_Hurwitz, k_Hurwitz = {_fmt_k(hk, response.unit)}"))
+    marks = [1.0 / kk for kk in (k, hk) if math.isfinite(kk) and kk > 0]
+    a = max(marks, default=0.0)
+    small = a > 0 and max(xl[1] - xl[0], yl[1] - yl[0]) > 6.0 * (2.4 * a)
+    with_zoom = (ax is None) if zoom is None else bool(zoom)
+    with_zoom = with_zoom and ax is None and small
+    own = ax is None
+    if own:
+        fig = Figure(figsize=figsize, layout="constrained")
+        if with_zoom:
+            axes, zax = fig.subplots(1, 2, width_ratios=(1.35, 1))
+        else:
+            axes, zax = fig.add_subplot(), None
+    else:
+        fig, axes = _axes(ax, figsize)
+        zax = None
     i = _nearest(response, response.circle.critical_frequency)
-    if i is not None:
-        lines["critical"] = tuple(axes.plot(
-            [G.real[i]], [G.imag[i]], ls="none", marker="o", mfc="none", color=_MARK, ms=8,
-            label=f"critical frequency {float(response.omega[i]):.5g} rad/s"))
+
+    def draw(target: Axes) -> dict[str, tuple[Line2D, ...]]:
+        lines: dict[str, tuple[Line2D, ...]] = {}
+        lines["curve"] = tuple(target.plot(G.real, G.imag, color=_CURVE, lw=1.4,
+                                           label=r"$G(j\omega)$, $\omega > 0$"))
+        lines["mirror"] = tuple(target.plot(G.real, -G.imag, color=_CURVE, lw=0.8, ls=":",
+                                            label=r"$\omega < 0$"))
+        if math.isfinite(k):
+            tag = "certified" if certified else "frequency domain"
+            lines["circle_line"] = tuple(target.plot(
+                [-1.0 / k, -1.0 / k], list(yl), color=_LINE, lw=1.2, ls="--",
+                label=f"circle line Re = \u22121/k, k = {_fmt_k(k, response.unit)} ({tag})"))
+        if math.isfinite(hk):
+            lines["hurwitz_point"] = tuple(target.plot(
+                [-1.0 / hk], [0.0], ls="none", marker="x", color="k", ms=8,
+                label=f"\u22121/k_Hurwitz, k_Hurwitz = {_fmt_k(hk, response.unit)}"))
+        if i is not None:
+            lines["critical"] = tuple(target.plot(
+                [G.real[i]], [G.imag[i]], ls="none", marker="o", mfc="none", color=_MARK, ms=8,
+                label=f"critical frequency {float(response.omega[i]):.5g} rad/s"))
+        target.axhline(0.0, color="0.7", lw=0.6, zorder=0)
+        target.axvline(0.0, color="0.7", lw=0.6, zorder=0)
+        target.grid(True, lw=0.3, alpha=0.5)
+        return lines
+
+    lines = draw(axes)
     axes.set_xlim(*xl)
     axes.set_ylim(*yl)
-    axes.axhline(0.0, color="0.7", lw=0.6, zorder=0)
-    axes.axvline(0.0, color="0.7", lw=0.6, zorder=0)
     axes.set_xlabel(r"$\mathrm{Re}\,G(j\omega)$" + (f" [{gu}]" if gu else " [-]"))
     axes.set_ylabel(r"$\mathrm{Im}\,G(j\omega)$" + (f" [{gu}]" if gu else " [-]"))
-    axes.set_title(title if title is not None else
-                   f"Nyquist plot{(' of ' + response.name) if response.name else ''}")
-    axes.legend(loc="best", fontsize="small")
-    axes.grid(True, lw=0.3, alpha=0.5)
-    return FrequencyPlot(figure=fig, axes=axes, lines=lines)
+    name = f" of {response.name}" if response.name else ""
+    if zax is not None:
+        draw(zax)
+        zax.set_xlim(-1.6 * a, 0.8 * a)
+        zax.set_ylim(-1.2 * a, 1.2 * a)
+        # ticks in a power of ten of the zoom's own size: no offset text over the title
+        e = int(math.floor(math.log10(a)))
+        scale = 10.0 ** -e
+        fmt = FuncFormatter(lambda v, _pos: f"{v * scale:g}".replace("-", "\u2212"))
+        zax.xaxis.set_major_formatter(fmt)
+        zax.yaxis.set_major_formatter(fmt)
+        zu = f"10$^{{{e}}}$ {gu}" if gu else f"10$^{{{e}}}$"
+        zax.set_xlabel(r"$\mathrm{Re}\,G$" + f" [{zu}]")
+        zax.set_ylabel(r"$\mathrm{Im}\,G$" + f" [{zu}]")
+        zax.set_title("zoom near the origin", fontsize="medium")
+        axes.indicate_inset_zoom(zax, edgecolor="0.35")
+        fig.suptitle(title if title is not None else f"Nyquist plot{name}", fontsize="large")
+    else:
+        axes.set_title(title if title is not None else f"Nyquist plot{name}")
+    _legend_below(fig, axes, own)
+    return FrequencyPlot(figure=fig, axes=axes, lines=lines, zoom_axes=zax)
 
 
 def figure_format(path: str | os.PathLike[str]) -> str:

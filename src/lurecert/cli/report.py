@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import typer
@@ -48,16 +49,30 @@ def report(
     certificates: Path | None = typer.Option(
         None, "--certificates", help="Also write the verified certificates to this directory."),
 ) -> None:
-    """Write a self-contained HTML page and a typeset PDF about CASE; print their paths."""
+    """Write a self-contained HTML page and a typeset PDF about CASE; print their paths.
+
+    Each stage prints one line with its time on stderr as it finishes.
+    """
+    import time
+
     from lurecert.report.writer import write_report
+
+    t0 = time.perf_counter()
+
+    def progress(stage: str, seconds: float) -> None:
+        print(f"report: {stage:<22} {seconds:6.1f} s", file=sys.stderr, flush=True)
 
     try:
         c = load_case(case)
     except LurecertError as exc:
         raise StageError("load case", str(exc)) from exc
+    print(f"report: {c.name}: certify, check and typeset (one line per stage)",
+          file=sys.stderr, flush=True)
     res = write_report(c, out=out, formats=formats,  # type: ignore[arg-type]
                        criteria=criterion,  # type: ignore[arg-type]
-                       examples=examples, certificate_dir=certificates)
+                       examples=examples, certificate_dir=certificates, progress=progress)
+    print(f"report: {'total':<22} {time.perf_counter() - t0:6.1f} s", file=sys.stderr,
+          flush=True)
     for p in (*res.reports, *res.certificates):
         print(p)
     if res.data.certify.solve_failed:

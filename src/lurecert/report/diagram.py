@@ -83,7 +83,6 @@ def impedance_diagram(data: ReportData, key: str = "bd") -> str:
     assert data.contact is not None and data.design is not None
     ct = data.contact
     contact_out = ct.output_label or "Cc x"
-    xc = fmt.num(ct.location)
     W, H = 700, 330
     parts = [_head(key, W, H, "Block diagram of the observer-based impedance loop")]
     # summing junction of u = -L xhat - c F
@@ -107,7 +106,8 @@ def impedance_diagram(data: ReportData, key: str = "bd") -> str:
     parts.append(_box(450, 28, 210, 70, "bd-nl"))
     parts.append(_spring_sketch(462, 40, 50, 40))
     parts.append(_text(586, 55, "contact force", "bd-s"))
-    parts.append(_text(586, 75, f"F = k\u00b7max(0, y \u2212 {xc})", "bd-s"))
+    parts.append(_text(586, 75, f"F = k\u00b7max(0, {fmt.signed_offset('y', ct.location)})",
+                       "bd-s"))
     parts.append(_line([(515, 140), (515, 98)], key=key))
     parts.append(_text(523, 124, f"B: y = {contact_out}", "bd-p", "start"))
     # force feedback gain c

@@ -248,10 +248,15 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     for run in data.simulations:
         r = run.result
         key = f"sim-{run.key}"
-        cap = (f"Simulation at {run.label}, k = {fmt.num(run.stiffness, 7)}{unit}: position "
-               f"(screen dashed) and contact force against time, as in the paper's Figs. 3-4. "
-               f"{'Converged' if r.converged else 'Did not converge'} to the predicted "
-               f"equilibrium (relative tail deviation {fmt.num(r.max_tail_deviation, 2)}).")
+        side = " (arm side)" if r.gear_ratio is not None else ""
+        ext = (f" The horizon was extended from {fmt.num(r.requested_t_end)} s to "
+               f"{fmt.num(float(r.t[-1]))} s, 14 time constants of the slower linear mode."
+               if getattr(r, "horizon_extended", False) else "")
+        cap = (f"Simulation at {run.label}, k = {fmt.num(run.stiffness, 7)}{unit}: position"
+               f"{side} (screen dashed) and contact force against time, as in the paper's "
+               f"Figs. 3\u20134. {'Converged' if r.converged else 'Did not converge'} to the "
+               f"predicted equilibrium (relative tail deviation "
+               f"{fmt.num(r.max_tail_deviation, 2)}).{ext}")
         out.append(SvgFigure(key, cap, svg_text(simulation_figure(run), key)))
     return tuple(out)
 

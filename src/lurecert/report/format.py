@@ -74,17 +74,31 @@ def sorted_poles(poles: Iterable[complex]) -> list[complex]:
     return sorted(arr, key=lambda z: (round(z.real, 12), -z.imag))
 
 
+#: Parts of an eigenvalue below this times the largest modulus are shown as 0: far below
+#: the display precision, and where the eigenvalue solver leaves its noise (a rigid-body
+#: or repeated mode comes out as ``0 +- 1e-7j``).
+POLE_RESOLUTION = 1e-6
+
+
+def signed_offset(symbol: str, value: float, digits: int = 4) -> str:
+    """``y \u2212 0.05`` or ``y + 0.05`` (never a double minus); ``y`` when ``value`` is 0."""
+    if value == 0:
+        return symbol
+    sign = "\u2212" if value > 0 else "+"
+    return f"{symbol} {sign} {num(abs(value), digits)}"
+
+
 def pole_list(poles: Iterable[complex], digits: int = 4) -> list[str]:
     """Formatted poles, one per conjugate pair (``a \u00b1 bj``) or real pole.
 
-    Parts below ``1e-12`` times the largest pole modulus are rounding noise of
-    the eigenvalue solver and are shown as 0 (e.g. a rigid-body mode).
+    Parts below :data:`POLE_RESOLUTION` times the largest pole modulus are rounding
+    noise of the eigenvalue solver and are shown as 0 (e.g. a rigid-body mode).
     """
     out: list[str] = []
     ps = sorted_poles(poles)
-    tiny = 1e-12 * max([abs(z) for z in ps] + [1e-300])
-    ps = [complex(0.0 if abs(z.real) <= tiny else z.real, 0.0 if abs(z.imag) <= tiny else z.imag)
-          for z in ps]
+    tiny = POLE_RESOLUTION * max([abs(z) for z in ps] + [1e-300])
+    ps = sorted_poles(complex(0.0 if abs(z.real) <= tiny else z.real,
+                              0.0 if abs(z.imag) <= tiny else z.imag) for z in ps)
     for z in ps:
         scale = max(abs(z.real), abs(z.imag), 1e-300)
         if z.imag < -1e-12 * scale:

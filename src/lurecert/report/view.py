@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from lurecert import registry
 from lurecert.report import format as fmt
 from lurecert.report.data import CriterionRow, ReportData, best_certified
 from lurecert.report.figures import SvgFigure
@@ -46,11 +47,14 @@ def _row(r: CriterionRow) -> dict[str, Any]:
                  if r.certified else "not certified",
         "multiplier": mult,
         "multiplier_full": full if any(isinstance(v, tuple) for _, v in r.multiplier) else None,
-        "certificate_written": r.certificate_file is not None,
+        "certificate_written": (r.certificate_file is not None
+                                or r.stored_certificate is not None),
         "margin": fmt.ratio(r.margin),
         "verification": r.verification,
-        "certificate": r.certificate_file or ("not written" if r.certified
-                                              else "\u2013"),
+        "certificate": r.certificate_file or r.stored_certificate or (
+            "not written (lurecert report --certificates DIR writes it)" if r.certified
+            else "\u2013"),
+        "certificate_stored": r.certificate_file is None and r.stored_certificate is not None,
         "k_optimum": fmt.num(r.k_optimum, 9) if r.k_optimum is not None else "\u2013",
         "backoff": (f"{r.backoff:.0e}".replace("e-0", "e\u2212").replace("e-", "e\u2212")
                     if r.backoff else "\u2013"),
@@ -82,30 +86,47 @@ def _check(c: Any, unit: str) -> dict[str, Any]:
     }
 
 
-def _campaign_summary(c: Any, unit: str) -> list[list[str]]:
+def position_unit(unit: str, side: bool) -> str:
+    """`` rad (motor side)`` from the stiffness unit ``N/rad`` (``side``: a gear ratio is given)."""
+    pu = unit.partition("/")[2]
+    if not pu:
+        return ""
+    return f" {pu} (motor side)" if side else f" {pu}"
+
+
+def _campaign_summary(data: ReportData, c: Any, unit: str) -> list[list[str]]:
     """The campaign's numbers as label/value pairs."""
+    pu = position_unit(data.loop.unit, data.contact is not None
+                       and data.contact.gear_ratio is not None)
     incs = [o.v_increase for o in c.outcomes if o.v_increase is not None]
     lo, hi = c.stiffness_range
     xl, xh = c.location_range
     cx = c.counterexample
+    title = registry.get_criterion(c.criterion).title if c.criterion else "the criterion"
+    checked = ("converged to the predicted equilibrium, Lur'e-Postnikov function "
+               "non-increasing" if c.lyapunov_checked else
+               f"converged to the predicted equilibrium (the {title} certificate has "
+               "multiplier states, so no Lyapunov function of the loop state is checked)")
     if cx is None:
-        verdict = ("held in every certified draw: converged to the predicted equilibrium, "
-                   "Lur'e-Postnikov function non-increasing")
+        verdict = f"held in every certified draw: {checked}"
     else:
         d = cx.draw
         verdict = (f"VIOLATED ({cx.violation}); shrunk counterexample k = "
-                   f"{fmt.num(d.stiffness, 7)}{unit}, xc = {fmt.num(d.location)}, "
+                   f"{fmt.num(d.stiffness, 7)}{unit}, xc = {fmt.num(d.location)}{pu}, "
                    f"x0 = [{', '.join(fmt.num(v) for v in d.x0)}]")
     rows = [
-        ["examples", f"{c.examples} (hypothesis seed {c.seed})"],
-        ["stiffness range", f"[{fmt.num(lo, 7)}, {fmt.num(hi, 7)}]{unit}"],
-        ["screen location range", f"[{fmt.num(xl)}, {fmt.num(xh)}]"],
-        ["certified draws", f"{c.certified} of {c.examples} ({c.certifications} Popov "
-                            "certification(s) of perturbed loops)"],
+        ["examples", f"{c.examples} (seed {c.seed})"],
+        ["stiffness range", f"[{fmt.num(lo, 7)}, {fmt.num(hi, 7)}]{unit}: up to the best "
+                            f"bound proven for the nominal loop ({title})"],
+        ["screen location range", f"[{fmt.num(xl)}, {fmt.num(xh)}]{pu}"],
+        ["sampling", c.sampling or "uniform"],
+        ["certified draws", f"{c.certified} of {c.examples}, each re-certified with {title} "
+                            f"({c.certifications} certification(s) of distinct loops)"],
         ["properties", verdict],
         ["largest step increase of V", "\u2013" if not incs else
          f"{fmt.num(max(incs), 2)} \u00d7 V(0)"],
-        ["horizon", f"{fmt.num(c.t_end)} s"],
+        ["horizon", f"up to {fmt.num(c.t_end)} s (at least 14 time constants of the slower "
+                    "linear mode of each draw)"],
         ["time", fmt.seconds(c.seconds)],
     ]
     return rows
@@ -137,11 +158,70 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
     return rows
 
 
+def best_row(data: ReportData) -> CriterionRow | None:
+    """The certified row with the largest bound (ties: the stronger criterion); for an
+    impedance case only criteria valid for the unilateral contact count."""
+    best: tuple[float, int] | None = None
+    out = None
+    for r in data.rows:
+        if not r.certified:
+            continue
+        crit = registry.get_criterion(r.criterion)
+        if data.kind == "impedance" and not crit.applies_to_contact:
+            continue
+        key = (math.inf if r.unbounded else float(r.k_max or 0.0), crit.strength)
+        if best is None or key > best:
+            best, out = key, r
+    return out
+
+
+def sandwich_sentence(data: ReportData) -> str:
+    """The sandwich in words: what is proven, what is disproven, where the true limit lies."""
+    unit = f" {data.loop.unit}" if data.loop.unit else ""
+    row = best_row(data)
+    sw = data.sandwich
+    if row is None:
+        low_text = "No sector is proven, so no stiffness is known to be safe"
+        low = 0.0
+    else:
+        low = math.inf if row.unbounded else float(row.k_max or 0.0)
+        start = fmt.num(row.lower) if row.lower else "0"
+        if row.unbounded:
+            low_text = (f"Proven stable for every stiffness from {start} on ({row.title}, "
+                        f"assuming a {row.assumptions})")
+        else:
+            low_text = (f"Proven stable for every stiffness {'from ' + start + ' ' if row.lower else ''}"
+                        f"up to {fmt.k_value(low)}{unit} ({row.title}, assuming a "
+                        f"{row.assumptions})")
+    fs = data.falsify
+    if data.falsified is not None and fs is not None:
+        r = fs.result
+        what = ("a bouncing limit cycle" if r.linear_unstable is False else
+                "an unstable in-contact mode" if r.linear_unstable else
+                "a trajectory that neither converges nor decays")
+        high = float(data.falsified)
+        high_text = f"{what} at {fmt.num(high, 7)}{unit} (found by simulation)"
+        ends = "the lower end is proven, the upper end is a simulated counterexample"
+    elif math.isfinite(sw.upper):
+        high = float(sw.upper)
+        high_text = (f"above the Hurwitz limit {fmt.k_value(high)}{unit} a linear spring "
+                     "already destabilises the loop")
+        ends = "the lower end is proven, the upper end is the Hurwitz limit"
+    else:
+        return (f"{low_text}; no stiffness is known to destabilise the loop, so no upper "
+                "bound on the true limit is known.")
+    if row is None:
+        return f"{low_text}; {high_text}; the true limit lies below {fmt.num(high, 7)}{unit}."
+    if math.isinf(low):
+        return f"{low_text}; {high_text}."
+    return (f"{low_text}; {high_text}; the true limit lies in [{fmt.k_value(low)}, "
+            f"{fmt.num(high, 7)}]{unit}: {ends}.")
+
+
 def _verdict(data: ReportData) -> str:
     unit = f" {data.loop.unit}" if data.loop.unit else ""
-    certified = [r for r in data.rows if r.certified]
-    if certified:
-        best = max(certified, key=lambda r: math.inf if r.unbounded else (r.k_max or 0.0))
+    best = best_row(data)
+    if best is not None:
         name = best.title
         low = fmt.num(best.lower) if best.lower else "0"
         best_s = (f"{name} certifies the unbounded sector [{low}, \u221e)" if best.unbounded else
@@ -182,6 +262,7 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         "stiffness": None if data.stiffness is None else fmt.num(data.stiffness),
         "certified": data.certified,
         "verdict": _verdict(data),
+        "sandwich_text": sandwich_sentence(data),
         "hurwitz": fmt.k_value(None if math.isinf(hk) else hk, unbounded=math.isinf(hk)),
         "hurwitz_frequency": (None if hf is None else
                               ("\u221e" if math.isinf(hf) else fmt.num(hf))),
@@ -216,14 +297,22 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         })
     if data.simulations:
         summary: list[list[str]] = []
+        pu = position_unit(unit, data.contact is not None and data.contact.gear_ratio is not None)
+        fu = unit.partition("/")[0]
+        fu = f" {fu}" if fu else ""
         for run in data.simulations:
             r = run.result
             eq = r.equilibrium
+            horizon = (f"horizon {fmt.num(float(r.t[-1]))} s, extended from "
+                       f"{fmt.num(r.requested_t_end)} s to 14 time constants of the slower "
+                       "linear mode" if getattr(r, "horizon_extended", False)
+                       else f"horizon {fmt.num(float(r.t[-1]))} s")
             summary.append([f"k = {fmt.num(run.stiffness, 7)}{view['unit_suffix']}",
-                            f"final force {fmt.num(float(r.F[-1]))}, predicted "
-                            f"{fmt.num(eq.force)}; final contact output "
-                            f"{fmt.num(float(r.y[-1]))} (screen at {fmt.num(r.location)}); "
-                            f"{len(r.switch_times)} contact switch(es); "
+                            f"final force {fmt.num(float(r.F[-1]))}{fu}, predicted "
+                            f"{fmt.num(eq.force)}{fu}; final contact output "
+                            f"{fmt.num(float(r.y[-1]))}{pu} (screen at "
+                            f"{fmt.num(r.location)}); {len(r.switch_times)} contact "
+                            f"switch(es); {horizon}; "
                             f"{'converged' if r.converged else 'NOT converged'}"])
         view["sections"].append({
             "id": "simulations", "title": "Simulations",
@@ -241,7 +330,7 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         view["sections"].append({
             "id": "campaign", "title": "Property campaign",
             "figures": ["campaign"] if "campaign" in view["figures"] else [],
-            "summary": _campaign_summary(data.campaign, view["unit_suffix"]),
+            "summary": _campaign_summary(data, data.campaign, view["unit_suffix"]),
         })
     order = [sec.key for sec in data.sections] + ["simulations", "falsify", "campaign"]
     view["sections"].sort(key=lambda sec: order.index(sec["id"]))
@@ -273,6 +362,8 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
             "output": _vec(c.output),
             "output_label": c.output_label or "Cc x",
             "location": fmt.num(c.location),
+            "law": f"max(0, {fmt.signed_offset('y', c.location)})",
+            "position_unit": position_unit(unit, c.gear_ratio is not None),
             "input": _vec(c.input),
             "physical_input": bool(np.any(np.asarray(c.input) != 0)),
             "measured": c.measured_label,

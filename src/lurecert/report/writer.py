@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ from pathlib import Path
 from lurecert._util import parse_choices
 from lurecert.case import Case
 from lurecert.errors import StageError
-from lurecert.report.data import DEFAULT_EXAMPLES, ReportData, build_report, stage
+from lurecert.report.data import DEFAULT_EXAMPLES, Progress, ReportData, build_report, stage
 from lurecert.report.figures import report_figures
 
 FORMATS = ("html", "pdf")
@@ -46,8 +47,12 @@ def parse_formats(spec: str | Sequence[str]) -> tuple[str, ...]:
     return parse_choices(spec, FORMATS, name="format", lower=True)
 
 
-def render(data: ReportData, formats: Sequence[str]) -> dict[str, bytes]:
+def render(data: ReportData, formats: Sequence[str], *,
+           progress: Progress | None = None) -> dict[str, bytes]:
     """Render ``data`` in each format; nothing is written.
+
+    ``progress(stage, seconds)`` is called after each stage, as in
+    :func:`~lurecert.report.data.build_report`.
 
     Raises
     ------
@@ -55,18 +60,18 @@ def render(data: ReportData, formats: Sequence[str]) -> dict[str, bytes]:
         Naming the stage (``figures``, ``html`` or ``pdf``) that failed.
     """
     fmts = parse_formats(formats)
-    with stage("figures"):
+    with stage("figures", progress):
         figs = report_figures(data)
     out: dict[str, bytes] = {}
     if "html" in fmts:
         from lurecert.report.html import render_html
 
-        with stage("html"):
+        with stage("html", progress):
             out["html"] = render_html(data, figs).encode("utf-8")
     if "pdf" in fmts:
         from lurecert.report.pdf import render_pdf
 
-        with stage("pdf"):
+        with stage("pdf", progress):
             out["pdf"] = render_pdf(data, figs)
     return {f: out[f] for f in fmts}
 
@@ -107,6 +112,7 @@ def write_report(
     criteria: Sequence[str] | None = None,
     examples: int = DEFAULT_EXAMPLES,
     certificate_dir: str | Path | None = None,
+    progress: Progress | None = None,
 ) -> ReportFiles:
     """Compute, render and write the report of ``case`` as ``out/<name>.<format>``.
 
@@ -122,6 +128,8 @@ def write_report(
         Random examples of the property campaign, when campaigns exist.
     certificate_dir : str or Path, optional
         Also write the verified certificates there (``<name>-<criterion>.json``).
+    progress : callable, optional
+        ``progress(stage, seconds)`` after each stage (certify, verify, ..., pdf, write).
 
     Returns
     -------
@@ -135,8 +143,8 @@ def write_report(
     fmts = parse_formats(formats)
     outdir = Path(out)
     data = build_report(case, criteria=criteria, examples=examples,
-                        certificate_dir=certificate_dir)
-    rendered = render(data, fmts)
+                        certificate_dir=certificate_dir, progress=progress)
+    rendered = render(data, fmts, progress=progress)
     files = [(outdir / f"{case.name}.{f}", rendered[f]) for f in fmts]
     cert_paths: list[Path] = []
     if certificate_dir is not None:
@@ -146,9 +154,13 @@ def write_report(
                 p = Path(row.certificate_file)
                 files.append((p, cert.to_json().encode("utf-8")))
                 cert_paths.append(p)
+    t0 = time.perf_counter()
     try:
         commit_files(files)
     except OSError as exc:
-        raise StageError("write", f"{exc.strerror or exc} ({exc.filename or outdir})") from exc
+        raise StageError("write", f"{(exc.strerror or str(exc)).lower()} "
+                         f"({exc.filename or outdir})") from exc
+    if progress is not None:
+        progress("write", time.perf_counter() - t0)
     return ReportFiles(data=data, reports=tuple(p for p, _ in files[: len(fmts)]),
                        certificates=tuple(cert_paths))

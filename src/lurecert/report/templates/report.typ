@@ -54,8 +54,8 @@
   Eigenvalues of $A$: #polelist(d.plant.eigenvalues).
 
   #if d.design != none [
-    Control law $u = -L hat(x) - c F$; state feedback by #d.design.method; observer by #d.design.observer_method.
-    #if d.design.weights.len() > 0 [$ #d.design.weights.map(w => [$#w.name = #m(w.matrix)$]).join([$quad$]) $]
+    Control law $u = -L hat(x) - c F$; state feedback by #(d.design.method); observer by #(d.design.observer_method).
+    #if d.design.weights.len() > 0 [$ #d.design.weights.map(w => [$#w.name = #m(w.matrix)$]).join([$, quad$]) $]
     $ L = #m(d.design.L), quad K_f = #m(d.design.Kf), quad c = #d.design.c.join(", ") $
     Controller poles (eigenvalues of $A - B L$): #polelist(d.design.controller_poles). \
     Observer poles (eigenvalues of $A - K_f C$): #polelist(d.design.observer_poles).
@@ -65,7 +65,7 @@
 = Lur'e form
 #fig("diagram", width: 88%)
 #if d.contact != none [
-  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$), as in the paper's Fig. 1.
+  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$), as in the paper's Fig. 1.
 ] else [
   The linear part $G(s)$ in negative feedback with a nonlinearity $phi$ in the sector $[0, k]$#if d.loop.odd [, declared odd].
 ]
@@ -91,7 +91,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
     table.hline(stroke: 1pt),
     [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
     table.hline(stroke: 0.6pt),
-    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)] else [#r.certificate])).flatten(),
+    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)#if r.certificate_stored [ \ #text(size: 7pt)[stored file, same case SHA-256, re-verified]]] else [#r.certificate])).flatten(),
     table.hline(stroke: 1pt),
   )
 }
@@ -99,6 +99,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
   #text(size: 8pt)[#r.title multiplier: #r.multiplier_full.] \
 ]
 #fig("sandwich")
+#block(above: 0.4em, below: 0.9em)[*#d.sandwich_text*]
 
 #if d.frequency_checks != none [
   The same bounds from $G(j omega)$ by Hamiltonian level sets (floating point; an independent cross-check, not a proof):
