@@ -15,11 +15,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import matplotlib as mpl
+import numpy as np
 from matplotlib.backends.backend_svg import FigureCanvasSVG
 from matplotlib.figure import Figure
 
+from lurecert import registry
 from lurecert.report import format as fmt
-from lurecert.report.data import ReportData, Sandwich, SimulationRun
+from lurecert.report.data import FalsifySection, ReportData, Sandwich, SimulationRun
 
 #: Colours of the sandwich chart (colour-blind safe, print well in grey).
 PROVEN = "#1b7837"
@@ -185,17 +187,36 @@ def section_figures(data: ReportData) -> list[SvgFigure]:
     return out
 
 
-def campaign_figure(campaign: object, unit: str) -> Figure:
-    """Every draw of the property campaign: stiffness against screen location."""
+def _position_unit(unit: str, arm_side: bool) -> str:
+    pu = unit.partition("/")[2]
+    if not pu:
+        return ""
+    return f"{pu}, motor side" if arm_side else pu
+
+
+def campaign_figure(campaign: object, unit: str, *, gear_ratio: float | None = None) -> Figure:
+    """Every draw of the property campaign: stiffness against screen location.
+
+    A histogram of the stiffnesses above the scatter shows the coverage of the range (the
+    draws are stratified, half of them in the top tenth, near the proven bound). The
+    legend sits under the axes, off the points.
+    """
     outs = list(getattr(campaign, "outcomes", ()))
+    lo, hi = getattr(campaign, "stiffness_range", (math.nan, math.nan))
     with mpl.rc_context(_RC):
-        fig = new_figure(6.4, 3.0)
-        ax = fig.add_subplot()
+        fig = new_figure(6.4, 3.6)
+        ax_h, ax = fig.subplots(2, 1, sharex=True, height_ratios=(1, 3))
+        ks = [o.draw.stiffness for o in outs]
+        if ks and math.isfinite(hi) and hi > lo:
+            ax_h.hist(ks, bins=20, range=(lo, hi), color=GAP, edgecolor="white", lw=0.5)
+        ax_h.set_ylabel("draws")
+        ax_h.tick_params(labelbottom=False)
         groups = [
             ("certified, properties held", [o for o in outs if o.certified and not o.violation],
-             {"marker": "o", "color": PROVEN, "ms": 3.5, "ls": "none", "alpha": 0.8}),
+             {"marker": "o", "color": PROVEN, "ms": 3.2, "ls": "none", "alpha": 0.75,
+              "mew": 0}),
             ("not certified (not checked)", [o for o in outs if not o.certified],
-             {"marker": ".", "color": GAP, "ms": 4, "ls": "none"}),
+             {"marker": "s", "color": "#7f7f7f", "ms": 3, "ls": "none", "mew": 0}),
             ("property violated", [o for o in outs if o.violation],
              {"marker": "x", "color": DISPROVEN, "ms": 7, "mew": 2, "ls": "none"}),
         ]
@@ -204,13 +225,59 @@ def campaign_figure(campaign: object, unit: str) -> Figure:
                 ax.plot([o.draw.stiffness for o in group], [o.draw.location for o in group],
                         label=f"{label} ({len(group)})", **style)
         k_nom = float(getattr(campaign, "nominal_k_max", math.nan))
+        crit = getattr(campaign, "criterion", "")
+        title = registry.get_criterion(crit).title if crit in registry.criterion_names() else ""
         if math.isfinite(k_nom):
-            ax.axvline(k_nom, color=PROVEN, ls="--", lw=1,
-                       label=f"nominal Popov k_max = {fmt.k_value(k_nom)}")
+            for a in (ax, ax_h):
+                a.axvline(k_nom, color=PROVEN, ls="--", lw=1)
+            ax.plot([], [], color=PROVEN, ls="--", lw=1,
+                    label=f"proven bound{(' (' + title + ')') if title else ''} "
+                          f"k = {fmt.k_value(k_nom)}")
         u = f" [{unit}]" if unit else ""
         ax.set_xlabel(f"stiffness k{u}")
-        ax.set_ylabel("screen location xc")
-        ax.legend(loc="best", fontsize="small")
+        pu = _position_unit(unit, gear_ratio is not None)
+        ax.set_ylabel(f"screen location xc [{pu}]" if pu else "screen location xc")
+        ax.grid(True, lw=0.3, alpha=0.5)
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2,
+                   fontsize="small", frameon=False)
+    return fig
+
+
+def falsify_figure(fs: FalsifySection, unit: str, *, periods: int = 5) -> Figure:
+    """The counterexample's last few periods: arm-side position in mrad and contact force.
+
+    The window holds the last ``periods`` bounces (two contact switches each), so the
+    limit cycle's shape is visible; the legend sits under the axes.
+    """
+    r = fs.replay
+    sw = list(r.switch_times)
+    t = np.asarray(r.t)
+    t0 = float(sw[-2 * periods - 1]) if len(sw) > 2 * periods else float(t[0])
+    # start a little before the first switch of the window, so it shows the impact
+    t0 = max(float(t[0]), t0 - 0.1 * (float(t[-1]) - t0))
+    sel = t >= t0
+    arm = r.gear_ratio is not None
+    y = np.asarray(r.display_position(r.y))[sel] * 1e3
+    screen = float(r.display_position(r.location)) * 1e3
+    pu = unit.partition("/")[2]
+    fu = unit.partition("/")[0]
+    with mpl.rc_context(_RC):
+        fig = new_figure(6.4, 3.9)
+        ax_p, ax_f = fig.subplots(2, 1, sharex=True)
+        ax_p.plot(t[sel], y, color=STIFFNESS, lw=1.1,
+                  label=f"k = {fmt.num(fs.result.falsified_k, 7)}{(' ' + unit) if unit else ''}")
+        ax_p.axhline(screen, color="k", ls="--", lw=0.8, label="screen")
+        side = "arm-side position" if arm else "contact output"
+        ax_p.set_ylabel(f"{side} [m{pu}]" if pu else f"{side} [\u00d710\u207b\u00b3]")
+        ax_f.plot(t[sel], np.asarray(r.F)[sel], color=DISPROVEN, lw=1.1, label="contact force")
+        ax_f.set_ylabel(f"force F [{fu}]" if fu else "force F")
+        ax_f.set_xlabel("time [s]")
+        for a in (ax_p, ax_f):
+            a.grid(True, lw=0.3, alpha=0.5)
+        handles = ax_p.get_legend_handles_labels()
+        hf = ax_f.get_legend_handles_labels()
+        fig.legend(handles[0] + hf[0], handles[1] + hf[1], loc="outside lower center", ncol=3,
+                   fontsize="small", frameon=False)
     return fig
 
 
@@ -229,22 +296,26 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     fs = data.falsify
     if fs is not None and fs.replay is not None:
         r = fs.result
-        with mpl.rc_context(_RC):
-            fig = Figure(figsize=(6.4, 4.0))
-            FigureCanvasSVG(fig)
-            fig.subplots(2, 1, sharex=True)
-            fs.replay.plot(figure=fig, label=f"k = {fmt.num(r.falsified_k, 7)}")
+        fig = falsify_figure(fs, data.loop.unit)
         cap = (f"Counterexample: at k = {fmt.num(r.falsified_k, 7)}{unit} the trajectory from "
                f"the scenario '{r.counterexample.label}' does not converge and does not decay "
-               f"(late/earlier peak deviation {fmt.num(r.decay_ratio, 4)}).")
+               f"(late/earlier peak deviation {fmt.num(r.decay_ratio, 4)}); the last bounces "
+               f"of the {fmt.num(float(fs.replay.t[-1]))} s simulation"
+               + (", position on the arm side" if fs.replay.gear_ratio is not None else "")
+               + ".")
         out.append(SvgFigure("falsify", cap, svg_text(fig, "falsify")))
     if data.campaign is not None:
         c = data.campaign
-        cap = (f"Property campaign: {c.examples} random draws of stiffness, screen location, "
-               "initial state and plant perturbation; each certified draw was simulated and "
-               "checked for convergence and a non-increasing Lur'e-Postnikov function.")
+        what = ("convergence and a non-increasing Lur'e-Postnikov function"
+                if getattr(c, "lyapunov_checked", True) else "convergence")
+        cap = (f"Property campaign: {c.examples} stratified draws of stiffness, screen "
+               "location, initial state and plant perturbation (histogram above: coverage of "
+               "the stiffness range); each certified draw was simulated and checked for "
+               f"{what}.")
+        gear = data.contact.gear_ratio if data.contact is not None else None
         out.append(SvgFigure("campaign", cap,
-                             svg_text(campaign_figure(c, data.loop.unit), "campaign")))
+                             svg_text(campaign_figure(c, data.loop.unit, gear_ratio=gear),
+                                      "campaign")))
     for run in data.simulations:
         r = run.result
         key = f"sim-{run.key}"

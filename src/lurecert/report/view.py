@@ -31,11 +31,19 @@ def _mult(v: float | tuple[float, ...]) -> str:
     return fmt.num(v)
 
 
+#: Display names of multiplier parameters (their JSON keys are ASCII).
+MULTIPLIER_NAMES = {"h_l1": "\u2016h\u2016\u2081"}
+
+
+def _mname(key: str) -> str:
+    return MULTIPLIER_NAMES.get(key, key)
+
+
 def _row(r: CriterionRow) -> dict[str, Any]:
     # vectors (Zames-Falb coefficients) are listed in full below the table, not in it
-    short = [f"{k} = {_mult(v)}" for k, v in r.multiplier if not isinstance(v, tuple)]
-    short += [f"{k}: {len(v)} values" for k, v in r.multiplier if isinstance(v, tuple)]
-    full = ", ".join(f"{k} = {_mult(v)}" for k, v in r.multiplier)
+    short = [f"{_mname(k)} = {_mult(v)}" for k, v in r.multiplier if not isinstance(v, tuple)]
+    short += [f"{_mname(k)}: {len(v)} values" for k, v in r.multiplier if isinstance(v, tuple)]
+    full = ", ".join(f"{_mname(k)} = {_mult(v)}" for k, v in r.multiplier)
     mult = ", ".join(short) or "\u2013"
     return {
         "criterion": r.criterion,

@@ -54,7 +54,7 @@
   Eigenvalues of $A$: #polelist(d.plant.eigenvalues).
 
   #if d.design != none [
-    Control law $u = -L hat(x) - c F$; state feedback by #(d.design.method); observer by #(d.design.observer_method).
+    Control law $u = -L hat(x) - c F$; state feedback by #(d.design.method + ";") observer by #(d.design.observer_method).
     #if d.design.weights.len() > 0 [$ #d.design.weights.map(w => [$#w.name = #m(w.matrix)$]).join([$, quad$]) $]
     $ L = #m(d.design.L), quad K_f = #m(d.design.Kf), quad c = #d.design.c.join(", ") $
     Controller poles (eigenvalues of $A - B L$): #polelist(d.design.controller_poles). \
@@ -85,7 +85,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
 #{
   set text(size: 8.5pt)
   table(
-    columns: (auto, auto, 1fr, auto, 1.4fr, 1fr),
+    columns: (1.5fr, auto, 1.3fr, auto, 1.2fr, 1.4fr),
     align: (left, right, left, right, left, left),
     inset: (x: 4pt, y: 3pt),
     table.hline(stroke: 1pt),
