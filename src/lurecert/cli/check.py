@@ -89,7 +89,7 @@ def check_cmd(
     if as_json:
         print_json(doc)
     else:
-        con = Console(soft_wrap=True)
+        con = Console(soft_wrap=True, highlight=False)  # no colours on numbers in free text
         con.print(f"[bold]{c.title}[/bold]  seed {seed}")
         con.print(f"stiffness in [{res.stiffness_range[0]:.7g}, {res.stiffness_range[1]:.7g}], "
                   f"screen location in [{res.location_range[0]:.4g}, "

@@ -68,7 +68,7 @@ def falsify_cmd(
     if as_json:
         print_json(doc)
     else:
-        con = Console(soft_wrap=True)
+        con = Console(soft_wrap=True, highlight=False)  # no colours on numbers in free text
         con.print(f"[bold]{c.title}[/bold]")
         con.print(f"describing-function guess (Hurwitz limit): {res.df_guess:.7g} at "
                   f"{res.hurwitz_frequency or 0:.4g} rad/s")

@@ -166,6 +166,17 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
     return rows
 
 
+def assuming(assumptions: str) -> str:
+    """``"assuming a time-invariant ... nonlinearity"``; ``"for any nonlinearity ..."``."""
+    text = assumptions.strip()
+    if not text:
+        return ""
+    if text.startswith(("any ", "every ", "all ")):
+        return f"for {text}"
+    article = "an" if text[0].lower() in "aeiou" else "a"
+    return f"assuming {article} {text}"
+
+
 def best_row(data: ReportData) -> CriterionRow | None:
     """The certified row with the largest bound (ties: the stronger criterion); for an
     impedance case only criteria valid for the unilateral contact count."""
@@ -195,12 +206,12 @@ def sandwich_sentence(data: ReportData) -> str:
         low = math.inf if row.unbounded else float(row.k_max or 0.0)
         start = fmt.num(row.lower) if row.lower else "0"
         if row.unbounded:
-            low_text = (f"Proven stable for every stiffness from {start} on ({row.title}, "
-                        f"assuming a {row.assumptions})")
+            low_text = (f"Proven stable for every stiffness from {start} on ({row.title}"
+                        + (f", {assuming(row.assumptions)})" if row.assumptions else ")"))
         else:
             low_text = (f"Proven stable for every stiffness {'from ' + start + ' ' if row.lower else ''}"
-                        f"up to {fmt.k_value(low)}{unit} ({row.title}, assuming a "
-                        f"{row.assumptions})")
+                        f"up to {fmt.k_value(low)}{unit} ({row.title}"
+                        + (f", {assuming(row.assumptions)})" if row.assumptions else ")"))
     fs = data.falsify
     if data.falsified is not None and fs is not None:
         r = fs.result
@@ -234,7 +245,7 @@ def _verdict(data: ReportData) -> str:
         low = fmt.num(best.lower) if best.lower else "0"
         best_s = (f"{name} certifies the unbounded sector [{low}, \u221e)" if best.unbounded else
                   f"{name} certifies k \u2264 {fmt.k_value(best.k_max)}{unit}")
-        best_s += f" (assuming a {best.assumptions})" if best.assumptions else ""
+        best_s += f" ({assuming(best.assumptions)})" if best.assumptions else ""
     else:
         best_s = "no criterion certified a sector"
     if data.stiffness is None:
