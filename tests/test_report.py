@@ -266,10 +266,10 @@ def test_campaign_section_follows_examples(paper_case, paper_data, paper_html):
     from lurecert.report.data import DEFAULT_EXAMPLES
 
     assert c.examples == DEFAULT_EXAMPLES and c.passed
-    # the campaign draws stiffnesses in [0, Popov k_max] of the same run
-    popov = next(r for r in paper_data.rows if r.criterion == "popov")
-    assert c.stiffness_range == (0.0, popov.k_max)
-    assert all(0.0 <= o.draw.stiffness <= popov.k_max for o in c.outcomes)
+    # the campaign draws stiffnesses in [0, best proven k_max] of the same run (Zames-Falb)
+    zf = next(r for r in paper_data.rows if r.criterion == "zames-falb")
+    assert c.criterion == "zames-falb" and c.stiffness_range == (0.0, zf.k_max)
+    assert all(0.0 <= o.draw.stiffness <= zf.k_max for o in c.outcomes)
     assert f"{c.certified} of {c.examples}" in _text(paper_html), (c.certified, c.examples)
     small = build_report(paper_case, criteria=CP, examples=0)
     assert small.campaign is None
@@ -340,7 +340,7 @@ def test_block_diagram_shows_the_contact_path(paper_html):
     texts = [re.sub(r"\s+", " ", t) for t in re.findall(r"<text[^>]*>(.*?)</text>", svg)]
     assert "B: y = x3" in texts  # Cc = [0 0 1 0]: the screen acts on the arm angle
     assert "y\u2098 = x1" in texts  # the observer measures the motor angle, C = [1 0 0 0]
-    assert any("\u22120.05" in t for t in texts)  # xc of the case
+    assert any("max(0, y + 0.05)" in t for t in texts)  # xc = -0.05 of the case, one sign
     assert "F acts on the joint" not in texts  # the paper's force enters only through c
 
 
@@ -690,7 +690,7 @@ def test_any_failure_in_an_optional_stage_names_it(paper_case, tmp_path, monkeyp
         raise ZeroDivisionError("injected")
 
     monkeypatch.setattr(sim, "simulate", boom)
-    with pytest.raises(StageError, match=r"^simulation failed: ZeroDivisionError: injected"):
+    with pytest.raises(StageError, match=r"^simulation failed: injected$"):  # no class name
         writer.write_report(paper_case, out=tmp_path / "r", criteria=CP, examples=0)
     assert not (tmp_path / "r").exists()
 

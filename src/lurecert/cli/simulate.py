@@ -61,6 +61,7 @@ def plot_bytes(res: SimulationResult, path: Path) -> bytes:
     fmt = plot_format(path)
     h = res.plot()
     pu = f" {res.position_unit}" if res.position_unit else ""
+    pu += " motor side" if res.gear_ratio is not None else ""
     # a figure title (not an axes title): tight_layout keeps it inside the canvas
     h.figure.suptitle(f"{res.case_name}: k = {res.stiffness:g} {res.unit}, "
                       f"xc = {res.location:g}{pu}", fontsize="medium")
