@@ -98,8 +98,11 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
 #for r in d.rows.filter(r => r.multiplier_full != none) [
   #text(size: 8pt)[#r.title multiplier: #r.multiplier_full.] \
 ]
-#fig("sandwich")
-#block(above: 0.4em, below: 0.9em)[*#d.sandwich_text*]
+// the chart and its sentence stay on one page
+#block(breakable: false)[
+  #fig("sandwich")
+  #block(above: 0.4em, below: 0.9em)[*#d.sandwich_text*]
+]
 
 #if d.frequency_checks != none [
   The same bounds from $G(j omega)$ by Hamiltonian level sets (floating point; an independent cross-check, not a proof):
