@@ -199,17 +199,20 @@ def sandwich_sentence(data: ReportData) -> str:
     unit = f" {data.loop.unit}" if data.loop.unit else ""
     row = best_row(data)
     sw = data.sandwich
+    # an impedance case bounds a contact stiffness; a plain Lur'e case a sector gain
+    noun, spring = (("stiffness", "a linear spring") if data.kind == "impedance"
+                    else ("sector gain k", "a linear gain"))
     if row is None:
-        low_text = "No sector is proven, so no stiffness is known to be safe"
+        low_text = f"No sector is proven, so no {noun} is known to be safe"
         low = 0.0
     else:
         low = math.inf if row.unbounded else float(row.k_max or 0.0)
         start = fmt.num(row.lower) if row.lower else "0"
         if row.unbounded:
-            low_text = (f"Proven stable for every stiffness from {start} on ({row.title}"
+            low_text = (f"Proven stable for every {noun} from {start} on ({row.title}"
                         + (f", {assuming(row.assumptions)})" if row.assumptions else ")"))
         else:
-            low_text = (f"Proven stable for every stiffness {'from ' + start + ' ' if row.lower else ''}"
+            low_text = (f"Proven stable for every {noun} {'from ' + start + ' ' if row.lower else ''}"
                         f"up to {fmt.k_value(low)}{unit} ({row.title}"
                         + (f", {assuming(row.assumptions)})" if row.assumptions else ")"))
     fs = data.falsify
@@ -223,11 +226,11 @@ def sandwich_sentence(data: ReportData) -> str:
         ends = "the lower end is proven, the upper end is a simulated counterexample"
     elif math.isfinite(sw.upper):
         high = float(sw.upper)
-        high_text = (f"above the Hurwitz limit {fmt.k_value(high)}{unit} a linear spring "
+        high_text = (f"above the Hurwitz limit {fmt.k_value(high)}{unit} {spring} "
                      "already destabilises the loop")
         ends = "the lower end is proven, the upper end is the Hurwitz limit"
     else:
-        return (f"{low_text}; no stiffness is known to destabilise the loop, so no upper "
+        return (f"{low_text}; no {noun} is known to destabilise the loop, so no upper "
                 "bound on the true limit is known.")
     if row is None:
         return f"{low_text}; {high_text}; the true limit lies below {fmt.num(high, 7)}{unit}."
@@ -251,7 +254,8 @@ def _verdict(data: ReportData) -> str:
     if data.stiffness is None:
         return f"The case gives no stiffness to check; {best_s}."
     state = "CERTIFIED" if data.certified else "NOT CERTIFIED"
-    return f"Stiffness {fmt.num(data.stiffness)}{unit}: {state}. Best bound: {best_s}."
+    what = "Stiffness" if data.kind == "impedance" else "Sector bound k ="
+    return f"{what} {fmt.num(data.stiffness)}{unit}: {state}. Best bound: {best_s}."
 
 
 def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, Any]:
