@@ -100,7 +100,7 @@ class Outcome:
     Attributes
     ----------
     certified : bool
-        Whether ``k`` lies in the Popov sector certified for the perturbed loop.
+        Whether ``k`` lies in the sector certified for the perturbed loop (campaign criterion).
     k_max : float or None
         That sector's bound.
     converged : bool or None
@@ -205,7 +205,7 @@ def lyapunov_values(loop: ContactLoop, sim: SimulationResult, P: np.ndarray, q: 
     P : ndarray, shape (2n, 2n)
         The certificate's ``P`` in the loop's original coordinates.
     q : float
-        The Popov multiplier.
+        The multiplier's Popov term (0 for a quadratic Lyapunov function).
     """
     eq = loop.equilibrium
     e = sim.z - np.asarray(eq.z)

@@ -54,7 +54,7 @@ def check_cmd(
                                  help="Examples to draw."),
     seed: int = typer.Option(0, "--seed", help="hypothesis seed (same seed, same campaign)."),
     stiffness_range: tuple[float, float] | None = typer.Option(
-        None, "--stiffness-range", help="LO HI (default: the certified Popov sector)."),
+        None, "--stiffness-range", help="LO HI (default: [0, best proven bound])."),
     location_range: tuple[float, float] | None = typer.Option(
         None, "--location-range", help="LO HI of the screen location."),
     tail_tolerance: float = typer.Option(TAIL_TOLERANCE, "--tail-tolerance",
@@ -94,6 +94,12 @@ def check_cmd(
         con.print(f"stiffness in [{res.stiffness_range[0]:.7g}, {res.stiffness_range[1]:.7g}], "
                   f"screen location in [{res.location_range[0]:.4g}, "
                   f"{res.location_range[1]:.4g}], horizon up to {res.t_end:.3g} s")
+        if res.criterion:
+            from lurecert import registry
+
+            con.print(f"range up to the best proven bound; every draw re-certified with "
+                      f"{registry.get_criterion(res.criterion).title}; draws {res.sampling}",
+                      markup=False)
         con.print(f"examples run: {res.examples}  certified: {res.certified} "
                   f"({100 * res.fraction_certified:.1f} %)  re-certifications: "
                   f"{res.certifications}  ({res.examples / max(res.seconds, 1e-9):.1f} "
