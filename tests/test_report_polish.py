@@ -243,6 +243,7 @@ def rendered(paper, tmp_path_factory):
     return res, stages
 
 
+@pytest.mark.slow  # builds and typesets one small report (~10 s)
 def test_sandwich_sentence_in_html(rendered):
     res, _ = rendered
     text = re.sub(r"<[^>]+>", " ", res.reports[0].read_text(encoding="utf-8"))
@@ -257,6 +258,7 @@ def test_sandwich_sentence_in_html(rendered):
     assert float(low) < float(b) <= 1691.505 + 1e-3
 
 
+@pytest.mark.slow
 @needs_pdftotext
 def test_sandwich_sentence_in_pdf_text(rendered):
     res, _ = rendered
@@ -272,6 +274,7 @@ def test_sandwich_sentence_in_pdf_text(rendered):
     assert "eqs. (6)\u2013(7); observer" in flat
 
 
+@pytest.mark.slow  # builds and typesets one small report (~10 s)
 def test_report_stages_are_reported_in_order(rendered):
     _, stages = rendered
     assert stages[:2] == ["certify", "verify"]
