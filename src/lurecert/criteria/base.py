@@ -53,7 +53,8 @@ class CriterionResult:
     multiplier: dict[str, Any] = field(default_factory=dict)
     solve_seconds: float = 0.0
     lower: float = 0.0
-    #: criterion-specific findings that are not the multiplier (e.g. a proven class limit)
+    #: findings that are not the multiplier; ``"class_limit"`` (``{"status", "k"}``) is a
+    #: proven bound above which no multiplier of the criterion's class certifies
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

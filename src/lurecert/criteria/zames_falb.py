@@ -918,8 +918,11 @@ def certify_zames_falb_basis(lure: LureSystem, *, basis: str = "default",
                                    default=default, limit=lim,
                                    **{k: v for k, v in options.items()
                                       if k in ("poles", "order", "popov", "rel_tol")})
-    return dataclasses.replace(wide, extra={**wide.extra, "basis": "wide",
-                                            "zames_falb_limit": lim.to_json()})
+    lim_doc = lim.to_json()
+    return dataclasses.replace(wide, extra={
+        **wide.extra, "basis": "wide", "zames_falb_limit": lim_doc,
+        # criterion-neutral name, read by the report's method sandwich
+        "class_limit": {"status": lim_doc.get("status"), "k": lim_doc.get("k")}})
 
 
 def _json_entry(result: CriterionResult) -> dict[str, Any]:

@@ -185,7 +185,7 @@ class SandwichMark:
 
     label: str
     value: float
-    kind: Literal["stiffness", "certified", "falsified", "hurwitz"]
+    kind: Literal["stiffness", "certified", "method", "falsified", "hurwitz"]
 
 
 @dataclass(frozen=True)
@@ -488,7 +488,7 @@ def best_certified(rows: Sequence[CriterionRow]) -> float:
 
 
 def _sandwich(res: CertifyResult, rows: Sequence[CriterionRow], unit: str,
-              falsified: float | None) -> Sandwich:
+              falsified: float | None, proven_orbit: bool = False) -> Sandwich:
     marks: list[SandwichMark] = []
     if res.stiffness is not None:
         marks.append(SandwichMark("case stiffness", float(res.stiffness), "stiffness"))
@@ -497,8 +497,15 @@ def _sandwich(res: CertifyResult, rows: Sequence[CriterionRow], unit: str,
             marks.append(SandwichMark(f"{row.title} (proven)",
                                       math.inf if row.unbounded else float(row.k_max or 0.0),
                                       "certified"))
+            # a proven limit of the criterion's whole multiplier class (the method sandwich)
+            lim = res.results[row.criterion].extra.get("class_limit") if (
+                row.criterion in res.results) else None
+            if isinstance(lim, dict) and lim.get("status") == "proven" and lim.get("k"):
+                marks.append(SandwichMark(f"{row.title} class limit (proven)", float(lim["k"]),
+                                          "method"))
     if falsified is not None:
-        marks.append(SandwichMark("falsified", float(falsified), "falsified"))
+        marks.append(SandwichMark("periodic orbit (proven)" if proven_orbit
+                                  else "falsified (simulated)", float(falsified), "falsified"))
     hk = float(res.assembly.hurwitz.k)
     marks.append(SandwichMark("Hurwitz limit", hk, "hurwitz"))
     upper = min([hk] + ([float(falsified)] if falsified is not None else []))
@@ -597,7 +604,8 @@ def build_report(
     falsify = _falsify(case, res, rows, progress)
     falsified = (float(falsify.result.falsified_k)
                  if falsify is not None and falsify.used else None)
-    sandwich = _sandwich(res, rows, lure.unit, falsified)
+    sandwich = _sandwich(res, rows, lure.unit, falsified,
+                         proven_orbit=bool(falsify is not None and falsify.result.proven))
 
     return ReportData(
         provenance=Provenance(

@@ -111,7 +111,7 @@ def sandwich_figure(sw: Sandwich) -> Figure:
     finite = [m.value for m in sw.marks if m.value > 0 and math.isfinite(m.value)]
     lo = min(finite) / 4.0 if finite else 0.1
     hi = max(finite) * 4.0 if finite else 10.0
-    rows = [m for m in sw.marks if m.kind in ("certified", "falsified", "hurwitz")]
+    rows = [m for m in sw.marks if m.kind in ("certified", "method", "falsified", "hurwitz")]
     with mpl.rc_context(_RC):
         fig = new_figure(6.4, 0.75 + 0.38 * max(2, len(rows)))
         ax = fig.add_subplot()
@@ -145,6 +145,11 @@ def sandwich_figure(sw: Sandwich) -> Figure:
                     ax.annotate("\u221e: no linear spring destabilises the loop", (hi, y),
                                 xytext=(-3, 0), textcoords="offset points", va="center",
                                 ha="right")
+            elif m.kind == "method":
+                # no multiplier of the class proves more: a bound on the method, not the loop
+                ax.plot([val], [y], marker="|", color=PROVEN, ms=12, mew=2)
+                ax.annotate(text, (val, y), xytext=(6, 0), textcoords="offset points",
+                            va="center", ha="left")
             else:
                 ax.plot([val], [y], marker="x", color=DISPROVEN, ms=8, mew=2)
                 ax.annotate(text, (val, y), xytext=(6, 0), textcoords="offset points",

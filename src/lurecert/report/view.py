@@ -156,6 +156,13 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
         rows.append(["not falsified at", f"{fmt.num(r.not_falsified_below, 7)}{unit}"])
     rows.append(["confirmed", "yes, over a four times longer horizon" if r.confirmed
                  else "NO: not used on the sandwich chart"])
+    if r.proven:
+        rows.append(["periodic orbit", "PROVEN: a unique periodic orbit in a small box "
+                     "(Krawczyk test in ball arithmetic, with every phase enclosed in its "
+                     "cell); the loop is not globally asymptotically stable at this stiffness"])
+    elif r.orbit_reason:
+        rows.append(["periodic orbit", f"not proven ({r.orbit_reason}); the bound is a "
+                     "simulation"])
     if r.linear_unstable is not None:
         rows.append(["mechanism", "the in-contact linear loop is unstable" if r.linear_unstable
                      else "a bouncing limit cycle (the in-contact linear loop is stable)"])
@@ -222,8 +229,13 @@ def sandwich_sentence(data: ReportData) -> str:
                 "an unstable in-contact mode" if r.linear_unstable else
                 "a trajectory that neither converges nor decays")
         high = float(data.falsified)
-        high_text = f"{what} at {fmt.num(high, 7)}{unit} (found by simulation)"
-        ends = "the lower end is proven, the upper end is a simulated counterexample"
+        if r.proven:
+            high_text = (f"a periodic orbit (bouncing cycle) at {fmt.num(high, 7)}{unit}, proven "
+                         "in interval arithmetic")
+            ends = "both ends are proven"
+        else:
+            high_text = f"{what} at {fmt.num(high, 7)}{unit} (found by simulation)"
+            ends = "the lower end is proven, the upper end is a simulated counterexample"
     elif math.isfinite(sw.upper):
         high = float(sw.upper)
         high_text = (f"above the Hurwitz limit {fmt.k_value(high)}{unit} {spring} "
