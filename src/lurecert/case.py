@@ -13,6 +13,7 @@ message starts with the dotted key that is wrong.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -292,8 +293,24 @@ def parse_case(data: bytes | str, *, path: str = "<string>") -> Case:
         raise CaseError("", f"{path}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("", f"{path}: not valid TOML ({exc})") from None
-    digest = sha256_bytes(raw)
+    return _parse_doc(doc, path=path, digest=sha256_bytes(raw))
 
+
+def parse_case_dict(doc: dict[str, Any], *, path: str = "<dict>", sha256: str | None = None) -> Case:
+    """Validate an already parsed case document (the dict ``tomllib`` gives); see :func:`load_case`.
+
+    ``sha256`` defaults to the SHA-256 of the document's canonical JSON (sorted keys), so
+    equal documents get equal digests. Used by sweeps, whose points are edited dicts.
+    """
+    if not isinstance(doc, dict):
+        raise CaseError("", f"{path}: expected a table, got {_describe(doc)}")
+    if sha256 is None:
+        canon = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=str)
+        sha256 = sha256_bytes(canon.encode())
+    return _parse_doc(doc, path=path, digest=sha256)
+
+
+def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
     name = _require(doc, "name", "")
     if not isinstance(name, str) or not _NAME_RE.match(name):
         raise CaseError(
