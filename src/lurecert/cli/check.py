@@ -59,8 +59,17 @@ def check_cmd(
     tail_tolerance: float = typer.Option(TAIL_TOLERANCE, "--tail-tolerance",
                                          help="Convergence tolerance (relative tail deviation)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    workers: int | None = typer.Option(None, "--workers", "-w", min=1, help="Run the examples on a "
+                                       "local Dask cluster of N processes (numpy-seeded draws)."),
+    scheduler: str | None = typer.Option(None, "--scheduler", help="Run the examples on an existing "
+                                         "Dask scheduler (tcp://host:port)."),
 ) -> None:
     """Check certificates against simulations; exit 3 if a property is violated."""
+    if workers is not None and scheduler is not None:
+        fail("give either --workers or --scheduler, not both", EXIT_USAGE)
+    parallel = workers is not None or scheduler is not None
+    if parallel and seed < 0:
+        fail(f"--seed={seed!r} must be >= 0 with --workers or --scheduler", EXIT_USAGE)
     sr = _range(stiffness_range, "--stiffness-range")
     if sr is not None and sr[0] < 0:
         fail(f"--stiffness-range LO={sr[0]!r} must be >= 0", EXIT_USAGE)
@@ -74,9 +83,17 @@ def check_cmd(
     with Progress(TextColumn("checking"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task("examples", total=examples)
-        res = run_campaign(c, examples=examples, seed=seed, stiffness_range=sr,
-                           location_range=lr, tail_tolerance=tail_tolerance,
-                           progress=lambda done, total: bar.update(task, completed=done))
+        if parallel:
+            from lurecert.campaign_parallel import run_campaign_parallel
+
+            res = run_campaign_parallel(c, examples=examples, seed=seed, stiffness_range=sr,
+                                        location_range=lr, tail_tolerance=tail_tolerance,
+                                        workers=workers, scheduler=scheduler,
+                                        progress=lambda done, total: bar.update(task, completed=done))
+        else:
+            res = run_campaign(c, examples=examples, seed=seed, stiffness_range=sr,
+                               location_range=lr, tail_tolerance=tail_tolerance,
+                               progress=lambda done, total: bar.update(task, completed=done))
     doc = res.to_json()
     if res.counterexample is not None:
         doc["counterexample"]["replay"] = replay_command(case, res, tail_tolerance)
