@@ -77,6 +77,10 @@ _INDEX_RE = re.compile(r"\[(\d+)\]")
 class SweepError(LurecertError, ValueError):
     """A sweep file or one of its points is malformed; the message names the key or point."""
 
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(f"{key}: {message}" if key else message)
+
 
 # ----------------------------------------------------------------------------
 # Spec
@@ -566,7 +570,7 @@ def _open_client(workers: int | None, scheduler: str | None) -> tuple[Client, Ca
         client = Client(scheduler, timeout="30s")
         return client, client.close
     cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                           processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+                           processes=True, dashboard_address=":0", silence_logs=logging.ERROR)
     client = Client(cluster)
 
     def close() -> None:
