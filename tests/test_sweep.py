@@ -143,17 +143,6 @@ def test_spot_checks_against_shipped_certificates(small_rows):
     assert all(r["worker"].startswith("tcp://") for r in small_rows.rows)
 
 
-def test_rows_do_not_depend_on_worker_count(small_rows, tmp_path: Path):
-    spec = small_rows.spec
-    one = sweep(spec, workers=1, out=tmp_path, plot=False, chunk_size=3)
-    assert one.workers == 1 and small_rows.workers == 2
-    assert [_strip(r) for r in one.rows] == [_strip(r) for r in small_rows.rows]
-    # the files are rewritten in point order at the end: equal up to the run columns
-    a = [_strip(json.loads(x)) for x in small_rows.files["jsonl"].read_text().splitlines()]
-    b = [_strip(json.loads(x)) for x in (tmp_path / "small.jsonl").read_text().splitlines()]
-    assert a == b == [_strip(r) for r in one.rows]
-
-
 def test_resume_runs_only_the_missing_points(client, small_rows, tmp_path: Path):
     spec = parse_sweep(SMALL, path=str(tmp_path / "small.toml"))
     jsonl, csv_path = tmp_path / "small.jsonl", tmp_path / "small.csv"
@@ -231,22 +220,32 @@ def test_plots(small_rows, tmp_path: Path):
         assert len(handle.axes) == panels
 
 
-def test_campaign_same_result_for_any_worker_count(client):
-    case = load_case(PAPER)
+CAMPAIGN = dict(examples=6, seed=7, tail_tolerance=1e-15, shrink_budget=12)
+
+
+def _campaign_json(res) -> dict:
+    d = res.to_json()
+    d.pop("seconds")
+    d.pop("examples_per_second")
+    return d
+
+
+@pytest.fixture(scope="module")
+def violated(client):
     # an impossible tail tolerance makes every certified draw a violation: exercises shrinking
-    kw = dict(examples=6, seed=7, tail_tolerance=1e-15, shrink_budget=12)
-    a = run_campaign_parallel(case, client=client, chunk_size=1, **kw)
-    b = run_campaign_parallel(case, client=client, chunk_size=4, **kw)
-    da, db = a.to_json(), b.to_json()
-    for d in (da, db):
-        d.pop("seconds")
-        d.pop("examples_per_second")
-    assert da == db
+    return run_campaign_parallel(load_case(PAPER), client=client, chunk_size=1, **CAMPAIGN)
+
+
+def test_campaign_violation_is_shrunk_the_same_for_any_chunking(client, violated):
+    b = run_campaign_parallel(load_case(PAPER), client=client, chunk_size=4, **CAMPAIGN)
+    assert _campaign_json(violated) == _campaign_json(b)
+    a = violated
     assert not a.passed and a.examples == 1 and a.violations[0].draw == a.outcomes[0].draw
     cx = a.counterexample.draw
     # shrunk towards the simplest draw: lower stiffness, the case's screen and state
     assert cx.stiffness <= a.outcomes[0].draw.stiffness
     assert abs(cx.location + 0.05) <= abs(a.outcomes[0].draw.location + 0.05)
+    assert a.counterexample.violation
 
 
 def test_campaign_passes_and_has_the_json_of_check(client):
@@ -267,3 +266,19 @@ def test_shipped_sweep_file_contains_the_paper_designs():
     grid = {tuple(p.doc["controller"]["Q"]) for p in sweep_points(spec)}
     for kp, dp in SHIPPED:
         assert (kp, dp, 0.01, 0.01) in grid
+
+
+def test_one_worker_gives_the_same_rows_and_campaign(client, small_rows, violated, tmp_path: Path):
+    """Last in the file: retires one of the two workers (a warm one stays)."""
+    client.retire_workers(n=1)
+    client.wait_for_workers(1)
+    assert len(client.nthreads()) == 1
+    one = sweep(small_rows.spec, client=client, out=tmp_path, plot=False, chunk_size=3)
+    assert one.workers == 1 and small_rows.workers == 2
+    assert [_strip(r) for r in one.rows] == [_strip(r) for r in small_rows.rows]
+    # the files are rewritten in point order at the end: equal up to the run columns
+    a = [_strip(json.loads(x)) for x in small_rows.files["jsonl"].read_text().splitlines()]
+    b = [_strip(json.loads(x)) for x in (tmp_path / "small.jsonl").read_text().splitlines()]
+    assert a == b == [_strip(r) for r in one.rows]
+    c1 = run_campaign_parallel(load_case(PAPER), client=client, chunk_size=2, **CAMPAIGN)
+    assert _campaign_json(c1) == _campaign_json(violated)
