@@ -282,3 +282,42 @@ def test_one_worker_gives_the_same_rows_and_campaign(client, small_rows, violate
     assert a == b == [_strip(r) for r in one.rows]
     c1 = run_campaign_parallel(load_case(PAPER), client=client, chunk_size=2, **CAMPAIGN)
     assert _campaign_json(c1) == _campaign_json(violated)
+
+
+@pytest.mark.slow
+def test_interrupted_cli_run_loses_no_row_and_resumes(tmp_path: Path):
+    """Ctrl-C (SIGINT) a real `lurecert sweep --workers 1`, then --resume finishes the rest."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "k.toml"
+    spec.write_text(f'case = "{PAPER}"\ncriteria = ["popov"]\n[axes]\n'
+                    '"controller.Q[0]" = {{ linspace = [4, 15], num = 12 }}\n'.replace("{{", "{")
+                    .replace("}}", "}"))
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "lurecert", "sweep", str(spec), "--workers", "1", "--out", str(out)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    jsonl = out / "k.jsonl"
+    deadline = time.monotonic() + 50
+    while time.monotonic() < deadline and proc.poll() is None:
+        if jsonl.exists() and jsonl.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=50)
+    kept = [json.loads(x) for x in jsonl.read_text().splitlines() if x.endswith("}")]
+    if proc.returncode == 0:
+        pytest.skip("the sweep finished before it could be interrupted")
+    assert proc.returncode in (1, 130), err  # 130: click reports the KeyboardInterrupt itself
+    assert 1 <= len(kept) < 12
+    done = subprocess.run(cmd + ["--resume", "--json"], env=env, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(done.stdout)
+    assert doc["resumed"] == len(kept) and doc["finished"] == 12
+    rows = {r["point"]: r for r in doc["rows"]}
+    for r in kept:  # the finished rows are kept as they were, timing and worker included
+        assert rows[r["point"]] == r
