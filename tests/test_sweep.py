@@ -21,6 +21,7 @@ from lurecert.sweep import (
     parse_axis_key,
     parse_sweep,
     sweep,
+    sweep_map,
     sweep_plot,
     sweep_points,
 )
@@ -208,6 +209,13 @@ def test_cli_on_an_existing_scheduler(client, tmp_path: Path):
 def test_plots(small_rows, tmp_path: Path):
     two = sweep_plot(small_rows)
     assert len(two.axes) == 1 and two.axes[0].get_xlabel() == "controller.Q[0]"
+    # the same map from the JSONL file alone (what a report gets)
+    from_file = sweep_map(small_rows.files["jsonl"])
+    assert from_file.axes[0].get_ylabel() == "controller.Q[1]"
+    img_a, img_b = (h.axes[0].images[0].get_array() for h in (two, from_file))
+    assert img_a.tolist() == img_b.tolist()
+    assert sorted(v for v in img_a.compressed().tolist()) == sorted(
+        r["popov.k_max"] for r in small_rows.rows)
     one = parse_sweep(SMALL.replace('"controller.Q[1]" = [0.1, 1]\n', ""), path="one.toml")
     three = parse_sweep(SMALL + '"controller.c" = [0.01, 0.02]\n', path="three.toml")
     for spec, panels in ((one, 1), (three, 2)):

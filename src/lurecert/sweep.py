@@ -756,28 +756,83 @@ def sweep_plot(result: SweepResult, *, criteria: Sequence[str] | None = None,
     others (the first criterion, at most ``max_panels`` panels). Uncertified points
     are blank; the figure is a bare :class:`matplotlib.figure.Figure` (no pyplot).
     """
+    spec = result.spec
+    unit = "N/rad" if "lure" not in spec.base else ""
+    return _draw(spec.axes, spec.criteria, result.rows, title=spec.title, unit=unit,
+                 criteria=criteria, max_panels=max_panels)
+
+
+def sweep_map(path: str | os.PathLike[str], *, title: str | None = None, unit: str = "N/rad",
+              criteria: Sequence[str] | None = None, max_panels: int = 24) -> SweepPlot:
+    """Draw the map of a sweep from its ``<name>.jsonl`` alone (e.g. for a report).
+
+    The axes are the columns between ``point`` and ``status``; their values are
+    those that occur in the rows, in point order. See :func:`sweep_plot`.
+
+    Raises
+    ------
+    SweepError
+        If the file cannot be read or holds no sweep rows.
+    """
+    p = Path(path)
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SweepError("", f"cannot read {str(p)!r}: {exc}") from None
+    rows = []
+    for n, line in enumerate(lines, start=1):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            if n == len(lines):
+                continue  # a truncated last line
+            raise SweepError("", f"{p}:{n}: not a JSON row") from None
+        if not (isinstance(row, dict) and isinstance(row.get("point"), int) and "status" in row):
+            raise SweepError("", f"{p}:{n}: not a sweep row")
+        rows.append(row)
+    if not rows:
+        raise SweepError("", f"{p}: no sweep rows")
+    rows.sort(key=lambda r: r["point"])
+    keys = list(rows[0])
+    axis_keys = keys[1:keys.index("status")]
+    crits = tuple(k[: -len(".k_max")] for k in keys if k.endswith(".k_max"))
+    if not axis_keys or not crits:
+        raise SweepError("", f"{p}: rows without axes or criteria")
+    axes = []
+    for k in axis_keys:
+        vals: list[Any] = []
+        for r in rows:
+            if r.get(k) not in vals:
+                vals.append(r.get(k))
+        axes.append(Axis(key=k, path=(), values=tuple(vals)))
+    return _draw(tuple(axes), crits, rows, title=title or p.stem, unit=unit, criteria=criteria,
+                 max_panels=max_panels)
+
+
+def _draw(axes: Sequence[Axis], sweep_criteria: Sequence[str], rows: Iterable[Mapping[str, Any]], *,
+          title: str, unit: str, criteria: Sequence[str] | None, max_panels: int) -> SweepPlot:
     from matplotlib.figure import Figure
 
-    spec = result.spec
-    crits = tuple(criteria) if criteria is not None else spec.criteria
+    crits = tuple(criteria) if criteria is not None else tuple(sweep_criteria)
     for c in crits:
-        if c not in spec.criteria:
-            raise ValueError(f"criteria={c!r} must be one of the sweep's {', '.join(spec.criteria)}")
-    by_index = {r["point"]: r for r in result.rows}
-    shape = spec.shape
+        if c not in sweep_criteria:
+            raise ValueError(f"criteria={c!r} must be one of the sweep's {', '.join(sweep_criteria)}")
+    if not crits:
+        raise ValueError("criteria must not be empty")
+    shape = tuple(len(a.values) for a in axes)
     grid = {c: np.full(shape, np.nan) for c in crits}
     hurwitz = np.full(shape, np.nan)
-    for flat, idx in enumerate(np.ndindex(*shape)):
-        r = by_index.get(flat)
-        if r is None:
+    for r in rows:  # placed by their axis values, so a partial run draws too
+        try:
+            idx = tuple(a.values.index(r[a.key]) for a in axes)
+        except (KeyError, ValueError):
             continue
         for c in crits:
             grid[c][idx] = _k_value(r, c)
         if r["status"] == "ok":
             hurwitz[idx] = math.inf if r["hurwitz_limit"] is None else r["hurwitz_limit"]
-    unit = "N/rad" if "lure" not in spec.base else ""
     ylabel = f"certified k_max [{unit}]" if unit else "certified k_max"
-    axes = spec.axes
+    spec_title = title
     if len(axes) == 1:
         fig = Figure(figsize=(6.4, 4.2), layout="constrained")
         ax = fig.add_subplot()
@@ -795,7 +850,7 @@ def sweep_plot(result: SweepResult, *, criteria: Sequence[str] | None = None,
         ax.set_ylabel(ylabel)
         ax.legend()
         ax.grid(True, lw=0.3, alpha=0.5)
-        ax.set_title(spec.title)
+        ax.set_title(spec_title)
         return SweepPlot(figure=fig, axes=(ax,))
     if len(axes) == 2:
         panels = [(c, grid[c], c) for c in crits]
@@ -836,10 +891,10 @@ def sweep_plot(result: SweepResult, *, criteria: Sequence[str] | None = None,
         ax.set_visible(False)
     if shared and mesh is not None:
         fig.colorbar(mesh, ax=list(subs.ravel()[:len(panels)]), label=ylabel, shrink=0.9)
-    fig.suptitle(spec.title if len(axes) == 2 else f"{spec.title}: {crits[0]}")
+    fig.suptitle(spec_title if len(axes) == 2 else f"{spec_title}: {crits[0]}")
     return SweepPlot(figure=fig, axes=tuple(subs.ravel()[:len(panels)]))
 
 
 __all__ = ["MAX_POINTS", "RUN_COLUMNS", "SWEEP_CRITERIA", "Axis", "SweepError", "SweepPlot", "SweepPoint",
            "SweepResult", "SweepSpec", "evaluate_point", "load_sweep", "parse_axis_key", "parse_sweep",
-           "read_rows", "run_chunk", "sweep", "sweep_plot", "sweep_points"]
+           "read_rows", "run_chunk", "sweep", "sweep_map", "sweep_plot", "sweep_points"]
