@@ -16,22 +16,32 @@ plain in-process loop of ``evaluate_draw`` over the same draws.
 The cluster start-up (processes plus imports) is timed separately. Every row and
 campaign result is checked equal across the runs.
 
-    python benchmarks/bench_sweep.py [--points-per-axis 10] [--examples 400] [--repeat 1]
+    python benchmarks/bench_sweep.py [--points-per-axis 10] [--examples 400] [--repeat 2]
 """
 
 from __future__ import annotations
 
-import argparse
-import logging
-import statistics
-import tempfile
-import time
-from pathlib import Path
+import os
 
-from lurecert.campaign_parallel import campaign_setup, draw_examples, evaluate_draw, run_campaign_parallel
-from lurecert.case import load_case, parse_case_dict
-from lurecert.pipeline import certify_case
-from lurecert.sweep import RUN_COLUMNS, parse_sweep, sweep, sweep_points, warm_worker
+# Dask's workers run single-threaded BLAS; give the in-process baseline the same.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import logging  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from lurecert.campaign_parallel import (  # noqa: E402
+    campaign_setup,
+    draw_examples,
+    evaluate_draw,
+    run_campaign_parallel,
+)
+from lurecert.case import load_case, parse_case_dict  # noqa: E402
+from lurecert.pipeline import certify_case  # noqa: E402
+from lurecert.sweep import RUN_COLUMNS, parse_sweep, sweep, sweep_points, warm_worker  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"
@@ -58,7 +68,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--points-per-axis", type=int, default=10)
     ap.add_argument("--examples", type=int, default=400)
-    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
     from distributed import Client, LocalCluster
 
@@ -69,58 +79,68 @@ def main() -> None:
     setup = campaign_setup(case)
     draws = draw_examples(setup, examples=args.examples, seed=0)
 
-    loop_s, loop_c = [], []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        for p in points:
-            res = certify_case(parse_case_dict(dict(p.doc)), ("popov",))
-            assert res.results["popov"].certificate is not None
-        loop_s.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        for d in draws:
-            evaluate_draw(setup, d)
-        loop_c.append(time.perf_counter() - t0)
-
-    walls: dict[int, dict[str, float]] = {}
-    rows_ref = camp_ref = None
+    clusters = {}
+    start: dict[int, float] = {}
     for n in (1, 2):
         t0 = time.perf_counter()
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
         client.run(warm_worker)
-        start = time.perf_counter() - t0
-        ts, tc = [], []
-        try:
-            for _ in range(args.repeat):
+        start[n] = time.perf_counter() - t0
+        clusters[n] = (cluster, client)
+
+    # Rounds interleave the three ways, and the minimum over rounds is reported: on a shared
+    # machine the other users' load only ever adds time.
+    times: dict[str, list[float]] = {f"{w}-{n}": [] for w in ("sweep", "check") for n in (0, 1, 2)}
+    busy: dict[int, list[float]] = {1: [], 2: []}
+    rows_ref = camp_ref = None
+    try:
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            for p in points:
+                res = certify_case(parse_case_dict(dict(p.doc)), ("popov",))
+                assert res.results["popov"].certificate is not None
+            times["sweep-0"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            for d in draws:
+                evaluate_draw(setup, d)
+            times["check-0"].append(time.perf_counter() - t0)
+            for n, (_, client) in clusters.items():
                 t0 = time.perf_counter()
                 res = sweep(spec, client=client, out=tmp / f"w{n}", plot=False)
-                ts.append(time.perf_counter() - t0)
+                wall = time.perf_counter() - t0
+                times[f"sweep-{n}"].append(wall)
+                busy[n].append(sum(r["seconds"] for r in res.rows) / (n * wall))
                 if rows_ref is None:
                     rows_ref = strip(res.rows)
                 assert strip(res.rows) == rows_ref and len(res.rows) == len(points)
                 t0 = time.perf_counter()
                 camp = run_campaign_parallel(case, client=client, examples=args.examples, seed=0)
-                tc.append(time.perf_counter() - t0)
+                times[f"check-{n}"].append(time.perf_counter() - t0)
                 if camp_ref is None:
                     camp_ref = campaign_json(camp)
                 assert campaign_json(camp) == camp_ref
-        finally:
+    finally:
+        for cluster, client in clusters.values():
             client.close()
             cluster.close()
-        walls[n] = {"start": start, "sweep": statistics.median(ts), "check": statistics.median(tc)}
 
+    best = {k: min(v) for k, v in times.items()}
     npts, nex = len(points), args.examples
-    ls, lc = statistics.median(loop_s), statistics.median(loop_c)
-    print(f"sweep: {npts} Popov points of {CASE.name}; check: {nex} examples (seed 0)")
-    print(f"cluster start-up incl. worker imports: 1 worker {walls[1]['start']:.2f} s, "
-          f"2 workers {walls[2]['start']:.2f} s (not in the times below)")
+    print(f"sweep: {npts} Popov points of {CASE.name}; check: {nex} examples (seed 0); "
+          f"minimum of {args.repeat} interleaved rounds")
+    print(f"cluster start-up incl. worker imports: 1 worker {start[1]:.2f} s, "
+          f"2 workers {start[2]:.2f} s (not in the times below)")
     print("| | plain loop | 1 worker | 2 workers | ratio 2/1 (goal <= 0.6) | overhead / item (1 worker) |")
     print("|---|---|---|---|---|---|")
-    for name, base, n_items in (("sweep", ls, npts), ("check", lc, nex)):
-        w1, w2 = walls[1][name], walls[2][name]
+    for name, n_items in (("sweep", npts), ("check", nex)):
+        base, w1, w2 = best[f"{name}-0"], best[f"{name}-1"], best[f"{name}-2"]
         print(f"| {name} | {base:.2f} s ({1e3 * base / n_items:.1f} ms/item) | {w1:.2f} s | {w2:.2f} s "
               f"| **{w2 / w1:.2f}** | {1e3 * (w1 - base) / n_items:+.1f} ms |")
+    print(f"sweep: time inside evaluate_point / (workers x wall): 1 worker "
+          f"{max(busy[1]):.2f}, 2 workers {max(busy[2]):.2f} (1.0 = no overhead, no idle worker)")
+    print("all rounds (s): " + ", ".join(f"{k} {[round(t, 2) for t in v]}" for k, v in times.items()))
     print(f"rows equal for 1 and 2 workers: yes; campaign result equal: yes "
           f"({camp_ref['examples']} examples, {camp_ref['certified']} certified, "
           f"passed={camp_ref['passed']})")
