@@ -269,6 +269,19 @@ def test_campaign_passes_and_has_the_json_of_check(client):
         run_campaign_parallel(case, client=client, examples=2, seed=-1)
 
 
+def test_check_cli_on_an_existing_scheduler(client):
+    args = ["check", str(PAPER), "-n", "4", "--seed", "2", "--scheduler", client.scheduler.address, "--json"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["examples"] == 4 and doc["passed"] and doc["seed"] == 2 and doc["counterexample"] is None
+    viol = CliRunner().invoke(app, args + ["--tail-tolerance", "1e-15"])
+    assert viol.exit_code == 3
+    cx = json.loads(viol.stdout)["counterexample"]
+    assert cx["replay"].startswith("lurecert simulate ") and "--tail-tolerance 1e-15" in cx["replay"]
+    assert CliRunner().invoke(app, args + ["--workers", "2"]).exit_code == 2
+
+
 def test_shipped_sweep_file_contains_the_paper_designs():
     spec = load_sweep(ROOT / "sweeps" / "kp_dp.toml")
     grid = {tuple(p.doc["controller"]["Q"]) for p in sweep_points(spec)}
