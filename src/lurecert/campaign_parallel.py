@@ -22,7 +22,6 @@ same JSON.
 from __future__ import annotations
 
 import math
-import os
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -244,12 +243,6 @@ def evaluate_chunk(setup: CampaignSetup, chunk: Sequence[tuple[int, Draw]]) -> l
     return [(i, evaluate_draw(setup, d)) for i, d in chunk]
 
 
-def _warm() -> int:
-    import lurecert.properties  # noqa: F401
-
-    return os.getpid()
-
-
 def _moves(setup: CampaignSetup, d: Draw) -> list[Callable[[float], Draw]]:
     """One function per coordinate: ``f(t)`` moves it a fraction ``t`` towards its simplest value."""
     k_lo = setup.stiffness_range[0]
@@ -378,7 +371,7 @@ def run_campaign_parallel(
         ``counterexample`` is the shrunk draw.
     """
     from lurecert.properties import CampaignResult
-    from lurecert.sweep import _check_positive_int, _open_client
+    from lurecert.sweep import _check_positive_int, _open_client, warm_workers
 
     _check_positive_int(examples, "examples")
     _check_positive_int(chunk_size, "chunk_size")
@@ -404,7 +397,7 @@ def run_campaign_parallel(
         from distributed import as_completed
 
         n_workers = max(1, sum(client.nthreads().values()))
-        client.run(_warm)
+        warm_workers(client)
         size = chunk_size or max(1, min(16, math.ceil(examples / (4 * n_workers))))
         setup_f = client.scatter(setup, broadcast=True)
         futures = {}

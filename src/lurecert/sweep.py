@@ -404,6 +404,15 @@ def warm_worker() -> str:
     return _worker_name()
 
 
+def warm_workers(client: Client) -> None:
+    """Run :func:`warm_worker` on every worker; a worker without lurecert is a clear error."""
+    try:
+        client.run(warm_worker)
+    except ImportError as exc:
+        raise LurecertError(f"a Dask worker cannot import lurecert ({exc}); every worker needs "
+                            "pip install lurecert") from None
+
+
 # ----------------------------------------------------------------------------
 # Output files
 # ----------------------------------------------------------------------------
@@ -675,7 +684,7 @@ def sweep(
             from distributed import as_completed
 
             n_workers = max(1, sum(client.nthreads().values()))
-            client.run(warm_worker)
+            warm_workers(client)
             size = chunk_size or max(1, min(16, math.ceil(len(todo) / (4 * n_workers))))
             futures = {}
             for chunk in _chunks(todo, size):
