@@ -405,6 +405,8 @@ def run_campaign_parallel(
             chunk = [(i, draws[i]) for i in range(start, min(start + size, examples))]
             futures[client.submit(evaluate_chunk, setup_f, chunk, pure=False)] = start
         for fut in as_completed(futures):
+            if futures[fut] > first_bad:
+                continue  # after the first violation: cancelled or not needed
             for i, out in fut.result():
                 outcomes[i] = out
                 if out.violation:
