@@ -94,6 +94,7 @@ def main() -> None:
     # machine the other users' load only ever adds time.
     times: dict[str, list[float]] = {f"{w}-{n}": [] for w in ("sweep", "check") for n in (0, 1, 2)}
     busy: dict[int, list[float]] = {1: [], 2: []}
+    per_point: dict[int, list[float]] = {1: [], 2: []}
     rows_ref = camp_ref = None
     try:
         for _ in range(args.repeat):
@@ -112,6 +113,7 @@ def main() -> None:
                 wall = time.perf_counter() - t0
                 times[f"sweep-{n}"].append(wall)
                 busy[n].append(sum(r["seconds"] for r in res.rows) / (n * wall))
+                per_point[n].append(sum(r["seconds"] for r in res.rows) / len(res.rows))
                 if rows_ref is None:
                     rows_ref = strip(res.rows)
                 assert strip(res.rows) == rows_ref and len(res.rows) == len(points)
@@ -140,6 +142,9 @@ def main() -> None:
               f"| **{w2 / w1:.2f}** | {1e3 * (w1 - base) / n_items:+.1f} ms |")
     print(f"sweep: time inside evaluate_point / (workers x wall): 1 worker "
           f"{max(busy[1]):.2f}, 2 workers {max(busy[2]):.2f} (1.0 = no overhead, no idle worker)")
+    print("sweep: mean time inside evaluate_point per point, by round (ms): "
+          + "; ".join(f"{n} worker(s) {[round(1e3 * t, 1) for t in per_point[n]]}" for n in (1, 2))
+          + " (longer with 2 workers = the two processes got less CPU each, not executor overhead)")
     print("all rounds (s): " + ", ".join(f"{k} {[round(t, 2) for t in v]}" for k, v in times.items()))
     print(f"rows equal for 1 and 2 workers: yes; campaign result equal: yes "
           f"({camp_ref['examples']} examples, {camp_ref['certified']} certified, "
