@@ -357,7 +357,7 @@ def run_campaign_parallel(
     scheduler : str, optional
         Address of an existing scheduler.
     chunk_size : int, optional
-        Examples per task; default about four tasks per worker, at most 16 each.
+        Examples per task; default about eight tasks per worker (a short idle tail), at most 16 each.
     shrink_budget : int
         Evaluations the serial shrinker may spend on a violation.
     progress : callable, optional
@@ -398,7 +398,7 @@ def run_campaign_parallel(
 
         n_workers = max(1, sum(client.nthreads().values()))
         warm_workers(client)
-        size = chunk_size or max(1, min(16, math.ceil(examples / (4 * n_workers))))
+        size = chunk_size or max(1, min(16, math.ceil(examples / (8 * n_workers))))
         setup_f = client.scatter(setup, broadcast=True)
         futures = {}
         for start in range(0, examples, size):

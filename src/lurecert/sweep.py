@@ -625,7 +625,7 @@ def sweep(
     resume : bool
         Keep the finished rows of ``out/<name>.jsonl`` and run only the other points.
     chunk_size : int, optional
-        Points per task; default about four tasks per worker, at most 16 points each.
+        Points per task; default about eight tasks per worker (a short idle tail), at most 16 points each.
     plot : bool
         Also write ``out/<name>.png`` (see :func:`sweep_plot`).
     progress : callable, optional
@@ -685,7 +685,7 @@ def sweep(
 
             n_workers = max(1, sum(client.nthreads().values()))
             warm_workers(client)
-            size = chunk_size or max(1, min(16, math.ceil(len(todo) / (4 * n_workers))))
+            size = chunk_size or max(1, min(16, math.ceil(len(todo) / (8 * n_workers))))
             futures = {}
             for chunk in _chunks(todo, size):
                 payload = [(p.index, p.values, p.doc) for p in chunk]
