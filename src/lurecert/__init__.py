@@ -14,6 +14,7 @@ solver)::
     hurwitz_limit(system, *, lower=0.0)        verify(certificate_or_path, *, case=None)
     LureSystem.from_statespace(...), LureSystem.from_mat(path, ...)
     register(criterion, verifier=...)          criteria()
+    sweep(spec, *, client=None, workers=None)  (Dask; returns a SweepResult of rows)
 """
 
 from __future__ import annotations
@@ -58,6 +59,9 @@ def __getattr__(name: str) -> Any:
         # ``lurecert.verify`` is the trusted verifier module, and the module is callable:
         # ``lurecert.verify(certificate_or_path, case=...)`` is :func:`lurecert.api.verify`.
         return importlib.import_module("lurecert.verify")
+    if name == "sweep":
+        # the sweep module, callable as ``lurecert.sweep(spec, *, client=None, ...)``
+        return importlib.import_module("lurecert.sweep")
     if name == "criteria":
         from lurecert.registry import criterion_names
 
@@ -85,5 +89,6 @@ __all__ = [
     "hurwitz_limit",
     "load_case",
     "register",
+    "sweep",
     "verify",
 ]

@@ -41,8 +41,10 @@ import json
 import math
 import os
 import re
+import sys
 import time
 import tomllib
+import types
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -907,3 +909,14 @@ def _draw(axes: Sequence[Axis], sweep_criteria: Sequence[str], rows: Iterable[Ma
 __all__ = ["MAX_POINTS", "RUN_COLUMNS", "SWEEP_CRITERIA", "Axis", "SweepError", "SweepPlot", "SweepPoint",
            "SweepResult", "SweepSpec", "evaluate_point", "load_sweep", "parse_axis_key", "parse_sweep",
            "read_rows", "run_chunk", "sweep", "sweep_map", "sweep_plot", "sweep_points"]
+
+
+class _CallableModule(types.ModuleType):
+    """``lurecert.sweep(spec, client=...)`` is :func:`sweep`, while ``lurecert.sweep`` stays
+    this module (``from lurecert.sweep import sweep_points`` works too)."""
+
+    def __call__(self, spec: Any, **kwargs: Any) -> SweepResult:
+        return sweep(spec, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
