@@ -1,0 +1,504 @@
+"""Exact re-check of robust (uncertainty-box) certificates. TRUSTED module.
+
+This module imports only the standard library, numpy, flint and
+:mod:`lurecert.errors`; it re-derives every object of a robust proof from the
+file and decides it over the rationals. It trusts nothing the file says about
+itself (statuses, margins, floats beside exact values).
+
+What a robust certificate claims
+--------------------------------
+The loop matrices are multi-affine in the parameters ``theta``:
+``A(theta) = sum_S A_S prod_{i in S} theta_i`` (each monomial a *set* of distinct
+parameters, so every ``theta_i`` appears with degree at most one), likewise
+``B(theta)``; ``C`` and ``D`` are constant. Parameter ``i`` is a relative change
+``r_i`` in ``[-rho h_i, rho h_i]`` mapped to ``theta_i = 1 + r_i`` (``"linear"``)
+or ``theta_i = 1/(1 + r_i)`` (``"inverse"``, inertias: ``1/J`` is what the model
+is affine in). Both maps are monotone, so a box in ``r`` is exactly a box in
+``theta`` with the mapped end points.
+
+Each proof (``claim = "k_max"`` on the box, ``rho = 1``, or ``claim =
+"box_scale"`` on ``rho x`` the box) lists sub-boxes. Each sub-box holds its own
+``P``, ``q`` and bound ``k_i >= k`` and the loop matrices at its ``2^p`` vertices.
+For fixed ``(P, q, delta = 1/k_i)`` the Popov KYP matrix
+
+    M(theta) = [[A'P + PA,           PB - q A'C' - C'],
+                [B'P - q CA - C,     -2 q CB - 2 delta - 2 D]]
+
+is affine in ``(A, B)`` and so multi-affine in ``theta``. Along any one coordinate
+(the others fixed) ``M`` is affine, and ``lambda_max`` of an affine matrix function
+is convex, so its maximum over a segment is at an end point; by induction over the
+coordinates the maximum over a box is at one of its ``2^p`` vertices. Hence
+``M(vertex) < 0`` at every vertex and ``P > 0`` give ``M(theta) < 0`` on the whole
+sub-box, i.e. the Lur'e-Postnikov function ``V = x'Px + 2q Int phi`` proves the
+sector ``[0, k_i]`` for every plant of the sub-box (and its top-left block proves
+``A(theta)`` Hurwitz). A sub-box cover of the box without gaps then proves ``[0, k]``
+on the box.
+
+Checks, in order: schema (malformed -> :class:`~lurecert.errors.VerificationError`
+naming the field, with every number and string bounded in size); per proof: the
+box is ``rho x [-h, h]`` (``rho = 1`` for ``k_max``), every sub-box lies in it,
+interiors are pairwise disjoint and the volumes add up to the box's volume exactly
+(a closed finite union of full measure in a box is the box: no gaps); each
+sub-box has exactly its ``2^p`` corners as vertices, each stored vertex system
+equals the parametrisation evaluated exactly there, ``k_i >= k``, ``P`` symmetric
+positive definite, ``q >= 0`` (``q = 0`` for the circle criterion), ``-M`` positive
+definite at every vertex (exact LDL^T pivots).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from itertools import product
+from typing import Any
+
+import numpy as np
+from flint import fmpq, fmpq_mat
+
+from lurecert.errors import VerificationError
+
+#: ``meta.kind`` of a robust certificate; ``criterion`` is ``"robust-<name>"``.
+KIND = "robust"
+#: Criterion names this checker verifies (the lead registers them in ``lurecert verify``).
+CRITERIA = ("robust-circle", "robust-popov")
+CRITERION = "robust-popov"
+FORMAT = "lurecert-certificate"
+FORMAT_VERSION = 1
+#: Maps from a relative change ``r`` to the model parameter ``theta``.
+MAPS = ("linear", "inverse")
+
+#: Size bounds: a malformed or hostile file is a clean error, not a hang.
+MAX_PARAMETERS = 8
+MAX_STATES = 32
+MAX_SUB_BOXES = 4096
+MAX_PROOFS = 4
+MAX_RATIONAL_CHARS = 4000
+MAX_NAME_CHARS = 64
+
+_RATIONAL_RE = re.compile(r"^-?[0-9]+(/[0-9]+)?$")
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class ProofOutcome:
+    """The verdict on one proof (one claim) of a robust certificate."""
+
+    claim: str
+    k: Fraction
+    rho: Fraction
+    sub_boxes: int
+    passed: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class RobustOutcome:
+    """The verdict on a robust certificate.
+
+    Attributes
+    ----------
+    passed : bool
+        True only when every proof held exactly.
+    reason : str
+        ``""`` when passed; else the first failing condition.
+    criterion : str
+    k : Fraction or None
+        The ``k_max`` claim (sector ``[0, k]`` on the whole box), if the file has one.
+    rho : Fraction or None
+        The ``box_scale`` claim (the case's stiffness on ``rho x`` the box), if any.
+    stiffness : Fraction or None
+        The stiffness of the ``box_scale`` claim.
+    parameters : tuple of (str, Fraction)
+        Names and relative half-ranges of the box.
+    proofs : tuple of ProofOutcome
+    """
+
+    passed: bool
+    reason: str
+    criterion: str
+    k: Fraction | None
+    rho: Fraction | None
+    stiffness: Fraction | None
+    parameters: tuple[tuple[str, Fraction], ...]
+    proofs: tuple[ProofOutcome, ...]
+
+
+class _Failed(Exception):
+    """A well-formed certificate fails a condition (the message is the reason)."""
+
+
+# ----------------------------------------------------------------------------
+# Exact primitives (also used by lurecert.robust, so search and check agree)
+# ----------------------------------------------------------------------------
+
+
+def fq(x: Fraction | int) -> fmpq:
+    fr = Fraction(x)
+    return fmpq(fr.numerator, fr.denominator)
+
+
+def to_fraction(x: fmpq) -> Fraction:
+    return Fraction(int(x.p), int(x.q))
+
+
+def positive_definite(S: fmpq_mat) -> int | None:
+    """Exact LDL^T without pivoting: ``None`` if ``S`` (symmetric) is positive definite,
+    else the 0-based index of the first pivot ``<= 0``."""
+    n = S.nrows()
+    a = [[S[i, j] for j in range(n)] for i in range(n)]
+    zero = fmpq(0)
+    for k in range(n):
+        d = a[k][k]
+        if d <= zero:
+            return k
+        row = a[k]
+        for i in range(k + 1, n):
+            f = a[i][k] / d
+            if f == zero:
+                continue
+            ai = a[i]
+            for j in range(k + 1, i + 1):
+                ai[j] -= f * row[j]
+            for j in range(k + 1, i + 1):
+                a[j][i] = ai[j]
+    return None
+
+
+def theta_of(r: Fraction, mapping: str) -> Fraction:
+    """The model parameter of a relative change: ``1 + r`` or ``1/(1 + r)``."""
+    if mapping == "linear":
+        return 1 + r
+    if 1 + r <= 0:
+        raise _Failed(f"relative change {r} makes 1 + r <= 0 for an inverse parameter")
+    return 1 / (1 + r)
+
+
+def evaluate_terms(terms: Sequence[tuple[frozenset[int], fmpq_mat, fmpq_mat]],
+                   theta: Sequence[Fraction]) -> tuple[fmpq_mat, fmpq_mat]:
+    """``A(theta), B(theta)`` of a multi-affine parametrisation, exactly."""
+    th = [fq(t) for t in theta]
+    A = B = None
+    for mono, As, Bs in terms:
+        c = fmpq(1)
+        for i in mono:
+            c *= th[i]
+        A = As * c if A is None else A + As * c
+        B = Bs * c if B is None else B + Bs * c
+    assert A is not None and B is not None
+    return A, B
+
+
+def kyp_matrix(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
+               k: fmpq) -> fmpq_mat:
+    """The Popov KYP matrix ``M(P, q, 1/k)`` of one vertex, exactly."""
+    n = A.nrows()
+    At, Ct = A.transpose(), C.transpose()
+    tl = At * P + P * A
+    tr = P * B - At * Ct * q - Ct
+    corner = (C * B)[0, 0] * (-2) * q - 2 / k - 2 * D[0, 0]
+    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
+    rows.append([tr[j, 0] for j in range(n)] + [corner])
+    return fmpq_mat(rows)
+
+
+def vertex_lmi_failure(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat,
+                       q: fmpq, k: fmpq) -> str:
+    """``""`` if ``-M(P, q, 1/k) > 0`` exactly at this vertex, else why not."""
+    negM = kyp_matrix(A, B, C, D, P, q, k) * fmpq(-1)
+    piv = positive_definite(negM)
+    return "" if piv is None else f"the KYP matrix is not negative definite (pivot {piv})"
+
+
+def lyapunov_failure(P: fmpq_mat, q: fmpq, k: fmpq, *, circle: bool) -> str:
+    """``""`` if ``P = P' > 0``, ``q >= 0`` (``= 0`` for the circle), ``k > 0``; else why not."""
+    if P != P.transpose():
+        return "P is not symmetric"
+    if q < 0:
+        return "q < 0"
+    if circle and q != 0:
+        return "the circle criterion needs q = 0"
+    if k <= 0:
+        return "k <= 0"
+    piv = positive_definite(P)
+    return "" if piv is None else f"P is not positive definite (pivot {piv})"
+
+
+def cover_failure(box_lo: Sequence[Fraction], box_hi: Sequence[Fraction],
+                  subs: Sequence[tuple[Sequence[Fraction], Sequence[Fraction]]]) -> str:
+    """``""`` if the closed sub-boxes cover the box exactly, else what is wrong.
+
+    Every sub-box must lie in the box with ``lo < hi`` in each coordinate, their
+    interiors must be pairwise disjoint, and their volumes must add up to the
+    box's. Then the union (closed) has full measure in the box; a point of the
+    box outside it would have a relatively open neighbourhood of positive measure
+    outside it, so the union is the whole box.
+    """
+    d = len(box_lo)
+    for j, (lo, hi) in enumerate(subs):
+        for i in range(d):
+            if not lo[i] < hi[i]:
+                return f"sub-box {j} is empty in coordinate {i}"
+            if lo[i] < box_lo[i] or hi[i] > box_hi[i]:
+                return f"sub-box {j} leaves the box in coordinate {i}"
+    total = Fraction(0)
+    for lo, hi in subs:
+        v = Fraction(1)
+        for i in range(d):
+            v *= hi[i] - lo[i]
+        total += v
+    vol = Fraction(1)
+    for i in range(d):
+        vol *= box_hi[i] - box_lo[i]
+    # Interiors overlap iff lo_a < hi_b and lo_b < hi_a in every coordinate; compare
+    # exact ranks of the end points as integers.
+    n = len(subs)
+    lo_r = np.empty((n, d), dtype=np.int64)
+    hi_r = np.empty((n, d), dtype=np.int64)
+    for i in range(d):
+        pts = sorted({s[0][i] for s in subs} | {s[1][i] for s in subs})
+        rank = {p: r for r, p in enumerate(pts)}
+        for j, (lo, hi) in enumerate(subs):
+            lo_r[j, i], hi_r[j, i] = rank[lo[i]], rank[hi[i]]
+    for j in range(n - 1):
+        ov = np.all((lo_r[j] < hi_r[j + 1:]) & (lo_r[j + 1:] < hi_r[j]), axis=1)
+        if ov.any():
+            return f"sub-boxes {j} and {j + 1 + int(np.argmax(ov))} overlap"
+    if total != vol:
+        return (f"the sub-boxes do not cover the box (volume {float(total):.6g} of "
+                f"{float(vol):.6g})")
+    return ""
+
+
+# ----------------------------------------------------------------------------
+# Schema helpers
+# ----------------------------------------------------------------------------
+
+
+def _short(value: Any) -> str:
+    r = repr(value)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+def _bad(name: str, value: Any, must: str) -> VerificationError:
+    return VerificationError(f"{name}={_short(value)} must be {must}")
+
+
+def _get(doc: Any, key: str, prefix: str) -> Any:
+    name = f"{prefix}.{key}" if prefix else key
+    if not isinstance(doc, Mapping):
+        raise _bad(prefix or "document", doc, "an object")
+    value = doc.get(key, _MISSING)
+    if value is _MISSING:
+        raise VerificationError(f"{name} is missing")
+    return value
+
+
+def _list(value: Any, name: str, *, lo: int, hi: int) -> list[Any]:
+    if not isinstance(value, list) or not lo <= len(value) <= hi:
+        raise _bad(name, value, f"a list of {lo} to {hi} entries")
+    return value
+
+
+def _rational(value: Any, name: str) -> Fraction:
+    if (not isinstance(value, str) or len(value) > MAX_RATIONAL_CHARS
+            or not _RATIONAL_RE.match(value)):
+        raise _bad(name, value, f"an exact rational string 'p/q' or 'p' of at most "
+                   f"{MAX_RATIONAL_CHARS} characters")
+    num, _, den = value.partition("/")
+    if den and int(den) == 0:
+        raise _bad(name, value, "an exact rational 'p/q' with q > 0")
+    return Fraction(int(num), int(den) if den else 1)
+
+
+def _rational_matrix(value: Any, name: str, rows: int, cols: int) -> fmpq_mat:
+    v = _list(value, name, lo=rows, hi=rows)
+    out = []
+    for i, row in enumerate(v):
+        r = _list(row, f"{name}[{i}]", lo=cols, hi=cols)
+        out.append([fq(_rational(x, f"{name}[{i}][{j}]")) for j, x in enumerate(r)])
+    return fmpq_mat(out)
+
+
+def _rational_vector(value: Any, name: str, n: int) -> list[Fraction]:
+    v = _list(value, name, lo=n, hi=n)
+    return [_rational(x, f"{name}[{i}]") for i, x in enumerate(v)]
+
+
+def _string(value: Any, name: str, *, choices: Sequence[str] | None = None) -> str:
+    if not isinstance(value, str) or not 0 < len(value) <= MAX_NAME_CHARS:
+        raise _bad(name, value, f"a string of 1 to {MAX_NAME_CHARS} characters")
+    if choices is not None and value not in choices:
+        raise _bad(name, value, f"one of {', '.join(choices)}")
+    return value
+
+
+# ----------------------------------------------------------------------------
+# The verifier
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Model:
+    names: tuple[str, ...]
+    maps: tuple[str, ...]
+    half: tuple[Fraction, ...]
+    terms: tuple[tuple[frozenset[int], fmpq_mat, fmpq_mat], ...]
+    C: fmpq_mat
+    D: fmpq_mat
+    n: int
+
+
+def _read_model(doc: Mapping[str, Any]) -> _Model:
+    params = _list(_get(doc, "parameters", ""), "parameters", lo=1, hi=MAX_PARAMETERS)
+    names, maps, half = [], [], []
+    for i, p in enumerate(params):
+        pre = f"parameters[{i}]"
+        names.append(_string(_get(p, "name", pre), f"{pre}.name"))
+        maps.append(_string(_get(p, "map", pre), f"{pre}.map", choices=MAPS))
+        h = _rational(_get(p, "half_range", pre), f"{pre}.half_range")
+        if h <= 0:
+            raise _bad(f"{pre}.half_range", str(h), "> 0")
+        half.append(h)
+    if len(set(names)) != len(names):
+        raise VerificationError("parameters: names must be unique")
+    system = _get(doc, "system", "")
+    n = _get(system, "n", "system")
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_STATES:
+        raise _bad("system.n", n, f"an integer from 1 to {MAX_STATES}")
+    C = _rational_matrix(_get(system, "C", "system"), "system.C", 1, n)
+    D = _rational_matrix(_get(system, "D", "system"), "system.D", 1, 1)
+    p = len(names)
+    raw = _list(_get(system, "terms", "system"), "system.terms", lo=1, hi=2 ** p)
+    terms = []
+    seen: set[frozenset[int]] = set()
+    for j, t in enumerate(raw):
+        pre = f"system.terms[{j}]"
+        mono = _list(_get(t, "monomial", pre), f"{pre}.monomial", lo=0, hi=p)
+        if (not all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < p for i in mono)
+                or len(set(mono)) != len(mono)):
+            raise _bad(f"{pre}.monomial", mono, f"distinct parameter indices in 0..{p - 1}")
+        key = frozenset(mono)
+        if key in seen:
+            raise VerificationError(f"{pre}.monomial: repeated monomial {sorted(key)}")
+        seen.add(key)
+        terms.append((key, _rational_matrix(_get(t, "A", pre), f"{pre}.A", n, n),
+                      _rational_matrix(_get(t, "B", pre), f"{pre}.B", n, 1)))
+    return _Model(tuple(names), tuple(maps), tuple(half), tuple(terms), C, D, n)
+
+
+def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofOutcome:
+    claim = _string(_get(proof, "claim", pre), f"{pre}.claim", choices=("k_max", "box_scale"))
+    rho = _rational(_get(proof, "rho", pre), f"{pre}.rho")
+    k = _rational(_get(proof, "k", pre), f"{pre}.k")
+    if rho <= 0:
+        raise _bad(f"{pre}.rho", str(rho), "> 0")
+    if k <= 0:
+        raise _bad(f"{pre}.k", str(k), "> 0")
+    p, n = len(model.names), model.n
+    subs_raw = _list(_get(proof, "sub_boxes", pre), f"{pre}.sub_boxes", lo=1, hi=MAX_SUB_BOXES)
+    # Parse everything first: a malformed file raises before any verdict.
+    parsed = []
+    for j, sb in enumerate(subs_raw):
+        sp = f"{pre}.sub_boxes[{j}]"
+        lo = _rational_vector(_get(sb, "lo", sp), f"{sp}.lo", p)
+        hi = _rational_vector(_get(sb, "hi", sp), f"{sp}.hi", p)
+        kj = _rational(_get(sb, "k", sp), f"{sp}.k")
+        q = _rational(_get(sb, "q", sp), f"{sp}.q")
+        P = _rational_matrix(_get(sb, "P_exact", sp), f"{sp}.P_exact", n, n)
+        verts = _list(_get(sb, "vertices", sp), f"{sp}.vertices", lo=2 ** p, hi=2 ** p)
+        vs = []
+        for v_i, v in enumerate(verts):
+            vp = f"{sp}.vertices[{v_i}]"
+            vs.append((tuple(_rational_vector(_get(v, "r", vp), f"{vp}.r", p)),
+                       _rational_matrix(_get(v, "A", vp), f"{vp}.A", n, n),
+                       _rational_matrix(_get(v, "B", vp), f"{vp}.B", n, 1)))
+        parsed.append((lo, hi, kj, q, P, vs))
+
+    def fail(reason: str) -> ProofOutcome:
+        return ProofOutcome(claim, k, rho, len(parsed), False, reason)
+
+    if claim == "k_max" and rho != 1:
+        return fail("a k_max proof must be on the box itself (rho = 1)")
+    box_lo = [-rho * h for h in model.half]
+    box_hi = [rho * h for h in model.half]
+    for i, m in enumerate(model.maps):
+        if m == "inverse" and box_lo[i] <= -1:
+            return fail(f"parameter {model.names[i]}: rho x half-range must be < 1 (1/(1+r))")
+    reason = cover_failure(box_lo, box_hi, [(s[0], s[1]) for s in parsed])
+    if reason:
+        return fail(reason)
+    kq = fq(k)
+    for j, (lo, hi, kj, q, P, vs) in enumerate(parsed):
+        where = f"sub-box {j}"
+        if kj < k:
+            return fail(f"{where}: its bound {kj} is below the claimed k {k}")
+        corners = set(product(*[(lo[i], hi[i]) for i in range(p)]))
+        if {v[0] for v in vs} != corners:
+            return fail(f"{where}: the vertices are not exactly the sub-box's 2^{p} corners")
+        kjq, qq = fq(kj), fq(q)
+        why = lyapunov_failure(P, qq, kjq, circle=circle)
+        if why:
+            return fail(f"{where}: {why}")
+        for r, Av, Bv in vs:
+            try:
+                theta = [theta_of(r[i], model.maps[i]) for i in range(p)]
+            except _Failed as exc:
+                return fail(f"{where}: {exc}")
+            Ae, Be = evaluate_terms(model.terms, theta)
+            if Ae != Av or Be != Bv:
+                return fail(f"{where}: the vertex system at r = "
+                            f"[{', '.join(str(x) for x in r)}] differs from the parametrisation")
+            why = vertex_lmi_failure(Av, Bv, model.C, model.D, P, qq, kjq)
+            if why:
+                return fail(f"{where}, vertex r = [{', '.join(str(x) for x in r)}]: {why}")
+    return ProofOutcome(claim, k, rho, len(parsed), True, "")
+
+
+def verify_robust(doc: Any) -> RobustOutcome:
+    """Re-check a robust certificate document exactly.
+
+    Parameters
+    ----------
+    doc : dict
+        The parsed JSON of a ``lurecert robust`` certificate.
+
+    Returns
+    -------
+    RobustOutcome
+        ``passed`` only when every proof in the file held exactly.
+
+    Raises
+    ------
+    VerificationError
+        If the document is malformed (the message names the field).
+    """
+    meta = _get(doc, "meta", "")
+    if _get(meta, "format", "meta") != FORMAT:
+        raise _bad("meta.format", meta.get("format"), repr(FORMAT))
+    if _get(meta, "version", "meta") != FORMAT_VERSION:
+        raise _bad("meta.version", meta.get("version"), str(FORMAT_VERSION))
+    if _get(meta, "kind", "meta") != KIND:
+        raise _bad("meta.kind", meta.get("kind"), repr(KIND))
+    criterion = _string(_get(doc, "criterion", ""), "criterion", choices=CRITERIA)
+    model = _read_model(doc)
+    proofs = _list(_get(doc, "proofs", ""), "proofs", lo=1, hi=MAX_PROOFS)
+    claims = [_string(_get(pr, "claim", f"proofs[{i}]"), f"proofs[{i}].claim",
+                      choices=("k_max", "box_scale")) for i, pr in enumerate(proofs)]
+    if len(set(claims)) != len(claims):
+        raise VerificationError("proofs: each claim (k_max, box_scale) may appear once")
+    outs = []
+    for i, pr in enumerate(proofs):
+        outs.append(_check_proof(model, pr, f"proofs[{i}]", circle=criterion == "robust-circle"))
+    k = next((o.k for o in outs if o.claim == "k_max"), None)
+    bs = next((o for o in outs if o.claim == "box_scale"), None)
+    failed = next((o for o in outs if not o.passed), None)
+    reason = "" if failed is None else f"{failed.claim}: {failed.reason}"
+    return RobustOutcome(
+        passed=failed is None, reason=reason, criterion=criterion, k=k,
+        rho=None if bs is None else bs.rho, stiffness=None if bs is None else bs.k,
+        parameters=tuple(zip(model.names, model.half, strict=True)), proofs=tuple(outs))
+
+
+__all__ = ["CRITERIA", "CRITERION", "KIND", "ProofOutcome", "RobustOutcome", "verify_robust"]

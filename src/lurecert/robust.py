@@ -1,0 +1,1408 @@
+"""Robust certificates: one proof of a sector for every plant in the uncertainty box.
+
+Multi-affine parametrisation
+----------------------------
+The ``[uncertainty]`` table gives relative half-ranges ``h_i``; a plant of the box
+has relative changes ``r_i`` in ``[-h_i, h_i]``. :func:`multi_affine_loop` writes the
+8-state loop of :func:`lurecert.lure.impedance_lure` (true plant perturbed,
+controller and observer designed on the nominal model) as
+
+    A(theta) = sum_S A_S prod_{i in S} theta_i,   B(theta) likewise,  C, D constant,
+
+with every monomial a set of *distinct* parameters (multi-affine), built with exact
+rational arithmetic from the case's floats (each double is a dyadic rational):
+
+* ``theta = 1/(1 + r)`` for ``J1`` and ``J2`` (map ``"inverse"``): eq. (14) has the
+  inertias only as ``1/J1`` (row 1 of ``A`` and ``B``) and ``1/J2`` (row 3);
+* ``theta = 1 + r`` for ``k12, d12, D1, D2`` (map ``"linear"``). As in
+  :func:`lurecert.uncertainty.perturbed_plant`, each entry of (15) is scaled by the
+  factor of the matching entry of (14): ``A[1][0], A[1][2]`` by ``k12 / J1``,
+  ``A[1][3]`` by ``d12 / J1``, ``A[1][1]`` by ``(D1 + d12) / J1``, i.e. by
+  ``theta_J1 ((1 - u1) theta_D1 + u1 theta_d12)`` with the exact weight
+  ``u1 = d12 / (D1 + d12) = -A[1][3] / A[1][1]``; row 3 likewise with ``J2``, ``D2``
+  and ``u3 = d12 / (D2 + d12) = A[1][3] A[3][0] / (A[3][3] A[1][0])``. Every entry is
+  a sum of products of distinct parameters: multi-affine, exactly, with no
+  over-bounding needed. ``B[1][0] = theta_J1 / J1``; the loop is affine in the
+  plant's ``(A, B)`` (``B L`` and ``B c`` are linear in ``B``), so it stays multi-affine;
+* matrix entries ``"A[i][j]"`` are affine already: ``theta = 1 + r`` multiplies one entry.
+
+Both maps are monotone, so the box in ``r`` is exactly a box in ``theta``. The
+construction refuses (``ValueError``) a product of two terms sharing a parameter,
+so nothing that is not multi-affine can slip through.
+
+Why vertices suffice (see also :mod:`lurecert.checks_robust`)
+------------------------------------------------------------
+For fixed ``(P, q, delta)`` the Popov KYP matrix ``M`` is affine in ``(A, B)``,
+hence multi-affine in ``theta``; ``lambda_max`` of an affine matrix function is
+convex, so along each coordinate the maximum is at an end point, and over a box at
+one of its ``2^p`` vertices. ``M < 0`` at the vertices (checked exactly) proves it on
+the box.
+
+Branch and bound versus a common certificate
+--------------------------------------------
+One ``(P, q)`` for the whole box (the ``quadstab`` idea) is what the root of the
+search proves (:attr:`RobustBound.common_k`). The resonance of the loop moves
+with ``J2`` and ``k12``, and one ``P`` cannot follow it, so the search splits the
+sub-box with the worst bound at the middle of its widest coordinate (relative to the
+box) and certifies each half on its own vertices, until the worst sub-box is
+within ``tolerance`` of the smallest per-plant bound seen (the per-plant SDP optimum
+at every vertex visited, an upper bound on what the criterion can prove on the box).
+The parameter-dependent alternative ``P(theta) = P0 + sum theta_i P_i`` with the
+multi-convexity conditions of Gahinet, Apkarian & Chilali (1996) is
+:func:`parameter_dependent_bound`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from itertools import product
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+from flint import fmpq, fmpq_mat
+
+from lurecert import checks_robust as cr
+from lurecert import exact
+from lurecert.case import ImpedanceCase
+from lurecert.criteria.popov import (
+    BACKOFFS,
+    DELTA_FLOOR,
+    _exact_lyapunov,
+    _q_exact,
+    certify_criterion,
+    popov_matrix,
+    popov_matrix_value,
+    round_down_sig,
+    sym_upper,
+)
+from lurecert.criteria.scaling import Scaling, choose_scaling
+from lurecert.design import Design, design_controller
+from lurecert.errors import CaseError
+from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
+from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
+
+#: Criteria with a robust (vertex) form.
+ROBUST_CRITERIA = ("circle", "popov")
+#: Default relative tolerance of the branch and bound against the per-plant bound.
+DEFAULT_TOLERANCE = 0.01
+#: Default budget of sub-boxes of one search.
+DEFAULT_MAX_SUB_BOXES = 128
+#: Largest relative change ``rho h`` a box-scale search goes to (``1 + r`` stays positive).
+MAX_RELATIVE_CHANGE = Fraction(9, 10)
+
+#: Clarabel settings of the sub-box SDPs (one attempt each).
+SOLVER_SETTINGS: dict[str, float | int] = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9,
+                                            "tol_feas": 1e-9, "max_iter": 200}
+#: Solver statuses whose solution is used: to locate an optimum, or as a candidate that the
+#: exact check then proves or rejects (a status never proves anything).
+LOCATOR_STATUSES = ("optimal", "optimal_inaccurate")
+
+Box = tuple[tuple[Fraction, ...], tuple[Fraction, ...]]
+
+
+# ----------------------------------------------------------------------------
+# Multi-affine polynomials (exact)
+# ----------------------------------------------------------------------------
+
+Poly = dict[frozenset[int], Fraction]
+
+
+def _const(c: Fraction | int) -> Poly:
+    return {frozenset(): Fraction(c)} if c else {}
+
+
+def _var(i: int) -> Poly:
+    return {frozenset({i}): Fraction(1)}
+
+
+def _padd(*ps: Poly) -> Poly:
+    out: Poly = {}
+    for p in ps:
+        for m, c in p.items():
+            out[m] = out.get(m, Fraction(0)) + c
+    return {m: c for m, c in out.items() if c}
+
+
+def _pmul(*ps: Poly) -> Poly:
+    out: Poly = {frozenset(): Fraction(1)}
+    for p in ps:
+        nxt: Poly = {}
+        for m1, c1 in out.items():
+            for m2, c2 in p.items():
+                if m1 & m2:
+                    raise ValueError(f"the product of monomials {sorted(m1)} and {sorted(m2)} is "
+                                     "not multi-affine")
+                m = m1 | m2
+                nxt[m] = nxt.get(m, Fraction(0)) + c1 * c2
+        out = nxt
+    return {m: c for m, c in out.items() if c}
+
+
+def _pscale(p: Poly, c: Fraction) -> Poly:
+    return {m: v * c for m, v in p.items() if v * c}
+
+
+# ----------------------------------------------------------------------------
+# The parametrised loop
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One parameter of the box: ``r`` in ``[-half_range, half_range]``.
+
+    Attributes
+    ----------
+    name : str
+    mapping : {"linear", "inverse"}
+        ``theta = 1 + r`` or ``theta = 1/(1 + r)``.
+    half_range : Fraction
+        The relative half-range, read as the decimal the case file wrote (``0.1`` is
+        ``1/10``) or the exact double, whichever is larger.
+    """
+
+    name: str
+    mapping: str
+    half_range: Fraction
+
+
+@dataclass(frozen=True)
+class MultiAffineLoop:
+    """The loop matrices as exact multi-affine functions of the parameters.
+
+    Attributes
+    ----------
+    parameters : tuple of UncertainParameter
+    terms : tuple of (frozenset, fmpq_mat, fmpq_mat)
+        ``(S, A_S, B_S)``.
+    C, D : fmpq_mat
+    scaling : Scaling
+        Power-of-two scaling of the nominal loop, used for every SDP.
+    nominal : LureSystem
+        The nominal loop (floats, as :func:`lurecert.lure.impedance_lure` builds it).
+    """
+
+    parameters: tuple[UncertainParameter, ...]
+    terms: tuple[tuple[frozenset[int], fmpq_mat, fmpq_mat], ...]
+    C: fmpq_mat
+    D: fmpq_mat
+    scaling: Scaling
+    nominal: LureSystem
+    case_name: str = ""
+    _float_terms: tuple[tuple[tuple[int, ...], np.ndarray, np.ndarray], ...] = field(
+        default=(), repr=False)
+
+    @property
+    def n_parameters(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def box(self, rho: Fraction | int = 1) -> Box:
+        r = Fraction(rho)
+        return (tuple(-r * p.half_range for p in self.parameters),
+                tuple(r * p.half_range for p in self.parameters))
+
+    def theta(self, r: Sequence[float]) -> np.ndarray:
+        out = np.empty(len(r))
+        for i, (p, v) in enumerate(zip(self.parameters, r, strict=True)):
+            out[i] = 1.0 / (1.0 + v) if p.mapping == "inverse" else 1.0 + v
+        return out
+
+    def matrices(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Float ``A, B`` at relative changes ``r``."""
+        th = self.theta(r)
+        A = np.zeros_like(self._float_terms[0][1])
+        B = np.zeros_like(self._float_terms[0][2])
+        for mono, As, Bs in self._float_terms:
+            c = float(np.prod(th[list(mono)])) if mono else 1.0
+            A += c * As
+            B += c * Bs
+        return A, B
+
+    def lure_at(self, r: Sequence[float]) -> LureSystem:
+        A, B = self.matrices(r)
+        nom = self.nominal
+        return LureSystem(A=A, B=B, C=nom.C, D=nom.D, name=nom.name, kind=nom.kind,
+                          state_names=nom.state_names, unit=nom.unit)
+
+    def exact_matrices(self, r: Sequence[Fraction]) -> tuple[fmpq_mat, fmpq_mat]:
+        theta = [cr.theta_of(Fraction(v), p.mapping) for v, p in zip(r, self.parameters,
+                                                                    strict=True)]
+        return cr.evaluate_terms(self.terms, theta)
+
+
+def _half_range(rel: float) -> Fraction:
+    dec = Fraction(repr(float(rel)))
+    return max(dec, Fraction(float(rel)))
+
+
+def multi_affine_loop(case: ImpedanceCase, *, design: Design | None = None,
+                      parameters: Sequence[str] | None = None,
+                      half_ranges: Mapping[str, float] | None = None) -> MultiAffineLoop:
+    """Parametrise the loop of an uncertain impedance case exactly (see the module doc).
+
+    Parameters
+    ----------
+    case : ImpedanceCase
+        With a non-empty ``[uncertainty]`` table.
+    design : Design, optional
+        Controller and observer (default: designed on the nominal model).
+    parameters : sequence of str, optional
+        Keep only these parameters of the table (benchmarks); default all with a
+        non-zero half-range.
+    half_ranges : mapping, optional
+        Override half-ranges (a name may also be physical and absent from the table).
+
+    Raises
+    ------
+    CaseError
+        If the case has no uncertainty or the plant lacks the structure of eq. (14).
+    """
+    if not isinstance(case, ImpedanceCase):
+        raise CaseError("lure", "robust certificates need an impedance-control case")
+    spec = case.uncertainty
+    ranges = dict(parameter_ranges(spec))
+    for name, v in (half_ranges or {}).items():
+        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"half_ranges[{name!r}]={v!r} must be a finite number >= 0")
+        if spec.physical and name not in PHYSICAL_NAMES:
+            raise ValueError(f"half_ranges: {name!r} must be one of {', '.join(PHYSICAL_NAMES)}")
+        ranges[name] = float(v)
+    if parameters is not None:
+        unknown = [p for p in parameters if p not in ranges]
+        if unknown:
+            raise ValueError(f"parameters={list(parameters)!r}: {unknown[0]!r} is not in the "
+                             "uncertainty table")
+        ranges = {p: ranges[p] for p in parameters}
+    ranges = {k: v for k, v in ranges.items() if v > 0}
+    if not ranges:
+        raise CaseError("uncertainty", "robust certificates need an [uncertainty] table with a "
+                        "non-zero half-range")
+    physical = bool(spec.physical) or all(n in PHYSICAL_NAMES for n in ranges)
+    params = []
+    for name, rel in ranges.items():
+        mapping = "inverse" if physical and name in ("J1", "J2") else "linear"
+        h = _half_range(rel)
+        if mapping == "inverse" and h >= 1:
+            raise CaseError(f"uncertainty.{name}", f"half-range {rel!r} must be < 1")
+        params.append(UncertainParameter(name, mapping, h))
+    idx = {p.name: i for i, p in enumerate(params)}
+    plant = case.plant
+    a = [[Fraction(float(v)) for v in row] for row in np.asarray(plant.A)]
+    b = [[Fraction(float(v)) for v in row] for row in np.asarray(plant.B)]
+    n, m = len(a), len(b[0])
+    At: list[list[Poly]] = [[_const(a[i][j]) for j in range(n)] for i in range(n)]
+    Bt: list[list[Poly]] = [[_const(b[i][j]) for j in range(m)] for i in range(n)]
+
+    def factor(name: str) -> Poly:
+        return _var(idx[name]) if name in idx else _const(1)
+
+    if physical:
+        physical_parameters(plant)  # validates the structure of eq. (14)
+        g1, g2, fk, fd = factor("J1"), factor("J2"), factor("k12"), factor("d12")
+        fD1, fD2 = factor("D1"), factor("D2")
+        u1 = -a[1][3] / a[1][1]
+        u3 = a[1][3] * a[3][0] / (a[3][3] * a[1][0])
+        At[1][0] = _pscale(_pmul(fk, g1), a[1][0])
+        At[1][2] = _pscale(_pmul(fk, g1), a[1][2])
+        At[1][3] = _pscale(_pmul(fd, g1), a[1][3])
+        At[1][1] = _pscale(_pmul(g1, _padd(_pscale(fD1, 1 - u1), _pscale(fd, u1))), a[1][1])
+        At[3][0] = _pscale(_pmul(fk, g2), a[3][0])
+        At[3][2] = _pscale(_pmul(fk, g2), a[3][2])
+        At[3][1] = _pscale(_pmul(fd, g2), a[3][1])
+        At[3][3] = _pscale(_pmul(g2, _padd(_pscale(fD2, 1 - u3), _pscale(fd, u3))), a[3][3])
+        Bt[1][0] = _pscale(g1, b[1][0])
+    else:
+        for name in ranges:
+            mat, rest = name[0], name[1:]
+            i, j = (int(s) for s in rest.strip("[]").split("]["))
+            tgt = At if mat == "A" else Bt
+            tgt[i][j] = _pscale(factor(name), (a if mat == "A" else b)[i][j])
+
+    design = design if design is not None else design_controller(case)
+    nominal = impedance_lure(plant, plant, design, case.contact, name=case.name)
+    R = exact.rational_matrix
+    L, Kf = R(np.asarray(design.L)), R(np.asarray(design.Kf))
+    c = R(np.asarray(design.c).reshape(-1, 1))
+    Bf = R(np.asarray(case.contact.input).reshape(-1, 1))
+    Ad, Bd, Cd = R(np.asarray(plant.A)), R(np.asarray(plant.B)), R(np.asarray(plant.C))
+    Cc = R(np.asarray(case.contact.output).reshape(1, n))
+    monos = sorted({mo for row in At + Bt for p in row for mo in p}, key=lambda s: (len(s),
+                                                                                    sorted(s)))
+    terms = []
+    for mono in monos:
+        AtS = fmpq_mat([[fq_(At[i][j].get(mono, 0)) for j in range(n)] for i in range(n)])
+        BtS = fmpq_mat([[fq_(Bt[i][j].get(mono, 0)) for j in range(m)] for i in range(n)])
+        top_right = BtS * L * fmpq(-1)
+        if mono:
+            bottom = fmpq_mat(n, 2 * n)
+            Bb = fmpq_mat(n, 1)
+            Bl = BtS * c
+        else:
+            bottom = _hcat(Kf * Cd, Ad - Bd * L - Kf * Cd)
+            Bb = Bd * c
+            Bl = BtS * c - Bf
+        AS = _vcat(_hcat(AtS, top_right), bottom)
+        BS = _vcat(Bl, Bb)
+        if AS == fmpq_mat(2 * n, 2 * n) and BS == fmpq_mat(2 * n, 1):
+            continue
+        terms.append((mono, AS, BS))
+    if not any(not mo for mo, _, _ in terms):
+        terms.insert(0, (frozenset(), fmpq_mat(2 * n, 2 * n), fmpq_mat(2 * n, 1)))
+    C = _hcat(Cc, fmpq_mat(1, n))
+    D = fmpq_mat(1, 1)
+    float_terms = tuple((tuple(sorted(mo)), _to_float(AS), _to_float(BS)) for mo, AS, BS in terms)
+    return MultiAffineLoop(parameters=tuple(params), terms=tuple(terms), C=C, D=D,
+                           scaling=choose_scaling(nominal), nominal=nominal, case_name=case.name,
+                           _float_terms=float_terms)
+
+
+def fq_(x: Fraction | int) -> fmpq:
+    return cr.fq(x)
+
+
+def _hcat(X: fmpq_mat, Y: fmpq_mat) -> fmpq_mat:
+    return fmpq_mat([[X[i, j] for j in range(X.ncols())] + [Y[i, j] for j in range(Y.ncols())]
+                     for i in range(X.nrows())])
+
+
+def _vcat(X: fmpq_mat, Y: fmpq_mat) -> fmpq_mat:
+    return fmpq_mat([[M[i, j] for j in range(M.ncols())] for M in (X, Y)
+                     for i in range(M.nrows())])
+
+
+def _to_float(M: fmpq_mat) -> np.ndarray:
+    return np.array([[float(cr.to_fraction(M[i, j])) for j in range(M.ncols())]
+                     for i in range(M.nrows())], dtype=float)
+
+
+def corners(box: Box) -> list[tuple[Fraction, ...]]:
+    lo, hi = box
+    return [tuple(v) for v in product(*[(a, b) for a, b in zip(lo, hi, strict=True)])]
+
+
+# ----------------------------------------------------------------------------
+# Vertex SDPs
+# ----------------------------------------------------------------------------
+
+
+class _VertexProblems:
+    """The min-delta and margin SDPs over ``nv`` vertices, with the vertex matrices as
+    DPP parameters so one compilation serves every sub-box of the same dimension."""
+
+    def __init__(self, n: int, nv: int, C: np.ndarray, D: np.ndarray, *, use_q: bool) -> None:
+        self.A = [cp.Parameter((n, n)) for _ in range(nv)]
+        self.B = [cp.Parameter((n, 1)) for _ in range(nv)]
+        eye_n, eye_m = np.eye(n), np.eye(n + 1)
+        self.P1 = cp.Variable((n, n), symmetric=True)
+        self.q1 = cp.Variable(nonneg=True) if use_q else None
+        self.delta = cp.Variable(nonneg=True)
+        cons = [self.P1 >> 0]
+        for A, B in zip(self.A, self.B, strict=True):
+            cons.append(_popov_expr(A, B, C, D, self.P1, self.q1, self.delta) << 0)
+        self.min_delta = cp.Problem(cp.Minimize(self.delta), cons)
+        self.P2 = cp.Variable((n, n), symmetric=True)
+        self.q2 = cp.Variable(nonneg=True) if use_q else None
+        self.t = cp.Variable()
+        self.dpar = cp.Parameter(nonneg=True)
+        cons2 = [self.P2 >> self.t * eye_n, self.t <= 1.0]
+        for A, B in zip(self.A, self.B, strict=True):
+            cons2.append(_popov_expr(A, B, C, D, self.P2, self.q2, self.dpar) << -self.t * eye_m)
+        self.margin = cp.Problem(cp.Maximize(self.t), cons2)
+
+    def set(self, verts: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+        for (A, B), pa, pb in zip(verts, self.A, self.B, strict=True):
+            pa.value, pb.value = A, B
+
+
+def _popov_expr(A: Any, B: Any, C: np.ndarray, D: np.ndarray, P: Any, q: Any, delta: Any) -> Any:
+    top_left = A.T @ P + P @ A
+    qq = 0.0 if q is None else q
+    top_right = P @ B - qq * (A.T @ C.T) - C.T
+    corner = cp.reshape(-2 * qq * (C @ B) - 2 * delta - 2 * float(D[0, 0]), (1, 1), order="C")
+    M = cp.bmat([[top_left, top_right], [top_right.T, corner]])
+    return 0.5 * (M + M.T)
+
+
+@dataclass(frozen=True)
+class SubBoxCertificate:
+    """One sub-box with its own exactly verified certificate.
+
+    Attributes
+    ----------
+    lo, hi : tuple of Fraction
+        Relative changes ``r`` of the sub-box's corners.
+    k : Fraction
+        The sector ``[0, k]`` proven on the sub-box.
+    P : fmpq_mat
+    q : fmpq
+    vertices : tuple of (r, A, B)
+        The exact loop matrices at the ``2^p`` corners.
+    k_optimum : float or None
+        The sub-box SDP optimum (not proven; information).
+    """
+
+    lo: tuple[Fraction, ...]
+    hi: tuple[Fraction, ...]
+    k: Fraction
+    P: fmpq_mat = field(repr=False)
+    q: fmpq = field(repr=False)
+    vertices: tuple[tuple[tuple[Fraction, ...], fmpq_mat, fmpq_mat], ...] = field(repr=False)
+    k_optimum: float | None = None
+
+    def contains(self, r: Sequence[float]) -> bool:
+        return all(float(a) <= v <= float(b) for a, v, b in zip(self.lo, r, self.hi, strict=True))
+
+
+class _Engine:
+    """Shared state of the searches of one loop and criterion: compiled SDPs, exact
+    vertex systems and per-plant bounds (cached by vertex)."""
+
+    def __init__(self, model: MultiAffineLoop, criterion: str) -> None:
+        if criterion not in ROBUST_CRITERIA:
+            raise ValueError(f"criterion={criterion!r} must be one of "
+                             f"{', '.join(ROBUST_CRITERIA)}")
+        self.model, self.criterion = model, criterion
+        self.use_q = criterion == "popov" and model.nominal.strictly_proper
+        nom = model.nominal
+        _, _, self.Cs, self.Ds = model.scaling.apply(nom)
+        self._problems: dict[int, _VertexProblems] = {}
+        self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
+        self._plant: dict[tuple[float, ...], float] = {}
+        self.sdp_solves = 0
+
+    def problems(self, nv: int) -> _VertexProblems:
+        if nv not in self._problems:
+            self._problems[nv] = _VertexProblems(self.model.nominal.n_states, nv, self.Cs,
+                                                 self.Ds, use_q=self.use_q)
+        return self._problems[nv]
+
+    def scaled(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        As, Bs, _, _ = self.model.scaling.apply(self.model.lure_at(r))
+        return As, Bs
+
+    def exact_vertex(self, r: tuple[Fraction, ...]) -> tuple[fmpq_mat, fmpq_mat]:
+        if r not in self._exact:
+            self._exact[r] = self.model.exact_matrices(r)
+        return self._exact[r]
+
+    def plant_bound(self, r: Sequence[float]) -> float:
+        """Per-plant SDP optimum of the criterion (not proven: an upper bound on what the
+        criterion can prove for this plant; 0 when infeasible)."""
+        key = tuple(float(v) for v in r)
+        if key not in self._plant:
+            pr = self.problems(1)
+            pr.set([self.scaled(key)])
+            st = self._solve(pr.min_delta)
+            if st not in LOCATOR_STATUSES or pr.delta.value is None:
+                self._plant[key] = 0.0
+            else:
+                self._plant[key] = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+        return self._plant[key]
+
+    def _solve(self, prob: cp.Problem) -> str:
+        """One Clarabel solve, no retry (a retry recompiles the problem, which costs more
+        than the solve; a failed sub-box is split instead)."""
+        self.sdp_solves += 1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            try:
+                prob.solve(solver=cp.CLARABEL, **SOLVER_SETTINGS)
+            except cp.error.SolverError:
+                return "solver_error"
+        return str(prob.status)
+
+    def certify_bisect(self, box: Box, *, k_hi: float, rel_tol: float = 1e-3,
+                       ) -> SubBoxCertificate | None:
+        """The largest proven ``k`` below ``k_hi`` by bisection on the margin SDP (for
+        boxes whose optimum SDP fails, e.g. the common certificate of a wide box)."""
+        best: SubBoxCertificate | None = None
+        lo, hi = 0.0, float(k_hi)
+        while best is None or hi > lo * (1 + rel_tol):
+            mid = math.sqrt(lo * hi) if lo > 0 else hi / 8
+            if mid < hi * 1e-9:
+                break
+            cert = self.certify(box, k_fixed=round_down_sig(mid))
+            if cert is None:
+                hi = mid
+            else:
+                best, lo = cert, float(cert.k)
+        return best
+
+    def certify(self, box: Box, *, k_fixed: Fraction | None = None) -> SubBoxCertificate | None:
+        """The best exactly verified certificate of one sub-box (at ``k_fixed`` if given)."""
+        rs = corners(box)
+        pr = self.problems(len(rs))
+        pr.set([self.scaled([float(v) for v in r]) for r in rs])
+        g = self.model.scaling.g
+        k_opt: float | None = None
+        if k_fixed is None:
+            # The optimum only locates the back-offs (the proof is the exact check), so an
+            # inaccurate optimum is good enough here.
+            st = self._solve(pr.min_delta)
+            if st not in LOCATOR_STATUSES or pr.delta.value is None:
+                return None
+            k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
+            if not (math.isfinite(k_opt) and k_opt > 0):
+                return None
+            tries = [round_down_sig(k_opt / (1.0 + b)) for b in BACKOFFS]
+        else:
+            tries = [Fraction(k_fixed)]
+        for k_c in tries:
+            if k_c <= 0:
+                continue
+            pr.dpar.value = g / float(k_c)
+            st = self._solve(pr.margin)
+            # Any candidate goes to the exact check, which alone proves; the status only
+            # filters out solves that returned nothing usable.
+            if (st not in LOCATOR_STATUSES or pr.t.value is None or pr.P2.value is None
+                    or float(pr.t.value) <= 0):
+                continue
+            Ps = sym_upper(np.asarray(pr.P2.value))
+            q_s = None if pr.q2 is None else max(0.0, float(pr.q2.value))
+            tv = float(pr.t.value)
+            if np.linalg.eigvalsh(Ps).min() < 0.5 * tv:
+                continue
+            ok = True
+            for A, B in zip(pr.A, pr.B, strict=True):
+                Mv = popov_matrix_value(A.value, B.value, self.Cs, self.Ds, Ps, q_s or 0.0,
+                                        g / float(k_c))
+                if np.linalg.eigvalsh(Mv).max() > -0.5 * tv:
+                    ok = False
+                    break
+            if not ok:
+                continue
+            cert = self._exact_check(box, rs, Ps, q_s, k_c, k_opt)
+            if cert is not None:
+                return cert
+        return None
+
+    def _exact_check(self, box: Box, rs: list[tuple[Fraction, ...]], Ps: np.ndarray,
+                     q_s: float | None, k_c: Fraction, k_opt: float | None,
+                     ) -> SubBoxCertificate | None:
+        P = _exact_lyapunov(Ps, self.model.scaling)
+        q = _q_exact(q_s, self.model.scaling)
+        kq = cr.fq(k_c)
+        if cr.lyapunov_failure(P, q, kq, circle=self.criterion == "circle"):
+            return None
+        verts = []
+        for r in rs:
+            A, B = self.exact_vertex(r)
+            if cr.vertex_lmi_failure(A, B, self.model.C, self.model.D, P, q, kq):
+                return None
+            verts.append((r, A, B))
+        return SubBoxCertificate(lo=box[0], hi=box[1], k=k_c, P=P, q=q, vertices=tuple(verts),
+                                 k_optimum=k_opt)
+
+
+def _split(box: Box, full: Box) -> tuple[Box, Box]:
+    lo, hi = box
+    widths = [(hi[i] - lo[i]) / (full[1][i] - full[0][i]) for i in range(len(lo))]
+    i = max(range(len(lo)), key=lambda j: widths[j])
+    mid = (lo[i] + hi[i]) / 2
+    return ((lo, hi[:i] + (mid,) + hi[i + 1:]), (lo[:i] + (mid,) + lo[i + 1:], hi))
+
+
+# ----------------------------------------------------------------------------
+# k_max: branch and bound
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SearchStep:
+    """One step of a branch and bound (for benchmarks and plots)."""
+
+    sub_boxes: int
+    k_max: float
+    plant_bound: float
+    seconds: float
+
+
+@dataclass(frozen=True)
+class RobustBound:
+    """The robust sector of one criterion on a box.
+
+    Attributes
+    ----------
+    criterion : str
+    rho : Fraction
+        The box is ``rho x`` the case's box.
+    k_max : Fraction or None
+        ``min`` of the sub-boxes' proven bounds; ``None`` when some sub-box has no proof.
+    sub_boxes : tuple of SubBoxCertificate
+        A partition of the box (only when ``k_max`` is proven).
+    common_k : Fraction or None
+        What one common ``(P, q)`` for the whole box proves (the root of the search).
+    plant_bound : float
+        The smallest per-plant SDP optimum seen (unproven upper bound of ``k_max``).
+    converged : bool
+        Whether ``k_max >= plant_bound / (1 + tolerance)``.
+    reason : str
+    steps : tuple of SearchStep
+    seconds : float
+    sdp_solves : int
+    """
+
+    criterion: str
+    rho: Fraction
+    k_max: Fraction | None
+    sub_boxes: tuple[SubBoxCertificate, ...]
+    common_k: Fraction | None
+    plant_bound: float
+    converged: bool
+    tolerance: float
+    reason: str = ""
+    steps: tuple[SearchStep, ...] = ()
+    seconds: float = 0.0
+    sdp_solves: int = 0
+
+
+def _check_options(tolerance: float, max_sub_boxes: int) -> None:
+    if not (isinstance(tolerance, int | float) and math.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(f"tolerance={tolerance!r} must be a finite number > 0")
+    if not (isinstance(max_sub_boxes, int) and max_sub_boxes >= 1):
+        raise ValueError(f"max_sub_boxes={max_sub_boxes!r} must be a positive integer")
+
+
+def _check_rho(model: MultiAffineLoop, rho: Fraction) -> None:
+    if not rho > 0:
+        raise ValueError(f"rho={rho!r} must be > 0")
+    for p in model.parameters:
+        if p.mapping == "inverse" and rho * p.half_range >= 1:
+            raise ValueError(f"rho={float(rho)!r} makes the relative change of {p.name} "
+                             "reach -1")
+
+
+def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
+                 tolerance: float = DEFAULT_TOLERANCE,
+                 max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES, rho: Fraction | int = 1,
+                 plant_bound: float | None = None, engine: _Engine | None = None,
+                 ) -> RobustBound:
+    """Largest sector proven for every plant of ``rho x`` the box, by branch and bound.
+
+    Parameters
+    ----------
+    model : MultiAffineLoop
+    criterion : {"circle", "popov"}
+    tolerance : float
+        Stop when the worst sub-box is within this relative distance of the
+        smallest per-plant bound seen.
+    max_sub_boxes : int
+        Budget; the result then says ``converged=False``.
+    rho : Fraction
+    plant_bound : float, optional
+        A per-plant bound found elsewhere (e.g. by :func:`worst_plant`).
+
+    Returns
+    -------
+    RobustBound
+    """
+    _check_options(tolerance, max_sub_boxes)
+    rho = Fraction(rho)
+    _check_rho(model, rho)
+    t0 = time.perf_counter()
+    eng = engine if engine is not None else _Engine(model, criterion)
+    s0 = eng.sdp_solves
+    full = model.box(rho)
+    U = math.inf if plant_bound is None else float(plant_bound)
+
+    def bound_at(box: Box) -> float:
+        return min(eng.plant_bound([float(v) for v in r]) for r in corners(box))
+
+    heap: list[tuple[float, int, Box, SubBoxCertificate | None]] = []
+    counter = 0
+
+    def push(box: Box) -> None:
+        nonlocal counter, U
+        U = min(U, bound_at(box))
+        cert = eng.certify(box)
+        key = 0.0 if cert is None else float(cert.k)
+        heapq.heappush(heap, (key, counter, box, cert))
+        counter += 1
+
+    push(full)
+    common = heap[0][3]
+    if common is None:
+        # The optimum SDP of a wide box often fails; the common certificate's value is
+        # then found by bisection (it is reported, not used by the search).
+        common = eng.certify_bisect(full, k_hi=U if math.isfinite(U) else 1e6)
+    steps = []
+    reason = ""
+    converged = False
+    while True:
+        kmin = heap[0][0]
+        steps.append(SearchStep(len(heap), kmin, U, time.perf_counter() - t0))
+        if U <= 0:
+            reason = "some plant of the box has no certificate of this criterion"
+            break
+        if kmin > 0 and kmin * (1 + tolerance) >= U:
+            converged = True
+            break
+        if len(heap) + 1 > max_sub_boxes:
+            reason = f"sub-box budget {max_sub_boxes} reached"
+            break
+        _, _, box, _ = heapq.heappop(heap)
+        for child in _split(box, full):
+            push(child)
+    certs = [c for _, _, _, c in heap]
+    proven = all(c is not None for c in certs)
+    k = min(c.k for c in certs if c is not None) if proven else None
+    if not proven and not reason:
+        reason = "a sub-box has no certificate"
+    return RobustBound(
+        criterion=criterion, rho=rho, k_max=k,
+        sub_boxes=tuple(c for c in certs if c is not None) if proven else (),
+        common_k=None if common is None else common.k, plant_bound=U,
+        converged=converged and proven, tolerance=float(tolerance), reason=reason,
+        steps=tuple(steps), seconds=time.perf_counter() - t0, sdp_solves=eng.sdp_solves - s0)
+
+
+# ----------------------------------------------------------------------------
+# box_scale: the largest box on which a stiffness is proven
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BoxProof:
+    """A partition of ``rho x`` the box proving the sector ``[0, k]``."""
+
+    rho: Fraction
+    k: Fraction
+    sub_boxes: tuple[SubBoxCertificate, ...]
+
+
+@dataclass(frozen=True)
+class BoxScale:
+    """The largest proven ``rho`` for a stiffness.
+
+    Attributes
+    ----------
+    rho : Fraction or None
+        ``None`` when not even a tiny box is proven.
+    capped : bool
+        ``rho`` reached the search's cap (``1 + r`` kept positive): the true
+        ``box_scale`` may be larger.
+    rho_unproven : Fraction or None
+        The smallest ``rho`` tried that was not proven.
+    proof : BoxProof or None
+    """
+
+    k: Fraction
+    rho: Fraction | None
+    capped: bool
+    rho_unproven: Fraction | None
+    proof: BoxProof | None
+    seconds: float = 0.0
+    reason: str = ""
+
+
+def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
+                 rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
+                 engine: _Engine | None = None) -> BoxProof | None:
+    """Prove the sector ``[0, k]`` on ``rho x`` the box by splitting until every sub-box
+    has a certificate; ``None`` when impossible (some vertex plant's own bound is below
+    ``k``) or over budget."""
+    rho = Fraction(rho)
+    _check_rho(model, rho)
+    eng = engine if engine is not None else _Engine(model, criterion)
+    full = model.box(rho)
+    todo: list[Box] = [full]
+    done: list[SubBoxCertificate] = []
+    while todo:
+        box = todo.pop()
+        if any(eng.plant_bound([float(v) for v in r]) < float(k) for r in corners(box)):
+            return None
+        cert = eng.certify(box, k_fixed=Fraction(k))
+        if cert is not None:
+            done.append(cert)
+            continue
+        if len(done) + len(todo) + 2 > max_sub_boxes:
+            return None
+        todo.extend(_split(box, full))
+    return BoxProof(rho=rho, k=Fraction(k), sub_boxes=tuple(done))
+
+
+def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: str = "popov",
+                     tolerance: float = DEFAULT_TOLERANCE,
+                     max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
+                     rho_max: Fraction | None = None, engine: _Engine | None = None) -> BoxScale:
+    """Largest ``rho`` (to relative ``tolerance``) with ``[0, k]`` proven on ``rho x`` the box.
+
+    The search doubles ``rho`` from 1 while proven (up to ``rho_max``, by default
+    where some relative change reaches ``MAX_RELATIVE_CHANGE``), then bisects.
+    """
+    _check_options(tolerance, max_sub_boxes)
+    kq = Fraction(k)
+    if not kq > 0:
+        raise ValueError(f"k={k!r} must be > 0")
+    t0 = time.perf_counter()
+    eng = engine if engine is not None else _Engine(model, criterion)
+    cap = rho_max if rho_max is not None else min(MAX_RELATIVE_CHANGE / p.half_range
+                                                  for p in model.parameters)
+    cap = Fraction(cap)
+
+    def attempt(rho: Fraction) -> BoxProof | None:
+        return prove_on_box(model, kq, criterion=criterion, rho=rho,
+                            max_sub_boxes=max_sub_boxes, engine=eng)
+
+    lo: Fraction | None = None
+    lo_proof: BoxProof | None = None
+    hi: Fraction | None = None
+    rho = min(Fraction(1), cap)
+    while True:
+        pr = attempt(rho)
+        if pr is None:
+            hi = rho
+            break
+        lo, lo_proof = rho, pr
+        if rho >= cap:
+            break
+        rho = min(2 * rho, cap)
+    if lo is None:
+        lo_try = Fraction(0)
+    else:
+        lo_try = lo
+    assert hi is not None or lo == cap
+    if hi is not None:
+        while hi - lo_try > tolerance * hi:
+            mid = _nice((lo_try + hi) / 2, hi - lo_try)
+            if lo is None and mid < Fraction(1, 1024):
+                break
+            pr = attempt(mid)
+            if pr is None:
+                hi = mid
+            else:
+                lo = lo_try = mid
+                lo_proof = pr
+    capped = lo is not None and lo >= cap
+    return BoxScale(k=kq, rho=lo, capped=capped, rho_unproven=hi, proof=lo_proof,
+                    seconds=time.perf_counter() - t0,
+                    reason="" if lo is not None else "not proven on any box tried")
+
+
+def _nice(x: Fraction, width: Fraction) -> Fraction:
+    """A short rational near ``x`` (within ``width / 8``)."""
+    den = 1
+    while Fraction(1, den) > width / 8:
+        den *= 2
+    return Fraction(math.floor(x * den), den) if math.floor(x * den) > 0 else x
+
+
+# ----------------------------------------------------------------------------
+# The other side of the sandwich: the worst plant
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class WorstPlant:
+    """The plants of the box with the smallest bounds (searched, not proven minimal).
+
+    Attributes
+    ----------
+    parameters : dict
+        Relative changes of the plant with the smallest per-plant criterion bound.
+    popov : float or None
+        Its own exactly verified bound (``certify_criterion``).
+    popov_optimum : float
+        Its SDP optimum.
+    hurwitz_limit : float
+        Its Hurwitz limit.
+    min_hurwitz : float
+        The smallest Hurwitz limit found in the box, at ``min_hurwitz_parameters``.
+    evaluations : int
+    """
+
+    parameters: dict[str, float]
+    popov: float | None
+    popov_optimum: float
+    hurwitz_limit: float
+    min_hurwitz: float
+    min_hurwitz_parameters: dict[str, float]
+    criterion: str
+    evaluations: int
+    seconds: float
+
+
+def _pattern_search(f: Callable[[np.ndarray], float], starts: Iterable[np.ndarray],
+                    lo: np.ndarray, hi: np.ndarray, *, budget: int) -> tuple[np.ndarray, float, int]:
+    best_x, best_f = None, math.inf
+    evals = 0
+    for x0 in starts:
+        fx = f(x0)
+        evals += 1
+        if fx < best_f:
+            best_x, best_f = x0, fx
+    assert best_x is not None
+    x, fx = best_x.copy(), best_f
+    step = (hi - lo) / 4
+    while evals < budget and np.max(step / np.maximum(hi - lo, 1e-300)) > 1 / 128:
+        improved = False
+        for i in range(len(x)):
+            for sgn in (1, -1):
+                y = x.copy()
+                y[i] = min(hi[i], max(lo[i], x[i] + sgn * step[i]))
+                if y[i] == x[i]:
+                    continue
+                fy = f(y)
+                evals += 1
+                if fy < fx:
+                    x, fx, improved = y, fy, True
+                    break
+        if not improved:
+            step = step / 2
+    return x, fx, evals
+
+
+def worst_plant(model: MultiAffineLoop, *, criterion: str = "popov", rho: Fraction | int = 1,
+                budget: int = 60, engine: _Engine | None = None) -> WorstPlant:
+    """Search the box for the plant with the smallest own bound (and Hurwitz limit).
+
+    Starts at every vertex and the centre, then a coordinate pattern search with
+    halving steps. The result bounds the robust ``k_max`` from above (numerically:
+    the SDP optimum of one plant); its exactly verified own bound is reported too.
+    """
+    t0 = time.perf_counter()
+    eng = engine if engine is not None else _Engine(model, criterion)
+    lo_f = np.array([float(v) for v in model.box(rho)[0]])
+    hi_f = -lo_f
+    starts = [np.array([float(v) for v in r]) for r in corners(model.box(rho))]
+    starts.append(np.zeros(len(lo_f)))
+    x, fx, ev = _pattern_search(lambda r: eng.plant_bound(r), starts, lo_f, hi_f, budget=budget)
+
+    def hl(r: np.ndarray) -> float:
+        lure = model.lure_at(r)
+        if not lure.is_stable(0.0):
+            return 0.0
+        return float(hurwitz_limit(lure).k)
+
+    xh, fh, ev2 = _pattern_search(hl, starts, lo_f, hi_f, budget=budget)
+    lure = model.lure_at(x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        own = certify_criterion(lure, "popov" if criterion == "popov" else "circle") \
+            if lure.is_stable(0.0) else None
+    names = model.names
+    return WorstPlant(
+        parameters={n: float(v) for n, v in zip(names, x, strict=True)},
+        popov=None if own is None else own.k_max, popov_optimum=float(fx),
+        hurwitz_limit=hl(x), min_hurwitz=float(fh),
+        min_hurwitz_parameters={n: float(v) for n, v in zip(names, xh, strict=True)},
+        criterion=criterion, evaluations=ev + ev2, seconds=time.perf_counter() - t0)
+
+
+# ----------------------------------------------------------------------------
+# Parameter-dependent Lyapunov matrix (Gahinet, Apkarian & Chilali 1996)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ParameterDependentBound:
+    """A single parameter-dependent certificate ``P(theta) = P0 + sum theta_i P_i``.
+
+    ``k`` is proven exactly: ``P(v) > 0`` and ``M(v) < 0`` at every vertex, and the
+    ``theta_i^2`` coefficient of ``M`` is positive semidefinite at every vertex of the
+    other coordinates (multi-convexity), so ``M(theta)`` is convex along each
+    coordinate and its maximum over the box is at a vertex.
+    """
+
+    criterion: str
+    k: Fraction | None
+    k_optimum: float | None
+    seconds: float
+    reason: str = ""
+
+
+def _psd_exact(S: fmpq_mat) -> bool:
+    """Exact positive semidefiniteness: ``det(xI - S)`` has alternating-sign coefficients."""
+    coeffs = [cr.to_fraction(c) for c in S.charpoly().coeffs()]  # low to high degree
+    n = S.nrows()
+    return all(((-1) ** (n - i)) * c >= 0 for i, c in enumerate(coeffs))
+
+
+def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov",
+                              rho: Fraction | int = 1) -> ParameterDependentBound:
+    """Best sector proven on the box with an affine ``P(theta)`` and multi-convexity."""
+    t0 = time.perf_counter()
+    eng = _Engine(model, criterion)
+    rho = Fraction(rho)
+    _check_rho(model, rho)
+    box = model.box(rho)
+    rs = corners(box)
+    p = model.n_parameters
+    n = model.nominal.n_states
+    sc = model.scaling
+    th_lo = [cr.theta_of(v, m.mapping) for v, m in zip(box[0], model.parameters, strict=True)]
+    th_hi = [cr.theta_of(v, m.mapping) for v, m in zip(box[1], model.parameters, strict=True)]
+    thetas = [[cr.theta_of(v, m.mapping) for v, m in zip(r, model.parameters, strict=True)]
+              for r in rs]
+    scaled = {r: eng.scaled([float(v) for v in r]) for r in rs}
+    Cs, Ds = eng.Cs, eng.Ds
+
+    def partner(r: tuple[Fraction, ...], i: int, val: Fraction) -> tuple[Fraction, ...]:
+        return r[:i] + (val,) + r[i + 1:]
+
+    # The theta_i coefficient of (A, B) at a vertex of the other coordinates.
+    def deriv_float(r: tuple[Fraction, ...], i: int) -> tuple[np.ndarray, np.ndarray]:
+        Ah, Bh = scaled[partner(r, i, box[1][i])]
+        Al, Bl = scaled[partner(r, i, box[0][i])]
+        dth = float(th_hi[i] - th_lo[i])
+        return (Ah - Al) / dth, (Bh - Bl) / dth
+
+    P0 = cp.Variable((n, n), symmetric=True)
+    Pi = [cp.Variable((n, n), symmetric=True) for _ in range(p)]
+    use_q = eng.use_q
+    q = cp.Variable(nonneg=True) if use_q else None
+    dpar = cp.Parameter(nonneg=True)
+    delta = cp.Variable(nonneg=True)
+    t = cp.Variable()
+    eye_n, eye_m = np.eye(n), np.eye(n + 1)
+
+    # The theta_i^2 coefficient of M is [[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]. With
+    # dB != 0 it is PSD only if P_i dB = 0, and dA'P_i + P_i dA is PSD for a rank-one
+    # dA = e_j a' only if P_i e_j = c a with c >= 0. So: a parameter whose dA is (at every
+    # vertex) one row j along one direction a, and dB = 0, gets P_i with column j equal to
+    # c_i a, c_i >= 0 (then the coefficient is 2 c_i a a' >= 0 exactly); any other
+    # parameter gets P_i = 0. This is the whole freedom multi-convexity leaves here.
+    structure: list[tuple[int, np.ndarray] | None] = []
+    for i in range(p):
+        ds = [deriv_float(r, i) for r in rs if r[i] == box[0][i]]
+        rows = {int(j) for dA, _ in ds for j in np.flatnonzero(np.any(dA != 0, axis=1))}
+        ok = all(not np.any(dB != 0) for _, dB in ds) and len(rows) == 1
+        if ok:
+            j = rows.pop()
+            a0 = ds[0][0][j]
+            for dA, _ in ds:
+                aj = dA[j]
+                if abs(abs(aj @ a0) - np.linalg.norm(aj) * np.linalg.norm(a0)) > \
+                        1e-12 * np.linalg.norm(aj) * np.linalg.norm(a0):
+                    ok = False
+        structure.append((j, a0) if ok else None)
+    cvec = [cp.Variable(nonneg=True) for _ in range(p)]
+
+    def constraints(dl: Any, margin: Any) -> list[Any]:
+        cons = [t <= 1.0]
+        for r, th in zip(rs, thetas, strict=True):
+            Pv = P0 + sum(float(th[i]) * Pi[i] for i in range(p))
+            A, B = scaled[r]
+            cons.append(Pv >> margin * eye_n)
+            cons.append(_popov_expr(A, B, Cs, Ds, Pv, q, dl) << -margin * eye_m)
+        for i in range(p):
+            st_i = structure[i]
+            if st_i is None:
+                cons.append(Pi[i] == 0)
+            else:
+                j, a0 = st_i
+                cons.append(Pi[i][:, j] == cvec[i] * a0)
+        return cons
+
+    opt = cp.Problem(cp.Minimize(delta), constraints(delta, 0.0))
+    st = eng._solve(opt)
+    if st not in LOCATOR_STATUSES or delta.value is None:
+        return ParameterDependentBound(criterion, None, None, time.perf_counter() - t0,
+                                       f"SDP status {st!r}")
+    k_opt = sc.g / max(float(delta.value), DELTA_FLOOR)
+    marg = cp.Problem(cp.Maximize(t), constraints(dpar, t))
+    for b in BACKOFFS:
+        k_c = round_down_sig(k_opt / (1 + b))
+        dpar.value = sc.g / float(k_c)
+        st = eng._solve(marg)
+        if st not in LOCATOR_STATUSES or t.value is None or float(t.value) <= 0:
+            continue
+        P0x = _exact_lyapunov(np.asarray(P0.value), sc)
+        Pix = [_structured(model, eng, box, rs, structure[i], i, np.asarray(v.value), sc)
+               for i, v in enumerate(Pi)]
+        qx = _q_exact(None if q is None else float(q.value), sc)
+        if _pd_exact_check(model, eng, box, rs, thetas, P0x, Pix, qx, cr.fq(k_c)):
+            return ParameterDependentBound(criterion, k_c, k_opt, time.perf_counter() - t0)
+    return ParameterDependentBound(criterion, None, k_opt, time.perf_counter() - t0,
+                                   "no back-off verified exactly")
+
+
+def _structured(model: MultiAffineLoop, eng: _Engine, box: Box, rs: list[tuple[Fraction, ...]],
+                st: tuple[int, np.ndarray] | None, i: int, Ps: np.ndarray,
+                sc: Scaling) -> fmpq_mat:
+    """Exact ``P_i`` (original coordinates) with column ``j`` exactly ``c a`` (``c >= 0``)."""
+    n = model.nominal.n_states
+    if st is None:
+        return fmpq_mat(n, n)
+    j = st[0]
+    P = _exact_lyapunov(Ps, sc)
+    r = next(r for r in rs if r[i] == box[0][i])
+    Ah, _ = eng.exact_vertex(r[:i] + (box[1][i],) + r[i + 1:])
+    Al, _ = eng.exact_vertex(r)
+    a = [Ah[j, m] - Al[j, m] for m in range(n)]
+    aa = sum((x * x for x in a), fmpq(0))
+    c = sum((P[m, j] * a[m] for m in range(n)), fmpq(0)) / aa
+    c = max(c, fmpq(0))
+    rows = [[P[x, y] for y in range(n)] for x in range(n)]
+    for m in range(n):
+        rows[m][j] = rows[j][m] = c * a[m]
+    return fmpq_mat(rows)
+
+
+def _pd_exact_check(model: MultiAffineLoop, eng: _Engine, box: Box,
+                    rs: list[tuple[Fraction, ...]], thetas: list[list[Fraction]],
+                    P0: fmpq_mat, Pi: list[fmpq_mat], q: fmpq, k: fmpq) -> bool:
+    p = model.n_parameters
+    circle = eng.criterion == "circle"
+    for r, th in zip(rs, thetas, strict=True):
+        Pv = P0
+        for i in range(p):
+            Pv = Pv + Pi[i] * cr.fq(th[i])
+        if cr.lyapunov_failure(Pv, q, k, circle=circle):
+            return False
+        A, B = eng.exact_vertex(r)
+        if cr.vertex_lmi_failure(A, B, model.C, model.D, Pv, q, k):
+            return False
+    for i in range(p):
+        lo_i, hi_i = box[0][i], box[1][i]
+        dth = cr.fq(cr.theta_of(hi_i, model.parameters[i].mapping)
+                    - cr.theta_of(lo_i, model.parameters[i].mapping))
+        for r in rs:
+            if r[i] != lo_i:
+                continue
+            Ah, Bh = eng.exact_vertex(r[:i] + (hi_i,) + r[i + 1:])
+            Al, Bl = eng.exact_vertex(r)
+            dA, dB = (Ah - Al) / dth, (Bh - Bl) / dth
+            tl = dA.transpose() * Pi[i] + Pi[i] * dA
+            tr = Pi[i] * dB
+            nn = tl.nrows()
+            N = fmpq_mat([[tl[a, b] for b in range(nn)] + [tr[a, 0]] for a in range(nn)]
+                         + [[tr[b, 0] for b in range(nn)] + [fmpq(0)]])
+            if not _psd_exact(N):
+                return False
+    return True
+
+
+# ----------------------------------------------------------------------------
+# Trade-off curve
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Tradeoff:
+    """Robust ``k_max`` against the box scale ``rho``."""
+
+    criterion: str
+    rho: tuple[float, ...]
+    k_max: tuple[float | None, ...]
+    plant_bound: tuple[float, ...]
+
+
+def robust_tradeoff(model: MultiAffineLoop, rhos: Sequence[float | Fraction], *,
+                    criterion: str = "popov", tolerance: float = DEFAULT_TOLERANCE,
+                    max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES) -> Tradeoff:
+    """Robust ``k_max`` at each ``rho`` (sharing one engine, so vertex bounds are reused)."""
+    eng = _Engine(model, criterion)
+    ks, us = [], []
+    for rho in rhos:
+        res = robust_k_max(model, criterion=criterion, tolerance=tolerance,
+                           max_sub_boxes=max_sub_boxes, rho=Fraction(rho), engine=eng)
+        ks.append(None if res.k_max is None else float(res.k_max))
+        us.append(res.plant_bound)
+    return Tradeoff(criterion, tuple(float(r) for r in rhos), tuple(ks), tuple(us))
+
+
+@dataclass(frozen=True)
+class TradeoffPlot:
+    figure: Any
+    ax: Any
+    lines: tuple[Any, ...]
+
+
+def robust_tradeoff_plot(tradeoff: Tradeoff, *, stiffness: float | None = None,
+                         ax: Any = None) -> TradeoffPlot:
+    """Plot robust ``k_max`` and the per-plant bound against ``rho``; returns handles."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+    else:
+        fig = ax.figure
+    x = np.asarray(tradeoff.rho)
+    k = np.array([np.nan if v is None else v for v in tradeoff.k_max])
+    lines = [ax.plot(x, k, "o-", label=f"robust {tradeoff.criterion} k_max (proven)")[0],
+             ax.plot(x, tradeoff.plant_bound, "s--", label="smallest per-plant bound")[0]]
+    if stiffness is not None:
+        lines.append(ax.axhline(stiffness, color="k", lw=0.8, ls=":", label="case stiffness"))
+    ax.set_xlabel("box scale rho")
+    ax.set_ylabel("k [N/rad]")
+    ax.legend(fontsize="small")
+    return TradeoffPlot(fig, ax, tuple(lines))
+
+
+@dataclass(frozen=True)
+class PartitionPlot:
+    figure: Any
+    ax: Any
+    patches: tuple[Any, ...]
+
+
+def partition_plot(sub_boxes: Sequence[SubBoxCertificate], *, names: Sequence[str],
+                   axes: tuple[int, int] = (0, 1), ax: Any = None) -> PartitionPlot:
+    """Draw the sub-box partition in two parameters, coloured by each sub-box's ``k``."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Rectangle
+
+    i, j = axes
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(4.5, 4))
+    else:
+        fig = ax.figure
+    ks = [float(s.k) for s in sub_boxes]
+    norm = Normalize(min(ks), max(ks) if max(ks) > min(ks) else min(ks) + 1)
+    cmap = plt.get_cmap("viridis")
+    patches = []
+    for s in sub_boxes:
+        x0, x1 = float(s.lo[i]), float(s.hi[i])
+        y0, y1 = (float(s.lo[j]), float(s.hi[j])) if len(s.lo) > 1 else (0.0, 1.0)
+        patch = Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=cmap(norm(float(s.k))),
+                          edgecolor="k", lw=0.5)
+        ax.add_patch(patch)
+        patches.append(patch)
+    ax.autoscale_view()
+    ax.set_xlabel(f"relative change of {names[i]}")
+    if len(names) > 1:
+        ax.set_ylabel(f"relative change of {names[j]}")
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, label="sub-box k")
+    return PartitionPlot(fig, ax, tuple(patches))
+
+
+# ----------------------------------------------------------------------------
+# Certificate document
+# ----------------------------------------------------------------------------
+
+
+def _fs(x: Fraction) -> str:
+    return str(x.numerator) if x.denominator == 1 else f"{x.numerator}/{x.denominator}"
+
+
+def _sub_box_doc(s: SubBoxCertificate) -> dict[str, Any]:
+    return {
+        "lo": [_fs(v) for v in s.lo], "hi": [_fs(v) for v in s.hi],
+        "lo_float": [float(v) for v in s.lo], "hi_float": [float(v) for v in s.hi],
+        "k": _fs(s.k), "k_float": float(s.k),
+        "q": exact.rational_str(s.q), "q_float": float(cr.to_fraction(s.q)),
+        "P_exact": exact.matrix_strs(s.P),
+        "P": [[float(cr.to_fraction(s.P[i, j])) for j in range(s.P.ncols())]
+              for i in range(s.P.nrows())],
+        "vertices": [{"r": [_fs(v) for v in r], "A": exact.matrix_strs(A),
+                      "B": exact.matrix_strs(B)} for r, A, B in s.vertices],
+    }
+
+
+def certificate_document(model: MultiAffineLoop, criterion: str, *,
+                         bound: RobustBound | None, box_proof: BoxProof | None,
+                         case_info: Mapping[str, str] | None = None) -> dict[str, Any] | None:
+    """The robust certificate (``None`` when nothing was proven)."""
+    import datetime as _dt
+
+    from lurecert import __version__
+
+    proofs = []
+    if bound is not None and bound.k_max is not None:
+        proofs.append({"claim": "k_max", "rho": "1", "k": _fs(bound.k_max),
+                       "k_float": float(bound.k_max),
+                       "sub_boxes": [_sub_box_doc(s) for s in bound.sub_boxes]})
+    if box_proof is not None:
+        proofs.append({"claim": "box_scale", "rho": _fs(box_proof.rho),
+                       "rho_float": float(box_proof.rho), "k": _fs(box_proof.k),
+                       "k_float": float(box_proof.k),
+                       "sub_boxes": [_sub_box_doc(s) for s in box_proof.sub_boxes]})
+    if not proofs:
+        return None
+    return {
+        "meta": {"format": cr.FORMAT, "version": cr.FORMAT_VERSION, "kind": cr.KIND,
+                 "lurecert_version": __version__,
+                 "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")},
+        "case": dict(case_info or {"name": model.case_name}),
+        "criterion": f"robust-{criterion}",
+        "unit": model.nominal.unit,
+        "parameters": [{"name": p.name, "map": p.mapping, "half_range": _fs(p.half_range),
+                        "half_range_float": float(p.half_range)} for p in model.parameters],
+        "system": {
+            "n": model.nominal.n_states, "state_names": list(model.nominal.state_names),
+            "C": exact.matrix_strs(model.C), "D": exact.matrix_strs(model.D),
+            "terms": [{"monomial": sorted(mo), "A": exact.matrix_strs(A),
+                       "B": exact.matrix_strs(B)} for mo, A, B in model.terms],
+        },
+        "proofs": proofs,
+        "verification": {"status": "verified",
+                         "method": "vertex LMIs (multi-affine), exact LDL^T over the "
+                                   "rationals; exact sub-box cover"},
+    }
+
+
+# ----------------------------------------------------------------------------
+# Campaign support: the robust certificate's V along a simulated draw
+# ----------------------------------------------------------------------------
+
+
+def sub_box_for(sub_boxes: Sequence[SubBoxCertificate], r: Sequence[float],
+                ) -> SubBoxCertificate:
+    """The first sub-box holding the plant with relative changes ``r``."""
+    for s in sub_boxes:
+        if s.contains(r):
+            return s
+    raise ValueError(f"r={list(r)!r} lies outside every sub-box")
+
+
+@dataclass(frozen=True)
+class RobustDrawCheck:
+    """One draw checked against the robust certificate (no re-certification)."""
+
+    perturbation: dict[str, float]
+    stiffness: float
+    converged: bool
+    v_increase: float
+    passed: bool
+    violation: str = ""
+
+
+def check_draw(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, *,
+               perturbation: Mapping[str, float], stiffness: float, location: float,
+               x0: Sequence[float], xhat0: Sequence[float] | None = None,
+               t_end: float | None = None, v_tolerance: float = 1e-9) -> RobustDrawCheck:
+    """Simulate one draw with ``stiffness <= k_max`` and check convergence and the
+    decrease of the sub-box certificate's Lur'e-Postnikov function ``V``.
+
+    The simulated plant is :func:`lurecert.uncertainty.perturbed_plant` (the campaign's
+    plant), so the check also ties the parametrisation to the campaign's model.
+    """
+    from lurecert.properties import lyapunov_values
+    from lurecert.simulate import contact_loop, simulate
+    from lurecert.uncertainty import perturbed_plant
+
+    if bound.k_max is None:
+        raise ValueError("the robust bound proves nothing; nothing to check")
+    if not (0 <= stiffness and Fraction(stiffness) <= bound.k_max):
+        raise ValueError(f"stiffness={stiffness!r} must lie in [0, k_max={float(bound.k_max)}]")
+    r = [float(perturbation.get(n, 0.0)) for n in model.names]
+    sub = sub_box_for(bound.sub_boxes, r)
+    plant = perturbed_plant(case, dict(perturbation))
+    loop = contact_loop(case, stiffness=stiffness, location=location, plant=plant)
+    sim = simulate(case, stiffness=stiffness, location=location, x0=list(x0),
+                   xhat0=None if xhat0 is None else list(xhat0), plant=plant, t_end=t_end)
+    P = _to_float(sub.P)
+    V = lyapunov_values(loop, sim, P, float(cr.to_fraction(sub.q)))
+    v0 = float(V[0])
+    inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
+    problems = []
+    if not sim.converged:
+        problems.append("the simulation did not converge")
+    if not np.all(np.isfinite(V)) or inc > v_tolerance:
+        problems.append(f"V increased by {inc:.3g} V(0) in one step")
+    return RobustDrawCheck(perturbation=dict(perturbation), stiffness=float(stiffness),
+                           converged=bool(sim.converged), v_increase=inc, passed=not problems,
+                           violation="; ".join(problems))
