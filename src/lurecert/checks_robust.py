@@ -429,7 +429,6 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
     reason = cover_failure(box_lo, box_hi, [(s[0], s[1]) for s in parsed])
     if reason:
         return fail(reason)
-    kq = fq(k)
     for j, (lo, hi, kj, q, P, vs) in enumerate(parsed):
         where = f"sub-box {j}"
         if kj < k:

@@ -77,7 +77,6 @@ from lurecert.criteria.popov import (
     _exact_lyapunov,
     _q_exact,
     certify_criterion,
-    popov_matrix,
     popov_matrix_value,
     round_down_sig,
     sym_upper,
