@@ -366,6 +366,50 @@ def multi_affine_loop(case: ImpedanceCase, *, design: Design | None = None,
                            _float_terms=float_terms)
 
 
+def multi_affine_from_terms(
+    terms: Sequence[tuple[Iterable[int], np.ndarray | Sequence[Sequence[Any]],
+                          np.ndarray | Sequence[Sequence[Any]]]],
+    C: np.ndarray | Sequence[Sequence[Any]], D: np.ndarray | Sequence[Sequence[Any]], *,
+    parameters: Sequence[UncertainParameter], name: str = "", unit: str = "",
+) -> MultiAffineLoop:
+    """A multi-affine loop from explicit terms ``(monomial, A_S, B_S)`` (a plain Lur'e
+    system with uncertain coefficients; numbers are taken exactly).
+
+    Raises
+    ------
+    ValueError
+        If a monomial repeats an index or names no parameter, or the shapes disagree.
+    """
+    p = len(parameters)
+    if p < 1:
+        raise ValueError("parameters must not be empty")
+    out = []
+    seen: set[frozenset[int]] = set()
+    for mono, A, B in terms:
+        idx = list(mono)
+        key = frozenset(idx)
+        if len(key) != len(idx) or not all(0 <= i < p for i in idx) or key in seen:
+            raise ValueError(f"monomial {idx!r} must list distinct indices in 0..{p - 1}, once")
+        seen.add(key)
+        out.append((key, exact.rational_matrix(np.asarray(A, dtype=object)),
+                    exact.rational_matrix(np.asarray(B, dtype=object))))
+    if frozenset() not in seen:
+        raise ValueError("terms need the constant term (monomial [])")
+    Cq, Dq = exact.rational_matrix(np.asarray(C, dtype=object)), exact.rational_matrix(
+        np.asarray(D, dtype=object))
+    float_terms = tuple((tuple(sorted(mo)), _to_float(A), _to_float(B)) for mo, A, B in out)
+    ones = {}
+    for mo, A, B in float_terms:
+        ones[mo] = (A, B)
+    # The nominal loop: every theta = 1.
+    An = sum(A for A, _ in ones.values())
+    Bn = sum(B for _, B in ones.values())
+    nominal = LureSystem(A=An, B=Bn, C=_to_float(Cq), D=_to_float(Dq), name=name, unit=unit)
+    return MultiAffineLoop(parameters=tuple(parameters), terms=tuple(out), C=Cq, D=Dq,
+                           scaling=choose_scaling(nominal), nominal=nominal, case_name=name,
+                           _float_terms=float_terms)
+
+
 def fq_(x: Fraction | int) -> fmpq:
     return cr.fq(x)
 
@@ -527,9 +571,10 @@ class _Engine:
         boxes whose optimum SDP fails, e.g. the common certificate of a wide box)."""
         best: SubBoxCertificate | None = None
         lo, hi = 0.0, float(k_hi)
+        floor = float(k_hi) * 1e-6  # below this the common certificate is worthless
         while best is None or hi > lo * (1 + rel_tol):
             mid = math.sqrt(lo * hi) if lo > 0 else hi / 8
-            if mid < hi * 1e-9:
+            if mid < floor:
                 break
             cert = self.certify(box, k_fixed=round_down_sig(mid))
             if cert is None:
@@ -604,10 +649,31 @@ class _Engine:
                                  k_optimum=k_opt)
 
 
-def _split(box: Box, full: Box) -> tuple[Box, Box]:
+SPLIT_RULES = ("sensitivity", "widest")
+
+
+def _split(box: Box, full: Box, bound: Callable[[tuple[Fraction, ...]], float] | None = None,
+           ) -> tuple[Box, Box]:
+    """Halve ``box``. Rule ``"widest"``: the coordinate widest relative to the full box.
+    With ``bound`` (per-plant bound at a corner): the coordinate along which the
+    per-plant bound varies most between opposite corners, times its relative width
+    (the resonance moves with J2 and k12, not with the dampings)."""
     lo, hi = box
-    widths = [(hi[i] - lo[i]) / (full[1][i] - full[0][i]) for i in range(len(lo))]
-    i = max(range(len(lo)), key=lambda j: widths[j])
+    d = len(lo)
+    widths = [float((hi[i] - lo[i]) / (full[1][i] - full[0][i])) for i in range(d)]
+    score = list(widths)
+    if bound is not None and d > 1:
+        cs = corners(box)
+        vals = {r: bound(r) for r in cs}
+        var = []
+        for i in range(d):
+            diffs = [abs(vals[r[:i] + (hi[i],) + r[i + 1:]] - vals[r]) for r in cs
+                     if r[i] == lo[i]]
+            var.append(sum(diffs) / len(diffs))
+        top = max(var)
+        if top > 0:
+            score = [widths[i] * (var[i] / top + 0.05) for i in range(d)]
+    i = max(range(d), key=lambda j: score[j])
     mid = (lo[i] + hi[i]) / 2
     return ((lo, hi[:i] + (mid,) + hi[i + 1:]), (lo[:i] + (mid,) + lo[i + 1:], hi))
 
@@ -666,6 +732,14 @@ class RobustBound:
     sdp_solves: int = 0
 
 
+def _bound_fn(eng: _Engine, split: str) -> Callable[[tuple[Fraction, ...]], float] | None:
+    if split not in SPLIT_RULES:
+        raise ValueError(f"split={split!r} must be one of {', '.join(SPLIT_RULES)}")
+    if split == "widest":
+        return None
+    return lambda r: eng.plant_bound([float(v) for v in r])
+
+
 def _check_options(tolerance: float, max_sub_boxes: int) -> None:
     if not (isinstance(tolerance, int | float) and math.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"tolerance={tolerance!r} must be a finite number > 0")
@@ -686,7 +760,7 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
                  tolerance: float = DEFAULT_TOLERANCE,
                  max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES, rho: Fraction | int = 1,
                  plant_bound: float | None = None, engine: _Engine | None = None,
-                 ) -> RobustBound:
+                 split: str = "sensitivity") -> RobustBound:
     """Largest sector proven for every plant of ``rho x`` the box, by branch and bound.
 
     Parameters
@@ -751,7 +825,7 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
             reason = f"sub-box budget {max_sub_boxes} reached"
             break
         _, _, box, _ = heapq.heappop(heap)
-        for child in _split(box, full):
+        for child in _split(box, full, _bound_fn(eng, split)):
             push(child)
     certs = [c for _, _, _, c in heap]
     proven = all(c is not None for c in certs)
@@ -807,7 +881,7 @@ class BoxScale:
 
 def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
                  rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                 engine: _Engine | None = None) -> BoxProof | None:
+                 engine: _Engine | None = None, split: str = "sensitivity") -> BoxProof | None:
     """Prove the sector ``[0, k]`` on ``rho x`` the box by splitting until every sub-box
     has a certificate; ``None`` when impossible (some vertex plant's own bound is below
     ``k``) or over budget."""
@@ -827,7 +901,7 @@ def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov
             continue
         if len(done) + len(todo) + 2 > max_sub_boxes:
             return None
-        todo.extend(_split(box, full))
+        todo.extend(_split(box, full, _bound_fn(eng, split)))
     return BoxProof(rho=rho, k=Fraction(k), sub_boxes=tuple(done))
 
 
@@ -1405,3 +1479,174 @@ def check_draw(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, 
     return RobustDrawCheck(perturbation=dict(perturbation), stiffness=float(stiffness),
                            converged=bool(sim.converged), v_increase=inc, passed=not problems,
                            violation="; ".join(problems))
+
+
+# ----------------------------------------------------------------------------
+# A whole case (what ``lurecert robust`` runs)
+# ----------------------------------------------------------------------------
+
+#: Criteria ``lurecert robust`` accepts; those outside ROBUST_CRITERIA report a reason.
+CLI_CRITERIA = ("circle", "popov", "zames-falb")
+ZAMES_FALB_REASON = ("no robust form yet: its KYP matrix is multi-affine too, but its P need "
+                     "not be positive definite, so a robust proof also needs A(theta) Hurwitz "
+                     "on the box; not implemented")
+
+
+@dataclass(frozen=True)
+class CriterionRobust:
+    """The robust answers of one criterion.
+
+    Attributes
+    ----------
+    criterion : str
+    bound : RobustBound or None
+        ``k_max`` on the box (branch and bound), with the common-certificate value.
+    box_scale : BoxScale or None
+        The largest proven ``rho`` for the case's stiffness.
+    parameter_dependent : ParameterDependentBound or None
+        The ``P(theta)`` comparison.
+    document : dict or None
+        The certificate (``None`` when nothing was proven).
+    status : str
+        ``"verified"`` (``k_max`` proven), ``"failed"`` or ``"unsupported"``.
+    reason : str
+    seconds : float
+    """
+
+    criterion: str
+    bound: RobustBound | None
+    box_scale: BoxScale | None
+    parameter_dependent: ParameterDependentBound | None
+    document: dict[str, Any] | None
+    status: str
+    reason: str = ""
+    seconds: float = 0.0
+
+    @property
+    def k_max(self) -> Fraction | None:
+        return None if self.bound is None else self.bound.k_max
+
+
+@dataclass(frozen=True)
+class RobustCaseResult:
+    """``lurecert robust`` on one case."""
+
+    case: ImpedanceCase
+    model: MultiAffineLoop
+    stiffness: float
+    results: dict[str, CriterionRobust]
+    worst: WorstPlant
+    seconds: float
+
+    @property
+    def certified(self) -> bool:
+        """Whether some criterion proves the case's stiffness on the whole box."""
+        return any(r.k_max is not None and r.k_max >= Fraction(self.stiffness)
+                   for r in self.results.values())
+
+    def to_json(self, paths: Mapping[str, str | None] | None = None) -> dict[str, Any]:
+        crit: dict[str, Any] = {}
+        for name, r in self.results.items():
+            b, bs, pd = r.bound, r.box_scale, r.parameter_dependent
+            crit[name] = {
+                "k_max": None if r.k_max is None else float(r.k_max),
+                "k_max_exact": None if r.k_max is None else _fs(r.k_max),
+                "box_scale": None if bs is None or bs.rho is None else float(bs.rho),
+                "box_scale_exact": None if bs is None or bs.rho is None else _fs(bs.rho),
+                "box_scale_capped": None if bs is None else bs.capped,
+                "box_scale_unproven": (None if bs is None or bs.rho_unproven is None
+                                       else float(bs.rho_unproven)),
+                "sub_boxes": None if b is None or b.k_max is None else len(b.sub_boxes),
+                "box_scale_sub_boxes": (None if bs is None or bs.proof is None
+                                        else len(bs.proof.sub_boxes)),
+                "common_k": None if b is None or b.common_k is None else float(b.common_k),
+                "parameter_dependent_k": None if pd is None or pd.k is None else float(pd.k),
+                "plant_bound": None if b is None else _finite(b.plant_bound),
+                "converged": None if b is None else b.converged,
+                "certificate": (paths or {}).get(name),
+                "status": r.status,
+                "reason": r.reason,
+                "seconds": r.seconds,
+            }
+        w = self.worst
+        return {
+            "case": self.case.name,
+            "stiffness": self.stiffness,
+            "parameters": {p.name: float(p.half_range) for p in self.model.parameters},
+            "criteria": crit,
+            "worst_plant": {
+                "parameters": w.parameters, "hurwitz_limit": _finite(w.hurwitz_limit),
+                "popov": w.popov, "popov_optimum": _finite(w.popov_optimum),
+                "min_hurwitz": _finite(w.min_hurwitz),
+                "min_hurwitz_parameters": w.min_hurwitz_parameters,
+            },
+            "seconds": self.seconds,
+        }
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
+                tolerance: float = DEFAULT_TOLERANCE, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
+                box_scale: bool = True, compare: bool = True,
+                case_info: Mapping[str, str] | None = None) -> RobustCaseResult:
+    """Robust ``k_max``, ``box_scale`` and certificates of every criterion, and the worst plant.
+
+    Parameters
+    ----------
+    case : ImpedanceCase
+        With an ``[uncertainty]`` table.
+    criteria : sequence of str
+        From ``CLI_CRITERIA``.
+    tolerance : float
+        Relative tolerance of ``k_max`` against the smallest per-plant bound, and of
+        ``box_scale``.
+    max_sub_boxes : int
+    box_scale : bool
+        Also search ``box_scale`` for the case's stiffness.
+    compare : bool
+        Also compute the parameter-dependent ``P(theta)`` bound.
+    """
+    _check_options(tolerance, max_sub_boxes)
+    for c in criteria:
+        if c not in CLI_CRITERIA:
+            raise ValueError(f"criterion={c!r} must be one of {', '.join(CLI_CRITERIA)}")
+    t0 = time.perf_counter()
+    model = multi_affine_loop(case)
+    stiffness = float(case.contact.stiffness)
+    results: dict[str, CriterionRobust] = {}
+    engines = {c: _Engine(model, c) for c in criteria if c in ROBUST_CRITERIA}
+    worst = worst_plant(model, criterion="popov",
+                        engine=engines.get("popov") or _Engine(model, "popov"))
+    for name in criteria:
+        t1 = time.perf_counter()
+        if name not in ROBUST_CRITERIA:
+            results[name] = CriterionRobust(name, None, None, None, None, "unsupported",
+                                            ZAMES_FALB_REASON)
+            continue
+        eng = engines[name]
+        pb = worst.popov_optimum if name == "popov" else None
+        bound = robust_k_max(model, criterion=name, tolerance=tolerance,
+                             max_sub_boxes=max_sub_boxes, plant_bound=pb, engine=eng)
+        bs = None
+        if box_scale and stiffness > 0:
+            bs = robust_box_scale(model, Fraction(stiffness), criterion=name,
+                                  tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng)
+        pd = parameter_dependent_bound(model, criterion=name) if compare else None
+        doc = certificate_document(model, name, bound=bound,
+                                   box_proof=None if bs is None else bs.proof,
+                                   case_info=case_info)
+        if bound.k_max is not None:
+            status, reason = "verified", "" if bound.converged else bound.reason
+        else:
+            status, reason = "failed", bound.reason or "no sub-box partition was proven"
+        results[name] = CriterionRobust(name, bound, bs, pd, doc, status, reason,
+                                        time.perf_counter() - t1)
+    return RobustCaseResult(case=case, model=model, stiffness=stiffness, results=results,
+                            worst=worst, seconds=time.perf_counter() - t0)
+
+
+def robust_certificate_filename(case_name: str, criterion: str) -> str:
+    return f"{case_name}-robust-{criterion}.json"

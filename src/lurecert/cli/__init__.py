@@ -47,6 +47,7 @@ from lurecert.cli import check as _check  # noqa: E402,F401
 from lurecert.cli import falsify as _falsify  # noqa: E402,F401
 from lurecert.cli import plot as _plot  # noqa: E402,F401
 from lurecert.cli import report as _report  # noqa: E402,F401
+from lurecert.cli import robust as _robust  # noqa: E402,F401
 from lurecert.cli import simulate as _simulate  # noqa: E402,F401
 from lurecert.cli import verify as _verify  # noqa: E402,F401
 

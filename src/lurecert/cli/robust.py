@@ -1,0 +1,109 @@
+"""``lurecert robust``: one proof for every plant in the case's uncertainty box."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from lurecert.cli import app
+from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
+
+_CRITERIA = ("circle", "popov", "zames-falb")
+
+
+def _criteria_option(value: str) -> tuple[str, ...]:
+    from lurecert._util import parse_choices
+
+    try:
+        return parse_choices(value, _CRITERIA, name="--criterion", lower=True)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+def _fmt(x: float | None, digits: int = 7) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+@app.command("robust")
+@guarded
+def robust_cmd(
+    case: Path = typer.Argument(..., help="Case file (TOML) with an [uncertainty] table.",
+                                dir_okay=False),
+    criterion: str = typer.Option("popov", "--criterion", "-c",
+                                  help="Comma-separated criteria (circle, popov, zames-falb).",
+                                  callback=_criteria_option),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+    out: Path | None = typer.Option(None, "--out", help="Write the robust certificates here."),
+    tolerance: float = typer.Option(0.01, "--tolerance",
+                                    help="Relative tolerance against the per-plant bound."),
+    max_sub_boxes: int = typer.Option(128, "--max-sub-boxes", min=1,
+                                      help="Sub-box budget of each search."),
+    no_box_scale: bool = typer.Option(False, "--no-box-scale",
+                                      help="Skip the box_scale search."),
+) -> None:
+    """Prove a contact-stiffness sector for every plant of CASE's uncertainty box.
+
+    Exit 0 when the case's stiffness is proven on the whole box, 3 when not.
+    """
+    if not (math.isfinite(tolerance) and 0 < tolerance < 1):
+        fail(f"--tolerance={tolerance!r} must be in (0, 1)", EXIT_USAGE)
+    from lurecert._util import atomic_write_text
+    from lurecert.case import ImpedanceCase, load_case
+    from lurecert.errors import CaseError
+    from lurecert.robust import robust_case, robust_certificate_filename
+
+    c = load_case(case)
+    if not isinstance(c, ImpedanceCase):
+        raise CaseError("lure", "robust needs an impedance-control case (a [contact] table)")
+    if c.uncertainty.empty:
+        raise CaseError("uncertainty", "robust needs an [uncertainty] table")
+    crit = criterion if isinstance(criterion, tuple) else _criteria_option(criterion)
+    res = robust_case(c, criteria=crit, tolerance=tolerance, max_sub_boxes=max_sub_boxes,
+                      box_scale=not no_box_scale,
+                      case_info={"name": c.name, "path": c.path, "sha256": c.sha256})
+    paths: dict[str, str | None] = {}
+    for name, r in res.results.items():
+        paths[name] = None
+        if out is not None and r.document is not None:
+            p = out / robust_certificate_filename(c.name, name)
+            atomic_write_text(p, json.dumps(r.document, indent=1, allow_nan=False) + "\n")
+            paths[name] = str(p)
+    doc = res.to_json(paths)
+    if as_json:
+        print_json(doc)
+    else:
+        con = Console(width=max(130, shutil.get_terminal_size().columns))
+        con.print(f"[bold]{c.title}[/bold]  ({c.path})")
+        con.print("box: " + ", ".join(f"{n} +-{100 * h:.3g} %"
+                                      for n, h in doc["parameters"].items()))
+        t = Table(show_header=True, header_style="bold")
+        for col in ("criterion", "k_max", "common P", "P(theta)", "per-plant bound",
+                    f"box_scale @ {res.stiffness:g}", "sub-boxes", "time [s]", "status"):
+            t.add_column(col, justify="left" if col in ("criterion", "status") else "right")
+        for name, e in doc["criteria"].items():
+            bs = _fmt(e["box_scale"], 4)
+            if e["box_scale_capped"]:
+                bs = f">= {bs} (cap)"
+            status = e["status"] + (f": {e['reason']}" if e["reason"] else "")
+            t.add_row(name, _fmt(e["k_max"]), _fmt(e["common_k"]),
+                      _fmt(e["parameter_dependent_k"]), _fmt(e["plant_bound"]), bs,
+                      "-" if e["sub_boxes"] is None else str(e["sub_boxes"]),
+                      f"{e['seconds']:.1f}", status)
+        con.print(t)
+        w = doc["worst_plant"]
+        con.print("worst plant found: " + ", ".join(f"{n} {100 * v:+.3g} %"
+                                                   for n, v in w["parameters"].items())
+                  + f"; its Popov bound {_fmt(w['popov'])}, Hurwitz limit "
+                  f"{_fmt(w['hurwitz_limit'])}; smallest Hurwitz limit {_fmt(w['min_hurwitz'])}")
+        for name, p in paths.items():
+            if p:
+                con.print(f"{name}: certificate {p}")
+        con.print(f"stiffness {res.stiffness:g} on the whole box: "
+                  + ("CERTIFIED" if res.certified else "NOT CERTIFIED"))
+    raise typer.Exit(EXIT_OK if res.certified else EXIT_NOT_CERTIFIED)
