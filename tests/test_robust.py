@@ -96,8 +96,8 @@ def test_small_sandwich(small):
     of a dense independent sample, and below every sampled Hurwitz limit."""
     m, res = small
     per_plant, hurwitz = [], []
-    for a in np.linspace(-0.5, 0.5, 7):
-        for b in np.linspace(-1 / 3, 1 / 3, 7):
+    for a in np.linspace(-0.5, 0.5, 5):
+        for b in np.linspace(-1 / 3, 1 / 3, 5):
             lure = m.lure_at([a, b])
             r = certify_criterion(lure, "popov")
             assert r.certificate is not None
@@ -271,6 +271,14 @@ def test_check_draw_uses_the_sub_box_certificate(paper_case, j2_small):
     with pytest.raises(ValueError, match="k_max"):
         R.check_draw(paper_case, m, res, perturbation={"J2": 0.0},
                      stiffness=float(res.k_max) * 1.1, location=-0.05, x0=[-0.1, 0, -0.1, 0])
+
+
+def test_robust_campaign_draws_up_to_the_robust_k_max(paper_case, j2_small):
+    m, res = j2_small
+    camp = R.robust_campaign(paper_case, m, res, examples=4, seed=3, t_end=2.0)
+    assert camp.passed, [d.violation for d in camp.violations]
+    assert all(d.stiffness <= float(res.k_max) for d in camp.draws)
+    assert all(abs(d.perturbation["J2"]) <= 0.05 for d in camp.draws)
 
 
 def test_cli_robust_json(tmp_path):

@@ -1650,3 +1650,54 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
 
 def robust_certificate_filename(case_name: str, criterion: str) -> str:
     return f"{case_name}-robust-{criterion}.json"
+
+
+@dataclass(frozen=True)
+class RobustCampaign:
+    """Draws checked against one robust certificate (no per-draw certification)."""
+
+    k_max: float
+    draws: tuple[RobustDrawCheck, ...]
+    seconds: float
+
+    @property
+    def passed(self) -> bool:
+        return all(d.passed for d in self.draws)
+
+    @property
+    def violations(self) -> tuple[RobustDrawCheck, ...]:
+        return tuple(d for d in self.draws if not d.passed)
+
+
+def robust_campaign(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, *,
+                    examples: int = 20, seed: int = 0, t_end: float | None = None,
+                    ) -> RobustCampaign:
+    """Draw plants in the box and stiffnesses in ``[0, k_max]`` (robust) and check each
+    with :func:`check_draw`: convergence and the decrease of ``V`` of the sub-box that
+    holds the plant. Uniform draws from ``numpy.random.default_rng(seed)``; the screen
+    location and initial state vary around the case's as in ``lurecert check``."""
+    if not (isinstance(examples, int) and examples >= 1):
+        raise ValueError(f"examples={examples!r} must be a positive integer")
+    if bound.k_max is None:
+        raise ValueError("the robust bound proves nothing; nothing to check")
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    k_max = float(bound.k_max)
+    if Fraction(k_max) > bound.k_max:
+        k_max = math.nextafter(k_max, 0.0)
+    xc0 = case.contact.location
+    w = max(abs(xc0), 0.01)
+    n = case.plant.n_states
+    x0c = np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0)
+    rad = max(float(np.max(np.abs(x0c))), 2 * abs(xc0), 0.01)
+    out = []
+    for _ in range(examples):
+        pert = {p.name: float(rng.uniform(-1, 1) * float(p.half_range))
+                for p in model.parameters}
+        x0 = x0c + rng.uniform(-rad, rad, n)
+        out.append(check_draw(case, model, bound, perturbation=pert,
+                              stiffness=float(rng.uniform(0, k_max)),
+                              location=float(rng.uniform(xc0 - w, xc0 + w)), x0=list(x0),
+                              xhat0=list(x0 + rng.uniform(-0.1 * rad, 0.1 * rad, n)),
+                              t_end=t_end))
+    return RobustCampaign(k_max=k_max, draws=tuple(out), seconds=time.perf_counter() - t0)
