@@ -884,7 +884,23 @@ def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov
                  engine: _Engine | None = None, split: str = "sensitivity") -> BoxProof | None:
     """Prove the sector ``[0, k]`` on ``rho x`` the box by splitting until every sub-box
     has a certificate; ``None`` when impossible (some vertex plant's own bound is below
-    ``k``) or over budget."""
+    ``k``) or over budget (see :func:`box_attempt` for which)."""
+    return box_attempt(model, k, criterion=criterion, rho=rho, max_sub_boxes=max_sub_boxes,
+                       engine=engine, split=split).proof
+
+
+@dataclass(frozen=True)
+class BoxAttempt:
+    """The outcome of :func:`box_attempt`: a proof, or why there is none."""
+
+    proof: BoxProof | None
+    reason: str = ""
+
+
+def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
+                rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
+                engine: _Engine | None = None, split: str = "sensitivity") -> BoxAttempt:
+    """:func:`prove_on_box` with the reason of a failure."""
     rho = Fraction(rho)
     _check_rho(model, rho)
     eng = engine if engine is not None else _Engine(model, criterion)
@@ -893,16 +909,19 @@ def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov
     done: list[SubBoxCertificate] = []
     while todo:
         box = todo.pop()
-        if any(eng.plant_bound([float(v) for v in r]) < float(k) for r in corners(box)):
-            return None
+        for r in corners(box):
+            pb = eng.plant_bound([float(v) for v in r])
+            if pb < float(k):
+                return BoxAttempt(None, f"the plant at r = {[round(float(v), 6) for v in r]} "
+                                  f"has its own {criterion} optimum {pb:.6g} < {float(k):g}")
         cert = eng.certify(box, k_fixed=Fraction(k))
         if cert is not None:
             done.append(cert)
             continue
         if len(done) + len(todo) + 2 > max_sub_boxes:
-            return None
+            return BoxAttempt(None, f"sub-box budget {max_sub_boxes} reached")
         todo.extend(_split(box, full, _bound_fn(eng, split)))
-    return BoxProof(rho=rho, k=Fraction(k), sub_boxes=tuple(done))
+    return BoxAttempt(BoxProof(rho=rho, k=Fraction(k), sub_boxes=tuple(done)))
 
 
 def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: str = "popov",
@@ -924,9 +943,13 @@ def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: 
                                                   for p in model.parameters)
     cap = Fraction(cap)
 
+    why: dict[Fraction, str] = {}
+
     def attempt(rho: Fraction) -> BoxProof | None:
-        return prove_on_box(model, kq, criterion=criterion, rho=rho,
-                            max_sub_boxes=max_sub_boxes, engine=eng)
+        res = box_attempt(model, kq, criterion=criterion, rho=rho,
+                          max_sub_boxes=max_sub_boxes, engine=eng)
+        why[rho] = res.reason
+        return res.proof
 
     lo: Fraction | None = None
     lo_proof: BoxProof | None = None
@@ -960,7 +983,8 @@ def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: 
     capped = lo is not None and lo >= cap
     return BoxScale(k=kq, rho=lo, capped=capped, rho_unproven=hi, proof=lo_proof,
                     seconds=time.perf_counter() - t0,
-                    reason="" if lo is not None else "not proven on any box tried")
+                    reason=(f"at rho = {float(hi):.6g}: {why.get(hi, '')}" if hi is not None
+                            else ""))
 
 
 def _nice(x: Fraction, width: Fraction) -> Fraction:
@@ -1556,6 +1580,7 @@ class RobustCaseResult:
                 "box_scale_capped": None if bs is None else bs.capped,
                 "box_scale_unproven": (None if bs is None or bs.rho_unproven is None
                                        else float(bs.rho_unproven)),
+                "box_scale_reason": None if bs is None else bs.reason,
                 "sub_boxes": None if b is None or b.k_max is None else len(b.sub_boxes),
                 "box_scale_sub_boxes": (None if bs is None or bs.proof is None
                                         else len(bs.proof.sub_boxes)),
