@@ -303,3 +303,19 @@ def test_cli_robust_json(tmp_path):
     assert verify_robust(cert).passed
     bad = CliRunner().invoke(app, ["robust", str(case), "--tolerance", "2"])
     assert bad.exit_code == 2
+
+
+def test_plots_return_handles(small):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    m, res = small
+    h = R.partition_plot(res.sub_boxes, names=m.names)
+    assert len(h.patches) == len(res.sub_boxes)
+    tr = R.Tradeoff("popov", (0.5, 1.0), (4.3, float(res.k_max)), (4.4, res.plant_bound))
+    h2 = R.robust_tradeoff_plot(tr, stiffness=3.0, unit="")
+    assert len(h2.lines) == 3
+    import matplotlib.pyplot as plt
+
+    plt.close(h.figure)
+    plt.close(h2.figure)

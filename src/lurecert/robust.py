@@ -1318,7 +1318,7 @@ class TradeoffPlot:
 
 
 def robust_tradeoff_plot(tradeoff: Tradeoff, *, stiffness: float | None = None,
-                         ax: Any = None) -> TradeoffPlot:
+                         unit: str = "N/rad", ax: Any = None) -> TradeoffPlot:
     """Plot robust ``k_max`` and the per-plant bound against ``rho``; returns handles."""
     import matplotlib.pyplot as plt
 
@@ -1333,8 +1333,9 @@ def robust_tradeoff_plot(tradeoff: Tradeoff, *, stiffness: float | None = None,
     if stiffness is not None:
         lines.append(ax.axhline(stiffness, color="k", lw=0.8, ls=":", label="case stiffness"))
     ax.set_xlabel("box scale rho")
-    ax.set_ylabel("k [N/rad]")
+    ax.set_ylabel(f"k [{unit}]" if unit else "k")
     ax.legend(fontsize="small")
+    fig.tight_layout()
     return TradeoffPlot(fig, ax, tuple(lines))
 
 
@@ -1373,6 +1374,7 @@ def partition_plot(sub_boxes: Sequence[SubBoxCertificate], *, names: Sequence[st
     if len(names) > 1:
         ax.set_ylabel(f"relative change of {names[j]}")
     fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, label="sub-box k")
+    fig.tight_layout()
     return PartitionPlot(fig, ax, tuple(patches))
 
 
