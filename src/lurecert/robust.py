@@ -760,7 +760,8 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
                  tolerance: float = DEFAULT_TOLERANCE,
                  max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES, rho: Fraction | int = 1,
                  plant_bound: float | None = None, engine: _Engine | None = None,
-                 split: str = "sensitivity") -> RobustBound:
+                 split: str = "sensitivity",
+                 progress: Callable[[SearchStep], None] | None = None) -> RobustBound:
     """Largest sector proven for every plant of ``rho x`` the box, by branch and bound.
 
     Parameters
@@ -775,6 +776,10 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     rho : Fraction
     plant_bound : float, optional
         A per-plant bound found elsewhere (e.g. by :func:`worst_plant`).
+    split : {"sensitivity", "widest"}
+        Which coordinate of the worst sub-box is halved.
+    progress : callable, optional
+        Called with each :class:`SearchStep`.
 
     Returns
     -------
@@ -815,6 +820,8 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     while True:
         kmin = heap[0][0]
         steps.append(SearchStep(len(heap), kmin, U, time.perf_counter() - t0))
+        if progress is not None:
+            progress(steps[-1])
         if U <= 0:
             reason = "some plant of the box has no certificate of this criterion"
             break
