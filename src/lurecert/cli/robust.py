@@ -83,8 +83,12 @@ def robust_cmd(
         con.print("box: " + ", ".join(f"{n} +-{100 * h:.3g} %"
                                       for n, h in doc["parameters"].items()))
         t = Table(show_header=True, header_style="bold")
-        for col in ("criterion", "k_max", "common P", "P(theta)", "per-plant bound",
-                    f"box_scale @ {res.stiffness:g}", "sub-boxes", "time [s]", "status"):
+        unit = res.model.nominal.unit
+        u = f" ({unit})" if unit else ""
+        # (no square brackets: rich would read them as markup)
+        for col in ("criterion", f"k_max{u}", "common P", "P(theta)", "per-plant bound",
+                    f"box_scale at {res.stiffness:g}{(' ' + unit) if unit else ''}",
+                    "sub-boxes", "time (s)", "status"):
             t.add_column(col, justify="left" if col in ("criterion", "status") else "right")
         for name, e in doc["criteria"].items():
             bs = _fmt(e["box_scale"], 4)
