@@ -49,7 +49,9 @@ def robust_cmd(
 ) -> None:
     """Prove a contact-stiffness sector for every plant of CASE's uncertainty box.
 
-    Exit 0 when the case's stiffness is proven on the whole box, 3 when not.
+    Exit 0 when the case's stiffness is proven on the whole box, 3 when not. The
+    per-plant SDP optimum is not a proof: it bounds from above what the criterion can
+    prove on the box (the smallest seen at the vertices visited and the worst plant).
     """
     if not (math.isfinite(tolerance) and 0 < tolerance < 1):
         fail(f"--tolerance={tolerance!r} must be in (0, 1)", EXIT_USAGE)
@@ -86,7 +88,7 @@ def robust_cmd(
         unit = res.model.nominal.unit
         u = f" ({unit})" if unit else ""
         # (no square brackets: rich would read them as markup)
-        for col in ("criterion", f"k_max{u}", "common P", "P(theta)", "per-plant bound",
+        for col in ("criterion", f"k_max{u}", "common P", "P(theta)", "per-plant SDP opt.",
                     f"box_scale at {res.stiffness:g}{(' ' + unit) if unit else ''}",
                     "sub-boxes", "time (s)", "status"):
             t.add_column(col, justify="left" if col in ("criterion", "status") else "right")
