@@ -522,6 +522,7 @@ class _Engine:
         self._problems: dict[int, _VertexProblems] = {}
         self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
         self._plant: dict[tuple[float, ...], float] = {}
+        self._plant_P: dict[tuple[float, ...], np.ndarray] = {}
         self.sdp_solves = 0
 
     def problems(self, nv: int) -> _VertexProblems:
@@ -551,7 +552,15 @@ class _Engine:
                 self._plant[key] = 0.0
             else:
                 self._plant[key] = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+                P = np.asarray(pr.P1.value)
+                self._plant_P[key] = P / max(float(np.linalg.norm(P)), 1e-300)
         return self._plant[key]
+
+    def plant_lyapunov(self, r: Sequence[float]) -> np.ndarray | None:
+        """The per-plant optimum's ``P`` (scaled, unit Frobenius norm), if it was solved."""
+        key = tuple(float(v) for v in r)
+        self.plant_bound(key)
+        return self._plant_P.get(key)
 
     def _solve(self, prob: cp.Problem) -> str:
         """One Clarabel solve, no retry (a retry recompiles the problem, which costs more
@@ -649,10 +658,10 @@ class _Engine:
                                  k_optimum=k_opt)
 
 
-SPLIT_RULES = ("sensitivity", "widest")
+SPLIT_RULES = ("sensitivity", "lyapunov", "widest")
 
 
-def _split(box: Box, full: Box, bound: Callable[[tuple[Fraction, ...]], float] | None = None,
+def _split(box: Box, full: Box, bound: Callable[[tuple[Fraction, ...]], Any] | None = None,
            ) -> tuple[Box, Box]:
     """Halve ``box``. Rule ``"widest"``: the coordinate widest relative to the full box.
     With ``bound`` (per-plant bound at a corner): the coordinate along which the
@@ -667,7 +676,7 @@ def _split(box: Box, full: Box, bound: Callable[[tuple[Fraction, ...]], float] |
         vals = {r: bound(r) for r in cs}
         var = []
         for i in range(d):
-            diffs = [abs(vals[r[:i] + (hi[i],) + r[i + 1:]] - vals[r]) for r in cs
+            diffs = [_distance(vals[r[:i] + (hi[i],) + r[i + 1:]], vals[r]) for r in cs
                      if r[i] == lo[i]]
             var.append(sum(diffs) / len(diffs))
         top = max(var)
@@ -732,11 +741,24 @@ class RobustBound:
     sdp_solves: int = 0
 
 
-def _bound_fn(eng: _Engine, split: str) -> Callable[[tuple[Fraction, ...]], float] | None:
+def _distance(a: Any, b: Any) -> float:
+    if a is None or b is None:
+        return 0.0
+    if isinstance(a, np.ndarray):
+        return float(np.linalg.norm(a - b))
+    return abs(float(a) - float(b))
+
+
+def _bound_fn(eng: _Engine, split: str) -> Callable[[tuple[Fraction, ...]], Any] | None:
+    """What the split rule compares between opposite corners: the per-plant bound
+    (``"sensitivity"``) or the per-plant optimum's normalised ``P`` (``"lyapunov"``: how
+    much the certificate has to change along each coordinate)."""
     if split not in SPLIT_RULES:
         raise ValueError(f"split={split!r} must be one of {', '.join(SPLIT_RULES)}")
     if split == "widest":
         return None
+    if split == "lyapunov":
+        return lambda r: eng.plant_lyapunov([float(v) for v in r])
     return lambda r: eng.plant_bound([float(v) for v in r])
 
 
