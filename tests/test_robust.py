@@ -319,3 +319,22 @@ def test_plots_return_handles(small):
 
     plt.close(h.figure)
     plt.close(h2.figure)
+
+
+def test_box_scale_on_the_small_system():
+    """[0, 7/2] on rho x the box: the Hurwitz limit theta2 (3 - theta1) + 3 is smallest at
+    the corner theta1 = 1 + rho/2, theta2 = 1 - rho/3, where it is 5 - 7 rho/6 + rho^2/6;
+    it reaches 7/2 at rho = (7 - sqrt(13))/2 = 1.697 (independent closed form). So
+    box_scale lies in [1, 1.697) (at rho = 1 the robust k_max is 3.96) and its proof
+    verifies."""
+    m = small_model()
+    bs = R.robust_box_scale(m, Fraction(7, 2), tolerance=0.05, max_sub_boxes=24,
+                            rho_max=Fraction(2))
+    assert bs.rho is not None and 1 <= bs.rho < (7 - 13 ** 0.5) / 2
+    assert not bs.capped and bs.reason
+    doc = json.loads(json.dumps(R.certificate_document(m, "popov", bound=None,
+                                                       box_proof=bs.proof)))
+    out = verify_robust(doc)
+    assert out.passed and out.rho == bs.rho and out.k is None
+    with pytest.raises(ValueError, match="rho"):
+        R.prove_on_box(m, Fraction(7, 2), rho=0)
