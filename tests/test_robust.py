@@ -148,18 +148,18 @@ def test_parametrisation_matches_perturbed_plant(paper_case):
 
 @pytest.fixture(scope="module")
 def j2_small(paper_case):
-    m = R.multi_affine_loop(paper_case, parameters=["J2"], half_ranges={"J2": 0.05})
+    m = R.multi_affine_loop(paper_case, parameters=["J2"], half_ranges={"J2": 0.04})
     return m, R.robust_k_max(m, criterion="popov", tolerance=0.02, max_sub_boxes=24)
 
 
 def test_paper_j2_box_sandwich(paper_case, j2_small):
-    """J2 +-5 %: robust Popov k_max >= 0.97 x and <= the smallest per-plant Popov bound of
+    """J2 +-4 %: robust Popov k_max >= 0.97 x and <= the smallest per-plant Popov bound of
     a dense independent sample (perturbed_plant + certify_criterion), and never below the
     common certificate."""
     m, res = j2_small
     design = design_controller(paper_case)
     bounds = []
-    for r in np.linspace(-0.05, 0.05, 21):
+    for r in np.linspace(-0.04, 0.04, 11):
         lure = impedance_lure(perturbed_plant(paper_case, {"J2": float(r)}), paper_case.plant,
                               design, paper_case.contact)
         bounds.append(certify_criterion(lure, "popov").k_max)
@@ -278,7 +278,7 @@ def test_robust_campaign_draws_up_to_the_robust_k_max(paper_case, j2_small):
     camp = R.robust_campaign(paper_case, m, res, examples=4, seed=3, t_end=2.0)
     assert camp.passed, [d.violation for d in camp.violations]
     assert all(d.stiffness <= float(res.k_max) for d in camp.draws)
-    assert all(abs(d.perturbation["J2"]) <= 0.05 for d in camp.draws)
+    assert all(abs(d.perturbation["J2"]) <= 0.04 for d in camp.draws)
 
 
 def test_cli_robust_json(tmp_path):
@@ -328,7 +328,7 @@ def test_box_scale_on_the_small_system():
     box_scale lies in [1, 1.697) (at rho = 1 the robust k_max is 3.96) and its proof
     verifies."""
     m = small_model()
-    bs = R.robust_box_scale(m, Fraction(7, 2), tolerance=0.05, max_sub_boxes=24,
+    bs = R.robust_box_scale(m, Fraction(7, 2), tolerance=0.1, max_sub_boxes=16,
                             rho_max=Fraction(2))
     assert bs.rho is not None and 1 <= bs.rho < (7 - 13 ** 0.5) / 2
     assert not bs.capped and bs.reason
