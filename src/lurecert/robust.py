@@ -340,8 +340,8 @@ def multi_affine_loop(case: ImpedanceCase, *, design: Design | None = None,
                                                                                     sorted(s)))
     terms = []
     for mono in monos:
-        AtS = fmpq_mat([[fq_(At[i][j].get(mono, 0)) for j in range(n)] for i in range(n)])
-        BtS = fmpq_mat([[fq_(Bt[i][j].get(mono, 0)) for j in range(m)] for i in range(n)])
+        AtS = fmpq_mat([[_fq(At[i][j].get(mono, 0)) for j in range(n)] for i in range(n)])
+        BtS = fmpq_mat([[_fq(Bt[i][j].get(mono, 0)) for j in range(m)] for i in range(n)])
         top_right = BtS * L * fmpq(-1)
         if mono:
             bottom = fmpq_mat(n, 2 * n)
@@ -410,7 +410,7 @@ def multi_affine_from_terms(
                            _float_terms=float_terms)
 
 
-def fq_(x: Fraction | int) -> fmpq:
+def _fq(x: Fraction | int) -> fmpq:
     return cr.fq(x)
 
 
@@ -1097,6 +1097,9 @@ def worst_plant(model: MultiAffineLoop, *, criterion: str = "popov", rho: Fracti
     halving steps. The result bounds the robust ``k_max`` from above (numerically:
     the SDP optimum of one plant); its exactly verified own bound is reported too.
     """
+    if not (isinstance(budget, int) and budget >= 1):
+        raise ValueError(f"budget={budget!r} must be a positive integer")
+    _check_rho(model, Fraction(rho))
     t0 = time.perf_counter()
     eng = engine if engine is not None else _Engine(model, criterion)
     lo_f = np.array([float(v) for v in model.box(rho)[0]])
@@ -1757,3 +1760,15 @@ def robust_campaign(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBo
                               xhat0=list(x0 + rng.uniform(-0.1 * rad, 0.1 * rad, n)),
                               t_end=t_end))
     return RobustCampaign(k_max=k_max, draws=tuple(out), seconds=time.perf_counter() - t0)
+
+
+__all__ = [
+    "BoxAttempt", "BoxProof", "BoxScale", "CriterionRobust", "MultiAffineLoop",
+    "ParameterDependentBound", "PartitionPlot", "RobustBound", "RobustCampaign",
+    "RobustCaseResult", "RobustDrawCheck", "SearchStep", "SubBoxCertificate", "Tradeoff",
+    "TradeoffPlot", "UncertainParameter", "WorstPlant", "box_attempt", "certificate_document",
+    "check_draw", "corners", "multi_affine_from_terms", "multi_affine_loop",
+    "parameter_dependent_bound", "partition_plot", "prove_on_box", "robust_box_scale",
+    "robust_campaign", "robust_case", "robust_certificate_filename", "robust_k_max",
+    "robust_tradeoff", "robust_tradeoff_plot", "sub_box_for", "worst_plant",
+]
