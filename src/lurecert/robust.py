@@ -1196,26 +1196,26 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
     t = cp.Variable()
     eye_n, eye_m = np.eye(n), np.eye(n + 1)
 
-    # The theta_i^2 coefficient of M is [[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]. With
-    # dB != 0 it is PSD only if P_i dB = 0, and dA'P_i + P_i dA is PSD for a rank-one
-    # dA = e_j a' only if P_i e_j = c a with c >= 0. So: a parameter whose dA is (at every
-    # vertex) one row j along one direction a, and dB = 0, gets P_i with column j equal to
-    # c_i a, c_i >= 0 (then the coefficient is 2 c_i a a' >= 0 exactly); any other
-    # parameter gets P_i = 0. This is the whole freedom multi-convexity leaves here.
-    structure: list[tuple[int, np.ndarray] | None] = []
+    # The theta_i^2 coefficient of M is N_i = [[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]
+    # (dA, dB: the theta_i coefficients of A, B at a vertex of the other coordinates).
+    # With R_i the rows that dA or dB touch at some vertex, P_i e_j = 0 for j in R_i makes
+    # P_i dA = 0 and P_i dB = 0, so N_i = 0: multi-convex exactly, and P_i stays free on
+    # the other rows and columns. When dB = 0 and dA = e_j a' with one positive direction a
+    # at every vertex, P_i e_j = c a (c >= 0) is allowed instead: N_i = [[2 c a a', 0], 0].
+    structure: list[tuple[tuple[int, ...], np.ndarray | None]] = []
     for i in range(p):
         ds = [deriv_float(r, i) for r in rs if r[i] == box[0][i]]
-        rows = {int(j) for dA, _ in ds for j in np.flatnonzero(np.any(dA != 0, axis=1))}
-        ok = all(not np.any(dB != 0) for _, dB in ds) and len(rows) == 1
-        if ok:
-            j = rows.pop()
-            a0 = ds[0][0][j]
+        rows = sorted({int(j) for dA, dB in ds
+                       for j in np.flatnonzero(np.any(dA != 0, axis=1) | np.any(dB != 0, axis=1))})
+        a0: np.ndarray | None = None
+        if len(rows) == 1 and all(not np.any(dB != 0) for _, dB in ds):
+            a0 = ds[0][0][rows[0]]
             for dA, _ in ds:
-                aj = dA[j]
-                if abs(abs(aj @ a0) - np.linalg.norm(aj) * np.linalg.norm(a0)) > \
-                        1e-12 * np.linalg.norm(aj) * np.linalg.norm(a0):
-                    ok = False
-        structure.append((j, a0) if ok else None)
+                aj = dA[rows[0]]
+                if (aj @ a0) < (1 - 1e-12) * np.linalg.norm(aj) * np.linalg.norm(a0):
+                    a0 = None  # not one positive direction at every vertex
+                    break
+        structure.append((tuple(rows), a0))
     cvec = [cp.Variable(nonneg=True) for _ in range(p)]
 
     def constraints(dl: Any, margin: Any) -> list[Any]:
@@ -1226,12 +1226,9 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
             cons.append(Pv >> margin * eye_n)
             cons.append(_popov_expr(A, B, Cs, Ds, Pv, q, dl) << -margin * eye_m)
         for i in range(p):
-            st_i = structure[i]
-            if st_i is None:
-                cons.append(Pi[i] == 0)
-            else:
-                j, a0 = st_i
-                cons.append(Pi[i][:, j] == cvec[i] * a0)
+            rows_i, a0 = structure[i]
+            for j in rows_i:
+                cons.append(Pi[i][:, j] == (cvec[i] * a0 if a0 is not None else 0))
         return cons
 
     opt = cp.Problem(cp.Minimize(delta), constraints(delta, 0.0))
@@ -1258,14 +1255,20 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
 
 
 def _structured(model: MultiAffineLoop, eng: _Engine, box: Box, rs: list[tuple[Fraction, ...]],
-                st: tuple[int, np.ndarray] | None, i: int, Ps: np.ndarray,
+                st: tuple[tuple[int, ...], np.ndarray | None], i: int, Ps: np.ndarray,
                 sc: Scaling) -> fmpq_mat:
-    """Exact ``P_i`` (original coordinates) with column ``j`` exactly ``c a`` (``c >= 0``)."""
+    """Exact ``P_i`` (original coordinates) with the structure imposed exactly: columns
+    (and rows) ``j`` in ``R_i`` zero, or, in the one-direction case, ``c a`` (``c >= 0``)."""
     n = model.nominal.n_states
-    if st is None:
-        return fmpq_mat(n, n)
-    j = st[0]
+    rows_i, a0 = st
     P = _exact_lyapunov(Ps, sc)
+    rows = [[P[x, y] for y in range(n)] for x in range(n)]
+    if a0 is None:
+        for j in rows_i:
+            for m in range(n):
+                rows[m][j] = rows[j][m] = fmpq(0)
+        return fmpq_mat(rows)
+    j = rows_i[0]
     r = next(r for r in rs if r[i] == box[0][i])
     Ah, _ = eng.exact_vertex(r[:i] + (box[1][i],) + r[i + 1:])
     Al, _ = eng.exact_vertex(r)
@@ -1273,7 +1276,6 @@ def _structured(model: MultiAffineLoop, eng: _Engine, box: Box, rs: list[tuple[F
     aa = sum((x * x for x in a), fmpq(0))
     c = sum((P[m, j] * a[m] for m in range(n)), fmpq(0)) / aa
     c = max(c, fmpq(0))
-    rows = [[P[x, y] for y in range(n)] for x in range(n)]
     for m in range(n):
         rows[m][j] = rows[j][m] = c * a[m]
     return fmpq_mat(rows)
