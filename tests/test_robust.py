@@ -338,3 +338,28 @@ def test_box_scale_on_the_small_system():
     assert out.passed and out.rho == bs.rho and out.k is None
     with pytest.raises(ValueError, match="rho"):
         R.prove_on_box(m, Fraction(7, 2), rho=0)
+
+
+def test_parameter_dependent_certificate_verifies_and_tampering_fails(j2_small):
+    """A P(theta) certificate (one box, P_terms) passes the trusted checker, which checks
+    multi-convexity exactly; a tampered P_i or a dropped P_terms entry fails."""
+    m, _ = j2_small
+    pd = R.parameter_dependent_bound(m)
+    assert pd.certificate is not None and pd.certificate.P_terms
+    bound = R.RobustBound("popov", Fraction(1), pd.k, (pd.certificate,), None, 0.0, False,
+                          0.01)
+    doc = json.loads(json.dumps(R.certificate_document(m, "popov", bound=bound,
+                                                       box_proof=None)))
+    assert verify_robust(doc).passed
+    d = copy.deepcopy(doc)
+    Pi = d["proofs"][0]["sub_boxes"][0]["P_terms"][0]["P_exact"]
+    Pi[0][0] = str(Fraction(Pi[0][0]) - 1)  # changes P(theta) at every vertex
+    assert not verify_robust(d).passed
+    d2 = copy.deepcopy(doc)
+    d2["proofs"][0]["sub_boxes"][0]["P_terms"][0]["P_exact"][3][0] = "1"
+    out = verify_robust(d2)
+    assert not out.passed and ("symmetric" in out.reason or "PSD" in out.reason
+                               or "definite" in out.reason), out.reason
+    d3 = copy.deepcopy(doc)
+    del d3["proofs"][0]["sub_boxes"][0]["P_terms"]  # a constant P0 alone does not hold
+    assert not verify_robust(d3).passed

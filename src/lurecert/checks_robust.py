@@ -43,6 +43,14 @@ sub-box has exactly its ``2^p`` corners as vertices, each stored vertex system
 equals the parametrisation evaluated exactly there, ``k_i >= k``, ``P`` symmetric
 positive definite, ``q >= 0`` (``q = 0`` for the circle criterion), ``-M`` positive
 definite at every vertex (exact LDL^T pivots).
+
+A sub-box may carry ``P_terms`` (``P(theta) = P0 + sum theta_i P_i``, Gahinet, Apkarian
+& Chilali 1996). Then ``M`` is quadratic in each ``theta_i`` with the coefficient
+``N_i = [[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]`` of ``theta_i^2`` (``dA``, ``dB``: the
+``theta_i`` coefficients, multi-affine in the other coordinates). ``N_i >= 0`` at every
+vertex of the other coordinates (exact, characteristic polynomial) makes ``N_i >= 0`` on
+the box and ``M`` convex along each coordinate, so again the vertices suffice; ``P(theta)``
+is affine, so ``P(vertex) > 0`` gives ``P(theta) > 0``.
 """
 
 from __future__ import annotations
@@ -164,6 +172,29 @@ def positive_definite(S: fmpq_mat) -> int | None:
             for j in range(k + 1, i + 1):
                 a[j][i] = ai[j]
     return None
+
+
+def positive_semidefinite(S: fmpq_mat) -> bool:
+    """Exact: every eigenvalue of the symmetric ``S`` is ``>= 0`` iff the coefficients of
+    ``det(xI - S)`` alternate in sign (Descartes, all roots real)."""
+    if S != S.transpose():
+        return False
+    coeffs = S.charpoly().coeffs()  # low to high degree
+    n = S.nrows()
+    return all((c if (n - i) % 2 == 0 else -c) >= 0 for i, c in enumerate(coeffs))
+
+
+def convexity_failure(Ah: fmpq_mat, Bh: fmpq_mat, Al: fmpq_mat, Bl: fmpq_mat, dtheta: fmpq,
+                      Pi: fmpq_mat) -> str:
+    """``""`` if the ``theta_i^2`` coefficient ``[[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]``
+    of the KYP matrix is PSD, with ``dA = (Ah - Al)/dtheta`` (same for ``dB``)."""
+    dA, dB = (Ah - Al) / dtheta, (Bh - Bl) / dtheta
+    tl = dA.transpose() * Pi + Pi * dA
+    tr = Pi * dB
+    n = tl.nrows()
+    N = fmpq_mat([[tl[a, b] for b in range(n)] + [tr[a, 0]] for a in range(n)]
+                 + [[tr[b, 0] for b in range(n)] + [fmpq(0)]])
+    return "" if positive_semidefinite(N) else "the theta^2 coefficient is not PSD"
 
 
 def theta_of(r: Fraction, mapping: str) -> Fraction:
@@ -407,6 +438,16 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
         kj = _rational(_get(sb, "k", sp), f"{sp}.k")
         q = _rational(_get(sb, "q", sp), f"{sp}.q")
         P = _rational_matrix(_get(sb, "P_exact", sp), f"{sp}.P_exact", n, n)
+        pterms: list[tuple[int, fmpq_mat]] = []
+        raw_pt = sb.get("P_terms", []) if isinstance(sb, Mapping) else []
+        for t_i, pt in enumerate(_list(raw_pt, f"{sp}.P_terms", lo=0, hi=p)):
+            tp = f"{sp}.P_terms[{t_i}]"
+            idx = _get(pt, "parameter", tp)
+            if (not isinstance(idx, int) or isinstance(idx, bool) or not 0 <= idx < p
+                    or any(idx == j for j, _ in pterms)):
+                raise _bad(f"{tp}.parameter", idx, f"a new parameter index in 0..{p - 1}")
+            pterms.append((idx, _rational_matrix(_get(pt, "P_exact", tp), f"{tp}.P_exact",
+                                                 n, n)))
         verts = _list(_get(sb, "vertices", sp), f"{sp}.vertices", lo=2 ** p, hi=2 ** p)
         vs = []
         for v_i, v in enumerate(verts):
@@ -414,7 +455,7 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             vs.append((tuple(_rational_vector(_get(v, "r", vp), f"{vp}.r", p)),
                        _rational_matrix(_get(v, "A", vp), f"{vp}.A", n, n),
                        _rational_matrix(_get(v, "B", vp), f"{vp}.B", n, 1)))
-        parsed.append((lo, hi, kj, q, P, vs))
+        parsed.append((lo, hi, kj, q, P, vs, tuple(pterms)))
 
     def fail(reason: str) -> ProofOutcome:
         return ProofOutcome(claim, k, rho, len(parsed), False, reason)
@@ -426,10 +467,10 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
     for i, m in enumerate(model.maps):
         if m == "inverse" and box_lo[i] <= -1:
             return fail(f"parameter {model.names[i]}: rho x half-range must be < 1 (1/(1+r))")
-    reason = cover_failure(box_lo, box_hi, [(s[0], s[1]) for s in parsed])
+    reason = cover_failure(box_lo, box_hi, [(sb[0], sb[1]) for sb in parsed])
     if reason:
         return fail(reason)
-    for j, (lo, hi, kj, q, P, vs) in enumerate(parsed):
+    for j, (lo, hi, kj, q, P, vs, pterms) in enumerate(parsed):
         where = f"sub-box {j}"
         if kj < k:
             return fail(f"{where}: its bound {kj} is below the claimed k {k}")
@@ -437,9 +478,8 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
         if {v[0] for v in vs} != corners:
             return fail(f"{where}: the vertices are not exactly the sub-box's 2^{p} corners")
         kjq, qq = fq(kj), fq(q)
-        why = lyapunov_failure(P, qq, kjq, circle=circle)
-        if why:
-            return fail(f"{where}: {why}")
+        systems: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
+        thetas: dict[tuple[Fraction, ...], list[Fraction]] = {}
         for r, Av, Bv in vs:
             try:
                 theta = [theta_of(r[i], model.maps[i]) for i in range(p)]
@@ -449,9 +489,32 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             if Ae != Av or Be != Bv:
                 return fail(f"{where}: the vertex system at r = "
                             f"[{', '.join(str(x) for x in r)}] differs from the parametrisation")
-            why = vertex_lmi_failure(Av, Bv, model.C, model.D, P, qq, kjq)
+            systems[r], thetas[r] = (Av, Bv), theta
+        for r, (Av, Bv) in systems.items():
+            # P(theta) = P0 + sum theta_i P_i (a constant P when there are no P_terms)
+            Pv = P
+            for i, Pi in pterms:
+                Pv = Pv + Pi * fq(thetas[r][i])
+            where_v = f"{where}, vertex r = [{', '.join(str(x) for x in r)}]"
+            why = lyapunov_failure(Pv, qq, kjq, circle=circle)
             if why:
-                return fail(f"{where}, vertex r = [{', '.join(str(x) for x in r)}]: {why}")
+                return fail(f"{where_v}: {why}")
+            why = vertex_lmi_failure(Av, Bv, model.C, model.D, Pv, qq, kjq)
+            if why:
+                return fail(f"{where_v}: {why}")
+        # Multi-convexity: with P depending on theta_i, M is quadratic in theta_i; its
+        # theta_i^2 coefficient must be PSD at every vertex of the other coordinates.
+        for i, Pi in pterms:
+            if Pi != Pi.transpose():
+                return fail(f"{where}: P_terms for parameter {i} is not symmetric")
+            for r in systems:
+                if r[i] != lo[i]:
+                    continue
+                rh = r[:i] + (hi[i],) + r[i + 1:]
+                dth = fq(thetas[rh][i] - thetas[r][i])
+                why = convexity_failure(*systems[rh], *systems[r], dth, Pi)
+                if why:
+                    return fail(f"{where}, parameter {model.names[i]}: {why}")
     return ProofOutcome(claim, k, rho, len(parsed), True, "")
 
 

@@ -502,6 +502,15 @@ class SubBoxCertificate:
     q: fmpq = field(repr=False)
     vertices: tuple[tuple[tuple[Fraction, ...], fmpq_mat, fmpq_mat], ...] = field(repr=False)
     k_optimum: float | None = None
+    #: ``(i, P_i)``: a parameter-dependent ``P(theta) = P + sum theta_i P_i`` (empty: constant)
+    P_terms: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
+
+    def lyapunov_at(self, theta: Sequence[float]) -> np.ndarray:
+        """``P(theta)`` as floats (the plant's own Lyapunov matrix of this certificate)."""
+        P = _to_float(self.P)
+        for i, Pi in self.P_terms:
+            P = P + float(theta[i]) * _to_float(Pi)
+        return P
 
     def contains(self, r: Sequence[float]) -> bool:
         return all(float(a) <= v <= float(b) for a, v, b in zip(self.lo, r, self.hi, strict=True))
@@ -1149,13 +1158,7 @@ class ParameterDependentBound:
     k_optimum: float | None
     seconds: float
     reason: str = ""
-
-
-def _psd_exact(S: fmpq_mat) -> bool:
-    """Exact positive semidefiniteness: ``det(xI - S)`` has alternating-sign coefficients."""
-    coeffs = [cr.to_fraction(c) for c in S.charpoly().coeffs()]  # low to high degree
-    n = S.nrows()
-    return all(((-1) ** (n - i)) * c >= 0 for i, c in enumerate(coeffs))
+    certificate: SubBoxCertificate | None = field(default=None, repr=False)
 
 
 def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov",
@@ -1249,7 +1252,12 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
                for i, v in enumerate(Pi)]
         qx = _q_exact(None if q is None else float(q.value), sc)
         if _pd_exact_check(model, eng, box, rs, thetas, P0x, Pix, qx, cr.fq(k_c)):
-            return ParameterDependentBound(criterion, k_c, k_opt, time.perf_counter() - t0)
+            cert = SubBoxCertificate(
+                lo=box[0], hi=box[1], k=k_c, P=P0x, q=qx,
+                vertices=tuple((r, *eng.exact_vertex(r)) for r in rs), k_optimum=k_opt,
+                P_terms=tuple((i, Pix[i]) for i in range(p) if Pix[i] != fmpq_mat(n, n)))
+            return ParameterDependentBound(criterion, k_c, k_opt, time.perf_counter() - t0,
+                                           certificate=cert)
     return ParameterDependentBound(criterion, None, k_opt, time.perf_counter() - t0,
                                    "no back-off verified exactly")
 
@@ -1310,7 +1318,7 @@ def _pd_exact_check(model: MultiAffineLoop, eng: _Engine, box: Box,
             nn = tl.nrows()
             N = fmpq_mat([[tl[a, b] for b in range(nn)] + [tr[a, 0]] for a in range(nn)]
                          + [[tr[b, 0] for b in range(nn)] + [fmpq(0)]])
-            if not _psd_exact(N):
+            if not cr.positive_semidefinite(N):
                 return False
     return True
 
@@ -1432,6 +1440,8 @@ def _sub_box_doc(s: SubBoxCertificate) -> dict[str, Any]:
               for i in range(s.P.nrows())],
         "vertices": [{"r": [_fs(v) for v in r], "A": exact.matrix_strs(A),
                       "B": exact.matrix_strs(B)} for r, A, B in s.vertices],
+        **({"P_terms": [{"parameter": i, "P_exact": exact.matrix_strs(Pi)}
+                        for i, Pi in s.P_terms]} if s.P_terms else {}),
     }
 
 
@@ -1527,7 +1537,7 @@ def check_draw(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, 
     loop = contact_loop(case, stiffness=stiffness, location=location, plant=plant)
     sim = simulate(case, stiffness=stiffness, location=location, x0=list(x0),
                    xhat0=None if xhat0 is None else list(xhat0), plant=plant, t_end=t_end)
-    P = _to_float(sub.P)
+    P = sub.lyapunov_at(model.theta(r))
     V = lyapunov_values(loop, sim, P, float(cr.to_fraction(sub.q)))
     v0 = float(V[0])
     inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
@@ -1696,6 +1706,19 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
             bs = robust_box_scale(model, Fraction(stiffness), criterion=name,
                                   tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng)
         pd = parameter_dependent_bound(model, criterion=name) if compare else None
+        if (pd is not None and pd.certificate is not None and pd.k is not None
+                and (bound.k_max is None or pd.k > bound.k_max)):
+            # One P(theta) on the whole box proves more than the partition: certify with it.
+            bound = RobustBound(
+                criterion=name, rho=Fraction(1), k_max=pd.k, sub_boxes=(pd.certificate,),
+                common_k=bound.common_k, plant_bound=bound.plant_bound,
+                converged=float(pd.k) * (1 + tolerance) >= bound.plant_bound,
+                tolerance=float(tolerance),
+                reason=("" if float(pd.k) * (1 + tolerance) >= bound.plant_bound else
+                        "k_max from the parameter-dependent P(theta) on the whole box, which "
+                        f"proves more than the branch and bound ({bound.reason or 'converged'})"),
+                steps=bound.steps, seconds=bound.seconds + pd.seconds,
+                sdp_solves=bound.sdp_solves)
         doc = certificate_document(model, name, bound=bound,
                                    box_proof=None if bs is None else bs.proof,
                                    case_info=case_info)
