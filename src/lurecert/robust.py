@@ -1678,7 +1678,9 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
     box_scale : bool
         Also search ``box_scale`` for the case's stiffness.
     compare : bool
-        Also compute the parameter-dependent ``P(theta)`` bound.
+        Also compute the parameter-dependent ``P(theta)`` bound; when it proves more than
+        the partition, ``k_max`` and the certificate come from it (one sub-box with
+        ``P_terms``).
     """
     _check_options(tolerance, max_sub_boxes)
     for c in criteria:
