@@ -1,4 +1,4 @@
-"""Robust certificates over an uncertainty box (lurecert.robust, lurecert.checks_robust).
+"""Robust certificates over an uncertainty box (lurecert.robust, lurecert.trusted.robust).
 
 Independent references: the per-plant loops are built with
 ``uncertainty.perturbed_plant`` + ``lure.impedance_lure`` (not the multi-affine
@@ -19,12 +19,12 @@ from typer.testing import CliRunner
 
 from lurecert import robust as R
 from lurecert.case import load_case
-from lurecert.checks_robust import verify_robust
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion, popov_matrix_value
 from lurecert.design import design_controller
 from lurecert.errors import VerificationError
 from lurecert.lure import hurwitz_limit, impedance_lure
+from lurecert.trusted.robust import verify_robust
 from lurecert.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent

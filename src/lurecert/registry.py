@@ -66,6 +66,12 @@ BUILTIN: tuple[Entry, ...] = (
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
           describe="lurecert.trusted.orbit:describe"),
+    Entry("robust-popov", None, "lurecert.trusted.robust:verify_document",
+          "robust Popov", "time-invariant nonlinearity, every plant in the box",
+          describe="lurecert.trusted.robust:describe"),
+    Entry("robust-circle", None, "lurecert.trusted.robust:verify_document",
+          "robust circle", "any nonlinearity in the sector, every plant in the box",
+          describe="lurecert.trusted.robust:describe"),
 )
 
 _entries: dict[str, Entry] = {e.name: e for e in BUILTIN}

@@ -30,7 +30,7 @@ Both maps are monotone, so the box in ``r`` is exactly a box in ``theta``. The
 construction refuses (``ValueError``) a product of two terms sharing a parameter,
 so nothing that is not multi-affine can slip through.
 
-Why vertices suffice (see also :mod:`lurecert.checks_robust`)
+Why vertices suffice (see also :mod:`lurecert.trusted.robust`)
 ------------------------------------------------------------
 For fixed ``(P, q, delta)`` the Popov KYP matrix ``M`` is affine in ``(A, B)``,
 hence multi-affine in ``theta``; ``lambda_max`` of an affine matrix function is
@@ -68,7 +68,6 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import checks_robust as cr
 from lurecert import exact
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.popov import (
@@ -85,6 +84,7 @@ from lurecert.criteria.scaling import Scaling, choose_scaling
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
+from lurecert.trusted import robust as cr
 from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
 
 #: Criteria with a robust (vertex) form.

@@ -194,7 +194,7 @@ def _check_case(doc: Mapping[str, Any], case: Case) -> None:
     from lurecert.lure import assemble
 
     sha = doc["case"].get("sha256")
-    if "system" not in doc:
+    if not (isinstance(doc.get("system"), Mapping) and "A" in doc["system"]):
         # kinds without one closed loop (e.g. a box of plants) are tied by the case hash
         _check_sha(sha, case)
         return

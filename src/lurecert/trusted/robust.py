@@ -564,3 +564,30 @@ def verify_robust(doc: Any) -> RobustOutcome:
 
 
 __all__ = ["CRITERIA", "CRITERION", "KIND", "ProofOutcome", "RobustOutcome", "verify_robust"]
+
+
+# ----------------------------------------------------------------------------
+# Registry adapters (lurecert.registry: the "robust-popov" / "robust-circle" kinds)
+# ----------------------------------------------------------------------------
+
+
+def verify_document(doc: Mapping[str, Any]) -> Any:
+    """:func:`verify_robust` as the registry's ``VerifyOutcome`` (``k``: the ``k_max``
+    proven for every plant in the box)."""
+    from lurecert.trusted.schema import VerifyOutcome
+
+    out = verify_robust(doc)
+    unit = ""
+    if isinstance(doc.get("sector"), Mapping):
+        unit = str(doc["sector"].get("unit", ""))
+    return VerifyOutcome(out.passed, out.criterion, out.k, unit, out.reason)
+
+
+def describe(outcome: Any) -> str:
+    """The PASS claim of a verified robust certificate."""
+    from lurecert.verify import format_k
+
+    unit = f" {outcome.unit}" if outcome.unit else ""
+    what = "none" if outcome.k is None else f"[0, {format_k(outcome.k)}]{unit}"
+    return (f"{outcome.criterion}: sector {what} for every plant in the uncertainty box "
+            "(vertex LMIs exact over the rationals, sub-boxes cover the box)")
