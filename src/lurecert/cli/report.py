@@ -11,7 +11,7 @@ from lurecert import registry
 from lurecert._util import parse_choices
 from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, guarded
+from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, fail, guarded
 from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.errors import LurecertError, StageError
 
@@ -48,6 +48,9 @@ def report(
         help="Comma-separated criteria (default: every registered criterion)."),
     certificates: Path | None = typer.Option(
         None, "--certificates", help="Also write the verified certificates to this directory."),
+    sweep: Path | None = typer.Option(
+        None, "--sweep", help="A sweep's DIR/<name>.jsonl (lurecert sweep): adds its map.",
+        dir_okay=False),
 ) -> None:
     """Write a self-contained HTML page and a typeset PDF about CASE; print their paths.
 
@@ -62,6 +65,8 @@ def report(
     def progress(stage: str, seconds: float) -> None:
         print(f"report: {stage:<22} {seconds:6.1f} s", file=sys.stderr, flush=True)
 
+    if sweep is not None and not sweep.is_file():
+        fail(f"--sweep {sweep}: no such file", EXIT_ERROR)
     try:
         c = load_case(case)
     except LurecertError as exc:
@@ -70,7 +75,8 @@ def report(
           file=sys.stderr, flush=True)
     res = write_report(c, out=out, formats=formats,  # type: ignore[arg-type]
                        criteria=criterion,  # type: ignore[arg-type]
-                       examples=examples, certificate_dir=certificates, progress=progress)
+                       examples=examples, certificate_dir=certificates, progress=progress,
+                       sweep=sweep)
     print(f"report: {'total':<22} {time.perf_counter() - t0:6.1f} s", file=sys.stderr,
           flush=True)
     for p in (*res.reports, *res.certificates):

@@ -36,6 +36,7 @@ from lurecert.criteria.base import ReportSection
 from lurecert.defaults import DEFAULT_EXAMPLES
 from lurecert.errors import LurecertError, StageError
 from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
+from lurecert.report import format as fmt
 
 # ----------------------------------------------------------------------------
 # Sections
@@ -522,8 +523,11 @@ def build_report(
     certificate_dir: str | Path | None = None,
     created: _dt.datetime | None = None,
     progress: Progress | None = None,
+    sweep: str | Path | None = None,
 ) -> ReportData:
     """Compute everything a report shows.
+
+    ``sweep`` (a ``lurecert sweep`` ``<name>.jsonl``) adds a design-map section.
 
     Parameters
     ----------
@@ -601,6 +605,8 @@ def build_report(
     simulations = _simulations(case, best_certified(rows), progress)
     campaign = _campaign(case, res, rows, examples, progress)
     sections = _criterion_sections(res, rows, progress)
+    if sweep is not None:
+        sections = (*sections, _sweep_section(Path(sweep), lure.unit))
     falsify = _falsify(case, res, rows, progress)
     falsified = (float(falsify.result.falsified_k)
                  if falsify is not None and falsify.used else None)
@@ -738,6 +744,36 @@ def _campaign(case: Case, res: CertifyResult, rows: Sequence[CriterionRow], exam
     with stage("campaign", progress):
         return props.run_campaign(case, examples=examples, criteria=tuple(res.results),
                                   proven=_proven(res, rows))
+
+
+def _sweep_section(path: Path, unit: str) -> ReportSection:
+    """The map of a design sweep, from its JSONL rows alone (:func:`lurecert.sweep.sweep_map`)."""
+    from lurecert.sweep import sweep_map
+
+    rows = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a truncated last line of an interrupted sweep
+        if isinstance(row, dict) and "point" in row:
+            rows.append(row)
+    done = [r for r in rows if r.get("status") == "ok" and r.get("best_k_max") is not None]
+    best = max(done, key=lambda r: float(r["best_k_max"]), default=None)
+    axes = [k for k in (rows[0] if rows else {}) if "." in k and not k.endswith(
+        ("k_max", "k_exact", "status", "reason"))]
+    items = [("points", f"{len(rows)} ({len(done)} certified)"), ("file", str(path))]
+    if best is not None:
+        where = ", ".join(f"{a} = {best[a]}" for a in axes if a in best)
+        items.append(("best point", f"{where}: k = {fmt.num(float(best['best_k_max']), 7)}"
+                      f"{' ' + unit if unit else ''} ({best.get('best_criterion')})"))
+
+    def figures() -> list[tuple[str, str, Any]]:
+        h = sweep_map(path, unit=unit)
+        return [("sweep-map", "Certified k_max over the sweep's grid (each point exactly "
+                 "verified; white or missing cells certified nothing).", h.figure)]
+
+    return ReportSection(key="sweep", title="Design sweep", rows=tuple(items), figures=figures)
 
 
 def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],

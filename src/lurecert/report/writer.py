@@ -113,6 +113,7 @@ def write_report(
     examples: int = DEFAULT_EXAMPLES,
     certificate_dir: str | Path | None = None,
     progress: Progress | None = None,
+    sweep: str | Path | None = None,
 ) -> ReportFiles:
     """Compute, render and write the report of ``case`` as ``out/<name>.<format>``.
 
@@ -142,7 +143,7 @@ def write_report(
     """
     fmts = parse_formats(formats)
     outdir = Path(out)
-    data = build_report(case, criteria=criteria, examples=examples,
+    data = build_report(case, criteria=criteria, examples=examples, sweep=sweep,
                         certificate_dir=certificate_dir, progress=progress)
     rendered = render(data, fmts, progress=progress)
     files = [(outdir / f"{case.name}.{f}", rendered[f]) for f in fmts]
