@@ -99,29 +99,59 @@ class LureSystem:
 
 @dataclass(frozen=True)
 class HurwitzLimit:
-    """The smallest ``k > 0`` at which ``A - k B C`` stops being Hurwitz.
+    """The smallest ``k > 0`` at which ``A - k B (1 + k D)^-1 C`` stops being Hurwitz.
 
     Attributes
     ----------
     k : float
-        ``math.inf`` when the linear loop is stable for every ``k >= 0``.
+        ``math.inf`` when the linear loop is stable for every ``k >= 0``. When
+        ``proven``, the loop is Hurwitz for every ``k`` in ``[0, k)`` and not Hurwitz
+        at a ``k`` within a few ulps above (validated root isolation over Q).
     frequency : float or None
         The crossing frequency in rad/s (0 for a real root crossing the origin,
         ``inf`` for a loss of well-posedness through ``D``).
+    proven : bool
+        ``False`` only when the exact computation could not decide (extreme models);
+        then ``k`` is a floating-point estimate, never ``inf``.
     """
 
     k: float
     frequency: float | None
+    proven: bool = True
 
 
 def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
-    """Compute the Hurwitz (Aizerman) limit from the phase crossovers of ``G(jw)``.
+    """The Hurwitz (Aizerman) limit, decided exactly over the rationals.
 
-    The closed loop ``1 + k G(s)`` has a root on the imaginary axis at ``jw``
-    exactly when ``G(jw)`` is real and equals ``-1/k``. The frequencies where
-    ``G(jw)`` is real are the imaginary-axis zeros of ``G(s) - G(-s)``, found
-    as generalized eigenvalues of its Rosenbrock pencil; no scan over ``k``.
+    The closed loop has the characteristic polynomial ``den(s) + k num(s)`` with
+    ``G = num/den``, both computed exactly from the stored matrices. A root can reach
+    the imaginary axis at ``jw`` only where ``Im[num(jw) conj(den(jw))] = 0``; its
+    positive real roots are isolated with validated (arb) arithmetic and the crossing
+    gains ``k = -den(jw)/num(jw)`` enclosed (see :mod:`lurecert.routh`). ``inf`` is
+    returned only when no positive crossing gain exists. The bracket is confirmed by
+    the exact Routh array at rationals just below the limit. When the exact route
+    cannot decide, the floating-point crossover method gives an estimate
+    (``proven=False``), capped at the largest float instead of ``inf``.
     """
+    from lurecert import exact, routh  # flint only: keeps this module light
+
+    mats = [exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C, lure.D)]
+    polys = routh.loop_polynomials(*mats)
+    res = routh.exact_hurwitz_limit(polys)
+    if res.proven:
+        if math.isinf(res.k_lower):
+            return HurwitzLimit(k=math.inf, frequency=None)
+        below = routh.fraction_below(res.k_lower)
+        kq = exact.to_rational(below)
+        if routh.is_stable_exact(polys, kq):
+            return HurwitzLimit(k=float(res.k_lower), frequency=res.frequency)
+    est = _float_hurwitz_limit(lure)
+    k = est.k if math.isfinite(est.k) else sys.float_info.max
+    return HurwitzLimit(k=k, frequency=est.frequency, proven=False)
+
+
+def _float_hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
+    """Floating-point estimate from the phase crossovers of ``G(jw)`` (fallback only)."""
     A, B, C = np.asarray(lure.A), np.asarray(lure.B), np.asarray(lure.C)
     n = lure.n_states
     d = float(lure.D[0, 0])
@@ -145,18 +175,15 @@ def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
             cands.append((-1.0 / g.real, w))
     if d < 0:
         cands.append((-1.0 / d, math.inf))
-    # A |G| near the underflow range puts the crossing beyond float range; cap it there
-    # rather than call the loop stable for every k.
     cands = [(k if math.isfinite(k) else sys.float_info.max, w) for k, w in cands]
     cands.sort()
     if not cands:
-        return HurwitzLimit(k=math.inf, frequency=None)
+        return HurwitzLimit(k=math.inf, frequency=None, proven=False)
     k, w = cands[0]
     if k == sys.float_info.max:
-        return HurwitzLimit(k=k, frequency=w)
-    # Confirm with eigenvalues: just below a true first crossing the loop is stable.
+        return HurwitzLimit(k=k, frequency=w, proven=False)
     if lure.is_stable(k * (1 - 1e-7)):
-        return HurwitzLimit(k=float(k), frequency=w)
+        return HurwitzLimit(k=float(k), frequency=w, proven=False)
     return _bisect_boundary(lure, k)
 
 
@@ -176,7 +203,8 @@ def _bisect_boundary(lure: LureSystem, k_hi: float) -> HurwitzLimit:
             break
         lo, hi = (mid, hi) if lure.is_stable(mid) else (lo, mid)
     eig = np.linalg.eigvals(lure.closed_loop_matrix(hi))
-    return HurwitzLimit(k=float(lo), frequency=float(abs(eig[np.argmax(eig.real)].imag)))
+    return HurwitzLimit(k=float(lo), frequency=float(abs(eig[np.argmax(eig.real)].imag)),
+                        proven=False)
 
 
 def impedance_lure(
