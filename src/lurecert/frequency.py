@@ -44,7 +44,7 @@ from scipy.optimize import minimize_scalar
 
 from lurecert._util import FloatArray, frozen_array
 from lurecert.errors import LurecertError
-from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.lure import HurwitzLimit, LureSystem, condition, hurwitz_limit
 
 if TYPE_CHECKING:
     from lurecert.criteria.popov import CriterionResult
@@ -95,25 +95,17 @@ class _Scaled:
 
 def _scaled(lure: LureSystem) -> _Scaled:
     A = np.asarray(lure.A, dtype=float)
-    B = np.asarray(lure.B, dtype=float)
-    C = np.asarray(lure.C, dtype=float)
     n = A.shape[0]
     if n == 0:
         raise FrequencyError("the loop has no states")
     eig = np.linalg.eigvals(A)
     if np.max(eig.real) >= 0:
         raise FrequencyError("A is not Hurwitz: frequency-domain sectors need a stable loop")
-    omega = float(2.0 ** round(math.log2(float(np.max(np.abs(eig))))))
-    As, Bs = A / omega, B / omega
-    M = np.block([[As, Bs], [C, np.zeros((1, 1))]])
-    try:
-        _, (scale, _perm) = sla.matrix_balance(M, permute=False, separate=True)
-        t = np.asarray(scale[:n], dtype=float) / float(scale[n])
-    except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - defensive
-        t = np.ones(n)
-    As = As * (t[None, :] / t[:, None])
-    Bs = Bs / t[:, None]
-    Cs = C * t[None, :]
+    # The same conditioning similarity as the LMI route (badly scaled or mixed
+    # realisations otherwise lose digits in every Hamiltonian eigenvalue).
+    cond = condition(lure)
+    omega = cond.omega
+    As, Bs, Cs = np.asarray(cond.A) / omega, np.asarray(cond.B) / omega, np.asarray(cond.C)
     d = float(lure.D[0, 0])
     probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)]) / omega
     mags = np.abs(_response(As, Bs, Cs, d, probe))

@@ -207,6 +207,190 @@ def _bisect_boundary(lure: LureSystem, k_hi: float) -> HurwitzLimit:
                         proven=False)
 
 
+# ----------------------------------------------------------------------------
+# Conditioning: a similar realisation that is well conditioned for numerics
+# ----------------------------------------------------------------------------
+
+#: Mantissa bits kept in a conditioning transform: enough to condition, few enough to
+#: keep the exact inverse (and the certificate's rationals) small.
+TRANSFORM_BITS = 24
+#: The diagonal (power-of-two) balancing is kept unless a full transform lowers the
+#: norm-to-spectral-radius ratio of the result by more than this factor.
+KEEP_DIAGONAL = 4.0
+
+
+def _pow2(x: float) -> float:
+    if not math.isfinite(x) or x <= 0:
+        return 1.0
+    return float(2.0 ** round(math.log2(x)))
+
+
+def time_scale(A: np.ndarray) -> float:
+    """A power of two near the largest eigenvalue magnitude of ``A`` (1 when none)."""
+    eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    return _pow2(float(np.max(np.abs(eig))) if eig.size else 1.0)
+
+
+def _balance_diagonal(A: np.ndarray, B: np.ndarray, C: np.ndarray, omega: float) -> np.ndarray:
+    """Power-of-two diagonal ``t`` balancing ``[[A, B], [C, 0]]`` in time units ``omega``."""
+    n = A.shape[0]
+    M = np.block([[A / omega, B / omega], [C, np.zeros((1, 1))]])
+    try:
+        _, (scale, _perm) = sla.matrix_balance(M, permute=False, separate=True)
+        t = np.asarray(scale[:n], dtype=float) / float(scale[n])
+        return np.array([_pow2(v) for v in t])
+    except (ValueError, np.linalg.LinAlgError):
+        return np.ones(n)
+
+
+def _round_columns(T: np.ndarray, bits: int = TRANSFORM_BITS) -> np.ndarray:
+    """Round each column to ``bits`` bits below its largest entry (exactly representable)."""
+    top = np.max(np.abs(T), axis=0)
+    top[top == 0] = 1.0
+    e = np.floor(np.log2(top))
+    return np.round(T * 2.0 ** (bits - e)) * 2.0 ** (e - bits)
+
+
+def _modal_basis(A: np.ndarray) -> np.ndarray | None:
+    """Real eigenvector basis (``[Re v, Im v]`` per complex pair), or ``None``."""
+    w, V = np.linalg.eig(A)
+    n = A.shape[0]
+    cols: list[np.ndarray] = []
+    used: set[int] = set()
+    for i in range(n):
+        if i in used:
+            continue
+        used.add(i)
+        if w[i].imag == 0:
+            cols.append(V[:, i].real)
+            continue
+        j = min((k for k in range(n) if k not in used),
+                key=lambda k: abs(w[k] - np.conj(w[i])), default=None)
+        if j is None:
+            return None
+        used.add(j)
+        v = V[:, i] if w[i].imag > 0 else V[:, j]
+        cols += [v.real, v.imag]
+    T = np.array(cols).T
+    if T.shape != (n, n) or not np.all(np.isfinite(T)):
+        return None
+    return T
+
+
+def norm_to_radius(A: np.ndarray) -> float:
+    """``|A|_2 / max |lambda|`` (>= 1; 1 for a normal matrix): how much larger the entries
+    are than the dynamics they produce, the spread that ruins interior-point accuracy."""
+    try:
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        nrm = float(np.linalg.norm(A, 2))
+    except (np.linalg.LinAlgError, ValueError):
+        return math.inf
+    if rho == 0:
+        return 1.0 if nrm == 0 else math.inf
+    return nrm / rho
+
+
+@dataclass(frozen=True)
+class Conditioned:
+    """A similar realisation ``x = T z`` of a loop, chosen to be well conditioned.
+
+    ``T`` and its inverse are exact rationals (``fmpq_mat``); the float matrices are the
+    exact ``T^-1 A T``, ``T^-1 B``, ``C T`` rounded entrywise, so a Lyapunov matrix ``Pz``
+    found for them maps back exactly to ``T^-T Pz T^-1`` for the given realisation.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        The conditioned realisation (same time units and gain as the loop).
+    T, T_inv : flint.fmpq_mat
+    method : {"diagonal", "modal", "schur"}
+        Power-of-two balancing only, or a real eigenvector or Schur basis first.
+    spread : float
+        :func:`norm_to_radius` of the conditioned ``A``.
+    omega : float
+        The power-of-two time scale used for the balancing.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    T: object
+    T_inv: object
+    method: str
+    spread: float
+    omega: float
+
+    def to_dict(self) -> dict[str, object]:
+        return {"method": self.method, "norm_to_radius": self.spread}
+
+
+def _transformed(A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                 T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    Ti = np.linalg.inv(T)
+    return Ti @ A @ T, Ti @ B, C @ T
+
+
+def condition(lure: LureSystem) -> Conditioned:
+    """The best-conditioned of three similar realisations of ``lure``.
+
+    Candidates: power-of-two diagonal balancing of ``[[A, B], [C, 0]]`` alone (exact in
+    floating point), and the same after a real eigenvector (modal) basis or an orthogonal
+    real Schur basis, each rounded to ``TRANSFORM_BITS`` bits. The diagonal one is kept
+    unless another lowers :func:`norm_to_radius` of the result by more than
+    ``KEEP_DIAGONAL``: badly scaled or mixed realisations (``x = T z`` with ``cond(T)`` up
+    to 1e6) then solve as well as their modal twin.
+    """
+    from lurecert import exact  # flint only
+
+    A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
+    n = A.shape[0]
+    omega = time_scale(A)
+    cands: list[tuple[str, np.ndarray]] = [("diagonal", np.eye(n))]
+    if n > 1 and np.all(np.isfinite(A)):
+        with np.errstate(all="ignore"):
+            try:
+                V = _modal_basis(A)
+                if V is not None and np.linalg.cond(V) < 1e10:
+                    cands.append(("modal", _round_columns(V)))
+                _, Q = sla.schur(A, output="real")
+                cands.append(("schur", _round_columns(Q)))
+            except (np.linalg.LinAlgError, ValueError):
+                pass
+    scored: list[tuple[float, str, np.ndarray]] = []
+    for method, T0 in cands:
+        with np.errstate(all="ignore"):
+            try:
+                A1, B1, C1 = _transformed(A, B, C, T0)
+            except np.linalg.LinAlgError:
+                continue
+            if not (np.all(np.isfinite(A1)) and np.all(np.isfinite(B1))
+                    and np.all(np.isfinite(C1))):
+                continue
+            t = _balance_diagonal(A1, B1, C1, omega)
+            T = T0 * t[None, :]
+            A2 = A1 * (t[None, :] / t[:, None])
+            scored.append((norm_to_radius(A2), method, T))
+    best = min(scored, key=lambda c: c[0])
+    keep = scored[0][0] <= KEEP_DIAGONAL * best[0]
+    spread, method, T = scored[0] if keep else best
+    Tq = exact.rational_matrix(T)
+    if method == "diagonal":
+        Tinv = exact.rational_matrix(np.diag(1.0 / np.diag(T)))  # powers of two: exact
+    else:
+        Tinv = Tq.inv()
+    Aq, Bq, Cq = (exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C))
+
+    def to_float(m: object) -> np.ndarray:
+        return np.array([[float(m[i, j]) for j in range(m.ncols())]  # type: ignore[attr-defined]
+                         for i in range(m.nrows())], dtype=float)  # type: ignore[attr-defined]
+
+    return Conditioned(A=frozen_array(to_float(Tinv * Aq * Tq)),
+                       B=frozen_array(to_float(Tinv * Bq)), C=frozen_array(to_float(Cq * Tq)),
+                       D=frozen_array(np.asarray(lure.D, dtype=float)), T=Tq, T_inv=Tinv,
+                       method=method, spread=float(spread), omega=omega)
+
+
 def impedance_lure(
     true_plant: Plant,
     design_plant: Plant,

@@ -35,7 +35,7 @@ from flint import fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.certificate import Certificate, SolverInfo, solver_info
-from lurecert.criteria.scaling import Scaling, choose_scaling
+from lurecert.criteria.scaling import Scaling, choose_conditioning
 from lurecert.errors import SolverError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
@@ -174,6 +174,11 @@ def _solve(problem: cp.Problem) -> str:
                 prob.solve(solver=cp.CLARABEL, **settings)
         except cp.error.SolverError:
             status = "solver_error"
+            continue
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException:  # noqa: BLE001 - a Rust panic in Clarabel is a BaseException
+            status = "solver_panic"
             continue
         status = str(prob.status)
         if status == cp.OPTIMAL:
@@ -376,7 +381,8 @@ def certify_criterion(
     t0 = time.perf_counter()
     hl = hurwitz if hurwitz is not None else hurwitz_limit(lure)
     use_q = criterion == "popov" and lure.strictly_proper
-    scaling = choose_scaling(lure)
+    # A similar, well-conditioned realisation; P maps back exactly to the user's one.
+    scaling = choose_conditioning(lure)
     As, Bs, Cs, Ds = scaling.apply(lure)
     probs = build_popov_problems(As, Bs, Cs, Ds, use_q=use_q)
     sysx = exact_system(lure)
@@ -402,8 +408,8 @@ def certify_criterion(
             status = _solve(probs.unbounded_capped)
         P3, q3 = probs.P[2], probs.q[2]
         if status == "optimal" and probs.t[1].value is not None and probs.t[1].value > 1e-9:
-            q = _q_exact(None if q3 is None else q3.value, scaling)
-            P = _exact_lyapunov(P3.value, scaling)
+            q = _q_exact(None if q3 is None else q3.value, scaling)  # type: ignore[arg-type]
+            P = scaling.lyapunov_to_original(sym_upper(np.asarray(P3.value)))
             if probs.unbounded_form == "equality":
                 P = _project_equality(P, sysx, q)
             chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, None,
@@ -454,8 +460,8 @@ def certify_criterion(
             if np.linalg.eigvalsh(Mv).max() > -0.5 * tv or np.linalg.eigvalsh(Ps).min() < 0.5 * tv:
                 last_reason = f"float eigenvalues at k={float(k_c):.7g} do not show the margin"
                 continue
-            q = _q_exact(q_s, scaling)
-            P = _exact_lyapunov(Ps, scaling)
+            q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
+            P = scaling.lyapunov_to_original(Ps)
             kq = fmpq(k_c.numerator, k_c.denominator)
             chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
             if not chk.passed:

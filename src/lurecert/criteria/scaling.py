@@ -19,9 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from flint import fmpq, fmpq_mat
 
+from lurecert import exact
 from lurecert._util import FloatArray, frozen_array
-from lurecert.lure import LureSystem
+from lurecert.lure import Conditioned, LureSystem, condition
 
 
 def _pow2(x: float) -> float:
@@ -76,3 +78,72 @@ def choose_scaling(lure: LureSystem) -> Scaling:
     peak = float(mags.max()) if mags.size else 1.0
     g = _pow2(1.0 / peak) if peak > 0 else 1.0
     return Scaling(t=frozen_array(t), omega=omega, g=g)
+
+
+@dataclass(frozen=True)
+class Conditioning:
+    """A conditioning similarity followed by exact power-of-two time and gain scaling.
+
+    The solver sees ``As = T^-1 A T / omega``, ``Bs = g T^-1 B / omega``,
+    ``Cs = C T``, ``Ds = g D`` (``T`` from :func:`lurecert.lure.condition`, exact
+    rational; the float data are its exact products rounded). A scaled Lyapunov matrix
+    ``Ps`` maps back *exactly* to ``P = (g/omega) T^-T Ps T^-1`` over the rationals, so
+    the certificate is checked on the matrices the user gave.
+    """
+
+    conditioned: Conditioned
+    omega: float
+    g: float
+
+    def apply(self, lure: LureSystem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        c = self.conditioned
+        A = np.asarray(c.A) / self.omega
+        B = self.g * np.asarray(c.B) / self.omega
+        return A, B, np.asarray(c.C).copy(), self.g * np.asarray(lure.D)
+
+    def lyapunov_to_original(self, Ps: np.ndarray) -> fmpq_mat:
+        """``(g/omega) T^-T Ps T^-1`` exactly, from the (symmetric) float ``Ps``."""
+        Ti = self.conditioned.T_inv
+        Pz = exact.rational_matrix(Ps)
+        factor = exact.to_rational(self.g) / exact.to_rational(self.omega)
+        return exact.symmetrize(Ti.transpose() * Pz * Ti * factor)  # type: ignore[attr-defined]
+
+    def augmented_to_original(self, Ps: np.ndarray, nb: int) -> fmpq_mat:
+        """The same for ``[x; xi; eta]``: ``S = diag(T, I, g I)`` in place of ``T``."""
+        Ti = self.conditioned.T_inv
+        n = Ti.nrows()  # type: ignore[attr-defined]
+        N = n + 2 * nb
+        rows = [[fmpq(0)] * N for _ in range(N)]
+        for i in range(n):
+            for j in range(n):
+                rows[i][j] = Ti[i, j]  # type: ignore[index]
+        ginv = 1 / exact.to_rational(self.g)
+        for i in range(nb):
+            rows[n + i][n + i] = fmpq(1)
+            rows[n + nb + i][n + nb + i] = ginv
+        Si = fmpq_mat(rows)
+        Pz = exact.rational_matrix(Ps)
+        factor = exact.to_rational(self.g) / exact.to_rational(self.omega)
+        return exact.symmetrize(Si.transpose() * Pz * Si * factor)
+
+    def to_dict(self) -> dict[str, object]:
+        return {"time": self.omega, "gain": self.g, **self.conditioned.to_dict()}
+
+
+def choose_conditioning(lure: LureSystem) -> Conditioning:
+    """Conditioning similarity (:func:`lurecert.lure.condition`), then time and gain scales.
+
+    The gain ``g`` (a power of two) makes ``|g G|`` about 1 at its largest probed value,
+    probing ``w = 0``, every eigenvalue's magnitude and imaginary part, and the peaks of
+    lightly damped modes.
+    """
+    c = condition(lure)
+    A = np.asarray(c.A)
+    eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
+    with np.errstate(all="ignore"):
+        mags = np.abs(lure.transfer(1j * probe))
+    mags = mags[np.isfinite(mags)]
+    peak = float(mags.max()) if mags.size else 1.0
+    g = _pow2(1.0 / peak) if peak > 0 else 1.0
+    return Conditioning(conditioned=c, omega=c.omega, g=g)

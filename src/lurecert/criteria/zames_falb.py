@@ -72,11 +72,12 @@ from lurecert.certificate import Certificate, SolverInfo, solver_info
 from lurecert.criteria.popov import (
     BACKOFFS,
     CriterionResult,
+    certify_criterion,
     exact_system,
     round_down_sig,
     sym_upper,
 )
-from lurecert.criteria.scaling import Scaling, choose_scaling
+from lurecert.criteria.scaling import Scaling, choose_conditioning, choose_scaling
 from lurecert.errors import SolverError, VerificationError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
@@ -332,6 +333,10 @@ def _solve(problem: cp.Problem) -> str:
                           presolve_enable=False, chordal_decomposition_enable=False)
     except cp.error.SolverError:
         return "solver_error"
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException:  # noqa: BLE001 - a Rust panic in Clarabel is a BaseException
+        return "solver_panic"
     return str(problem.status)
 
 
@@ -657,6 +662,7 @@ def certify_zames_falb(
     odd: bool | None = None,
     popov: bool = True,
     rel_tol: float = REL_TOL,
+    seed: CriterionResult | None = None,
 ) -> CriterionResult:
     """Find and exactly verify the largest Zames-Falb sector of a slope-restricted loop.
 
@@ -680,6 +686,10 @@ def certify_zames_falb(
         Include the Popov term ``q s`` (``q >= 0``) in the multiplier.
     rel_tol : float
         Relative width of the bisection bracket on ``k``.
+    seed : CriterionResult, optional
+        A Popov result (circle when ``popov=False`` or ``D != 0``) of the same loop; by
+        default it is computed. Its certificate is the multiplier ``H = 0``: the search
+        starts there, and the result is never below it (unbounded when it is).
 
     Returns
     -------
@@ -695,13 +705,24 @@ def certify_zames_falb(
         raise ValueError(f"odd={odd!r} must be True, False or None")
     if poles is not None and (isinstance(poles, str) or not isinstance(poles, Sequence)):
         raise ValueError(f"poles={poles!r} must be a sequence of positive numbers")
+    if seed is not None and not (isinstance(seed, CriterionResult)
+                                 and seed.criterion in ("circle", "popov")):
+        raise ValueError(f"seed={seed!r} must be a circle or Popov CriterionResult")
     basis = (default_basis(lure, n_poles=n_poles, order=order) if poles is None
              else ZamesFalbBasis(poles=tuple(float(p) for p in poles), order=order))
     is_odd = lure.odd if odd is None else bool(odd)
     t0 = time.perf_counter()
     hl = hurwitz if hurwitz is not None else hurwitz_limit(lure)
     use_q = popov and lure.strictly_proper
-    scaling = choose_scaling(lure)
+    # The Popov (or, without the Popov term, circle) certificate is the multiplier H = 0:
+    # it seeds the search, and it is the answer whenever the search does worse.
+    if seed is None:
+        seed = certify_criterion(lure, "popov" if use_q else "circle", hurwitz=hl)
+    seed_cert = seed.certificate
+    if seed_cert is not None and not use_q and float(seed.multiplier.get("q", 0.0)) != 0.0:
+        seed_cert = None  # a Popov term q > 0 is not part of this multiplier family
+    # A similar, well-conditioned realisation; P maps back exactly to the user's one.
+    scaling = choose_conditioning(lure)
     As, Bs, Cs, Ds = scaling.apply(lure)
     poles_s = [p / scaling.omega for p in basis.poles]
     prob = build_zames_falb_problem(As, Bs, Cs, Ds, poles_s, basis.order, odd=is_odd,
@@ -748,11 +769,16 @@ def certify_zames_falb(
 
     def try_certify(sol: _Solution, k_c: Fraction | None, *, backoff: float | None,
                     bracket: tuple[float, float] | None) -> tuple[Certificate | None, str]:
-        c, a = sol.c, sol.a
-        P = _exact_augmented_lyapunov(sol.Ps, scaling, nb)
-        cq = [exact.to_rational(float(v)) for v in c]
-        aq = [exact.to_rational(float(v)) for v in a]
+        P = scaling.augmented_to_original(sol.Ps, nb)
+        cq = [exact.to_rational(float(v)) for v in sol.c]
+        aq = [exact.to_rational(float(v)) for v in sol.a]
         q = exact.to_rational(sol.q_s) / exact.to_rational(scaling.omega)
+        return certify_exact(P, cq, aq, q, k_c, status=sol.status, backoff=backoff,
+                             bracket=bracket)
+
+    def certify_exact(P: fmpq_mat, cq: list[fmpq], aq: list[fmpq], q: fmpq,
+                      k_c: Fraction | None, *, status: str, backoff: float | None,
+                      bracket: tuple[float, float] | None) -> tuple[Certificate | None, str]:
         pq = [exact.to_rational(p) for p in basis.poles]
         kq = None if k_c is None else fmpq(k_c.numerator, k_c.denominator)
         chk = exact_zames_falb_check(sysx.A, sysx.B, sysx.C, sysx.D, poles=pq,
@@ -760,6 +786,8 @@ def certify_zames_falb(
                                      P=P, odd=is_odd)
         if not chk.passed:
             return None, f"exact check: {chk.reason}"
+        c = [float(v) for v in cq]
+        a = [float(v) for v in aq]
         assert chk.h_l1 is not None
         Aa, Ba = augmented_system(_obj(sysx.A), _obj(sysx.B), _obj(sysx.C), _obj(sysx.D),
                                   pq, basis.order)
@@ -787,7 +815,7 @@ def certify_zames_falb(
         cert = Certificate.build(
             criterion=CRITERION, lure=lure, P=P, multiplier={"q": q, "h_l1": chk.h_l1},
             k=k_c, form=FORM, case=dict(case_info or {"name": lure.name}),
-            solver=SolverInfo(**{**info, "status": sol.status}),
+            solver=SolverInfo(**{**info, "status": status}),
             margin={"max_pivot_L": chk.max_pivot_L, "l1_margin": float(1 - chk.h_l1)},
             k_optimum=None if bracket is None else bracket[0], backoff=backoff,
             scaling=scaling.to_dict(), extra=extra,
@@ -801,6 +829,48 @@ def certify_zames_falb(
                 "causal": tuple(zf["causal"]), "anticausal": tuple(zf["anticausal"])}
 
     # 1. The unbounded sector, when the linear loop has no Hurwitz limit.
+    def from_seed() -> tuple[Certificate | None, str]:
+        """The seed's certificate as a Zames-Falb one: ``H = 0``, ``P = diag(Px, e I, e I)``.
+
+        With ``c = a = 0`` the ``(x, w)`` block of ``L`` is the seed's KYP matrix; the
+        filter blocks get ``e (Af + Af')``, negative definite for every pole chain, and a
+        small enough ``e > 0`` makes the couplings harmless. Checked exactly, as always.
+        """
+        if seed_cert is None:
+            return None, "no Popov/circle certificate to start from"
+        doc = seed_cert.data
+        Px = fmpq_mat([[exact.to_rational(v) for v in row] for row in doc["lyapunov"]["P_exact"]])
+        q = exact.to_rational(doc["multiplier"]["q_exact"])
+        k_c = seed_cert.k
+        n = Px.nrows()
+        zeros = [fmpq(0)] * nb
+        why = "no filter weight made L negative definite"
+        for e in range(4, 200, 12):
+            eps = fmpq(1, 2**e)
+            rows = [[fmpq(0)] * (n + 2 * nb) for _ in range(n + 2 * nb)]
+            for i in range(n):
+                for j in range(n):
+                    rows[i][j] = Px[i, j]
+            for i in range(n, n + 2 * nb):
+                rows[i][i] = eps
+            cert, why = certify_exact(fmpq_mat(rows), zeros, zeros, q, k_c,
+                                      status=str(doc["solver"]["status"]), backoff=0.0,
+                                      bracket=None)
+            if cert is not None:
+                return cert, ""
+        return None, why
+
+    def seeded(reason: str) -> CriterionResult | None:
+        """The seed as the answer (when the search found nothing better)."""
+        cert, _ = from_seed()
+        if cert is None:
+            return None
+        k_s = None if cert.k is None else float(cert.k)
+        return done(k_max=k_s, unbounded=cert.k is None, certificate=cert,
+                    k_optimum=seed.k_optimum, backoff=seed.backoff, status="verified",
+                    multiplier=multiplier(cert), reason=reason)
+
+    # 1. The unbounded sector, when the linear loop has no Hurwitz limit.
     if math.isinf(hl.k):
         sol = solve_at(None)
         if sol is not None:
@@ -808,13 +878,18 @@ def certify_zames_falb(
             if cert is not None:
                 return done(k_max=None, unbounded=True, certificate=cert, k_optimum=math.inf,
                             backoff=0.0, status="verified", multiplier=multiplier(cert))
+        if seed_cert is not None and seed_cert.k is None:
+            res = seeded("")
+            if res is not None:
+                return res
 
     # 2. Bracket k, then bisect: lo feasible, hi infeasible (or the Hurwitz limit).
     feasible = lambda k: solve_at(k, search=True) is not None  # noqa: E731
-    # The scaling makes |g G| about 1 at its probed peak, so the circle criterion (this
-    # LMI with c = a = q = 0) usually holds at g / 4: a good first lower bracket (the
-    # search keeps descending if it does not).
-    k_safe = scaling.g / 4
+    # The seed's k is feasible (H = 0); without one, the scaling makes |g G| about 1 at its
+    # probed peak, so the circle criterion (this LMI with c = a = q = 0) usually holds at
+    # g / 4 (the search keeps descending if it does not).
+    k_seed = None if seed_cert is None or seed_cert.k is None else float(seed_cert.k)
+    k_safe = k_seed if k_seed is not None else scaling.g / 4
     if math.isinf(hl.k):
         # No Hurwitz limit: grow k until the LMI fails (it must, numerically, or the
         # unbounded sector above would usually have verified); cap the growth.
@@ -829,16 +904,18 @@ def certify_zames_falb(
     else:
         search = _search_k(feasible, hl.k, rel_tol, top_margin=rel_tol, k_safe=k_safe)
     if search is None:
-        return done(k_max=None, unbounded=False, certificate=None, k_optimum=None,
-                    backoff=None, status="failed", reason="no feasible k found")
+        return seeded("") or done(k_max=None, unbounded=False, certificate=None,
+                                  k_optimum=None, backoff=None, status="failed",
+                                  reason="no feasible k found")
     lo, hi = search
     k_cap = min(lo, hl.k)
 
-    # 3. Back off below the best feasible k until a certificate verifies exactly.
+    # 3. Back off below the best feasible k until a certificate verifies exactly; never
+    # settle below the seed.
     last_reason = ""
     for backoff in BACKOFFS:
         k_c = round_down_sig(k_cap / (1.0 + backoff))
-        if k_c <= 0:
+        if k_c <= 0 or (k_seed is not None and float(k_c) <= k_seed):
             break
         sol = solve_at(float(k_c))
         if sol is None:
@@ -854,8 +931,9 @@ def certify_zames_falb(
                               f"limit {hl.k}")
         return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=lo,
                     backoff=backoff, status="verified", multiplier=multiplier(cert))
-    return done(k_max=None, unbounded=False, certificate=None, k_optimum=lo, backoff=None,
-                status="failed", reason=last_reason or "no back-off verified")
+    return seeded("") or done(k_max=None, unbounded=False, certificate=None, k_optimum=lo,
+                              backoff=None, status="failed",
+                              reason=last_reason or "no back-off verified")
 
 
 # ----------------------------------------------------------------------------
