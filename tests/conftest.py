@@ -14,7 +14,15 @@ settings.register_profile(
 )
 settings.register_profile("dev", deadline=None, max_examples=25,
                           suppress_health_check=[HealthCheck.too_slow])
-settings.load_profile("ci" if os.environ.get("CI") else os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Derandomized by default (the same examples on every run and machine); random
+    only when a seed is asked for (``--hypothesis-seed N``) or ``HYPOTHESIS_PROFILE=dev``."""
+    seed = config.getoption("hypothesis_seed", default=None)
+    profile = os.environ.get("HYPOTHESIS_PROFILE") or ("dev" if seed is not None else "ci")
+    settings.load_profile(profile)
+
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ROOT / "cases"

@@ -42,7 +42,7 @@ from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 Criterion = Literal["circle", "popov"]
 
 #: Relative back-offs below the SDP optimum tried in turn until exact verification passes.
-BACKOFFS = (2e-6, 2e-5, 2e-4, 2e-3, 2e-2, 2e-1)
+BACKOFFS = (2e-6, 1e-5, 3e-5, 8e-5, 2e-4, 2e-3, 2e-2, 2e-1)
 #: Margins of the optimisation phase, tried in turn. Zero first: that phase only locates
 #: the infimum of delta (a margin there biases large-k answers low); proofs come from the
 #: back-off phase.
@@ -102,6 +102,21 @@ class PopovProblems:
     q: tuple[cp.Variable | None, cp.Variable | None, cp.Variable | None]
     delta: cp.Variable
     t: tuple[cp.Variable, cp.Variable]
+    # With D = 0 and a corner -2 q CB that is tiny (CB ~ 1e-15 from rounding in a
+    # realisation of relative degree 2), the strict LMI has no visible margin; the
+    # equality form PB = C' + q A'C', projected exactly, then makes M block diagonal and
+    # proves the strict form whenever q CB > 0 exactly. ``None`` when not applicable.
+    unbounded_equality: cp.Problem | None = None
+    equality_vars: tuple[cp.Variable, cp.Variable | None, cp.Variable] | None = None
+    # With D < 0 the sector ends at k = -1/D when min Re G is its value at w = inf; the
+    # optimum is then approached only as P grows without bound. The equality PB = C'
+    # (q = 0) with A'P + PA < 0, projected exactly, proves every k < -1/D at once.
+    corner_equality: cp.Problem | None = None
+    corner_vars: tuple[cp.Variable, cp.Variable] | None = None
+    # Popov optima at q -> inf (often where Popov meets the Hurwitz limit): the margin
+    # problem in P' = P / q and r = 1/q, which stays well scaled as q grows.
+    margin_inv: cp.Problem | None = None
+    inv_vars: tuple[cp.Variable, cp.Variable, cp.Variable] | None = None
 
 
 def build_popov_problems(
@@ -146,10 +161,40 @@ def build_popov_problems(
         form = "strict"
     unbounded = cp.Problem(cp.Maximize(t3), cons)
     unbounded_capped = cp.Problem(cp.Maximize(t3), [*cons, P3 << P_BOUND * eye_n])
+    ueq, evars = None, None
+    if form == "strict" and d == 0.0 and use_q:
+        P4, q4 = new_vars()
+        t4 = cp.Variable()
+        ueq = cp.Problem(cp.Maximize(t4), [
+            A.T @ P4 + P4 @ A << -t4 * eye_n, P4 >> t4 * eye_n,
+            P4 @ B == C.T + q4 * (A.T @ C.T), t4 <= 1.0, P4 << P_BOUND * eye_n])
+        evars = (P4, q4, t4)
+    ceq, cvars = None, None
+    if d < 0.0:
+        P5 = cp.Variable((n, n), symmetric=True)
+        t5 = cp.Variable()
+        ceq = cp.Problem(cp.Maximize(t5), [
+            A.T @ P5 + P5 @ A << -t5 * eye_n, P5 >> t5 * eye_n, P5 @ B == C.T, t5 <= 1.0,
+            P5 << P_BOUND * eye_n])
+        cvars = (P5, t5)
+    minv, ivars = None, None
+    if use_q:
+        P6 = cp.Variable((n, n), symmetric=True)
+        r6 = cp.Variable(nonneg=True)
+        t6 = cp.Variable()
+        # M(P, q, delta) / q with P = q P6, q = 1 / r6
+        tr6 = P6 @ B - A.T @ C.T - r6 * C.T
+        corner6 = cp.reshape(-2 * cb - 2 * r6 * (dpar + d), (1, 1), order="C")
+        M6 = cp.bmat([[A.T @ P6 + P6 @ A, tr6], [tr6.T, corner6]])
+        M6 = 0.5 * (M6 + M6.T)
+        minv = cp.Problem(cp.Maximize(t6), [M6 << -t6 * eye_m, P6 >> t6 * eye_n, t6 <= 1.0,
+                                            r6 >= 1e-12])
+        ivars = (P6, r6, t6)
     return PopovProblems(
         min_delta=min_delta, eps_param=eps, margin=margin, delta_param=dpar, unbounded=unbounded,
         unbounded_capped=unbounded_capped, unbounded_form=form, P=(P1, P2, P3),
-        q=(q1, q2, q3), delta=delta, t=(t2, t3),
+        q=(q1, q2, q3), delta=delta, t=(t2, t3), unbounded_equality=ueq, equality_vars=evars,
+        corner_equality=ceq, corner_vars=cvars, margin_inv=minv, inv_vars=ivars,
     )
 
 
@@ -403,41 +448,125 @@ def certify_criterion(
 
     # 1. The unbounded sector, when the linear loop has no Hurwitz limit.
     if math.isinf(hl.k):
-        status = _solve(probs.unbounded)
-        if status != "optimal":
-            status = _solve(probs.unbounded_capped)
-        P3, q3 = probs.P[2], probs.q[2]
-        if status == "optimal" and probs.t[1].value is not None and probs.t[1].value > 1e-9:
-            q = _q_exact(None if q3 is None else q3.value, scaling)  # type: ignore[arg-type]
-            P = scaling.lyapunov_to_original(sym_upper(np.asarray(P3.value)))
-            if probs.unbounded_form == "equality":
+        P3, q3, t3 = probs.P[2], probs.q[2], probs.t[1]
+        attempts: list[tuple[cp.Problem, Any, Any, Any, Literal["strict", "equality"],
+                             bool]] = [
+            (probs.unbounded, P3, q3, t3, probs.unbounded_form, False),
+            (probs.unbounded_capped, P3, q3, t3, probs.unbounded_form, False),
+        ]
+        if probs.unbounded_equality is not None and probs.equality_vars is not None:
+            P4, q4, t4 = probs.equality_vars
+            attempts.append((probs.unbounded_equality, P4, q4, t4, "strict", True))
+        for prob_u, Pv, qv, tv, form, project in attempts:
+            status = _solve(prob_u)
+            if status != "optimal" or tv.value is None or tv.value <= 1e-9 or Pv.value is None:
+                continue
+            q = _q_exact(None if qv is None else qv.value, scaling)  # type: ignore[arg-type]
+            P = scaling.lyapunov_to_original(sym_upper(np.asarray(Pv.value)))
+            if form == "equality" or project:
                 P = _project_equality(P, sysx, q)
-            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, None,
-                                    probs.unbounded_form)
+            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, None, form)
             if chk.passed:
-                cert = make_cert(P, q, None, probs.unbounded_form, chk, status, None, None)
+                cert = make_cert(P, q, None, form, chk, status, None, None)
                 return done(k_max=None, unbounded=True, certificate=cert, k_optimum=math.inf,
                             backoff=0.0, status="verified", multiplier={"q": float(q)})
 
-    # 2. The optimum of delta, then 3. back off below it until a certificate verifies
+    P2, q2, t2 = probs.P[1], probs.q[1], probs.t[0]
+
+    def margin_solution(k_c: Fraction) -> tuple[np.ndarray, float | None, str] | str:
+        """``(Ps, q_s, status)`` of the margin SDP at ``k_c`` (then in ``1/q``), or why not."""
+        delta_c = scaling.g / float(k_c)
+        probs.delta_param.value = delta_c
+        st = _solve(probs.margin)
+        why = f"margin SDP at k={float(k_c):.7g} returned status {st!r}"
+        if st == "optimal" and t2.value is not None and float(t2.value) > 0 and P2.value is not None:
+            q_s = None if q2 is None else max(0.0, float(q2.value))
+            Ps = sym_upper(np.asarray(P2.value))
+            # A float screen before the exact check: only a visible violation skips it (a
+            # tiny margin, as at a Popov optimum with q -> inf, may still hold exactly).
+            Mv = popov_matrix_value(As, Bs, Cs, Ds, Ps, q_s or 0.0, delta_c)
+            if np.linalg.eigvalsh(Mv).max() < 0 and np.linalg.eigvalsh(Ps).min() > 0:
+                return Ps, q_s, st
+            why = f"float eigenvalues at k={float(k_c):.7g} do not show the margin"
+        if probs.margin_inv is not None and probs.inv_vars is not None:
+            P6, r6, t6 = probs.inv_vars
+            st = _solve(probs.margin_inv)
+            if (st == "optimal" and t6.value is not None and float(t6.value) > 0
+                    and P6.value is not None and r6.value is not None and r6.value > 0):
+                r = float(r6.value)
+                return sym_upper(np.asarray(P6.value)) / r, 1.0 / r, st
+        return why
+
+    def prove_at(k_c: Fraction, k_opt: float | None,
+                 backoff: float | None) -> CriterionResult | str:
+        sol = margin_solution(k_c)
+        if isinstance(sol, str):
+            return sol
+        Ps, q_s, st = sol
+        q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
+        P = scaling.lyapunov_to_original(Ps)
+        kq = fmpq(k_c.numerator, k_c.denominator)
+        chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
+        if not chk.passed:
+            return f"exact check at k={float(k_c):.7g}: {chk.reason}"
+        if float(k_c) > hl.k:  # a proof above the Hurwitz limit means a bug somewhere
+            raise SolverError(f"{criterion} certificate k={float(k_c)} exceeds the Hurwitz "
+                              f"limit {hl.k}")
+        cert = make_cert(P, q, k_c, "strict", chk, st, k_opt, backoff)
+        return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=k_opt,
+                    backoff=backoff, status="verified", multiplier={"q": float(q)})
+
+    # 2. With D < 0 the sector may end at -1/D, the value at w = inf: try the KYP equality.
+    d_user = float(lure.D[0, 0])
+    if probs.corner_equality is not None and probs.corner_vars is not None:
+        P5, t5 = probs.corner_vars
+        st = _solve(probs.corner_equality)
+        if st == "optimal" and t5.value is not None and t5.value > 1e-9 and P5.value is not None:
+            q0 = fmpq(0)
+            P = _project_equality(scaling.lyapunov_to_original(sym_upper(np.asarray(P5.value))),
+                                  sysx, q0)
+            k_top = min(-1.0 / d_user, hl.k)
+            for backoff in BACKOFFS[:3]:
+                k_c = round_down_sig(k_top / (1.0 + backoff))
+                kq = fmpq(k_c.numerator, k_c.denominator)
+                chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q0, kq, "strict")
+                if chk.passed:
+                    cert = make_cert(P, q0, k_c, "strict", chk, st, k_top, backoff)
+                    return done(k_max=float(k_c), unbounded=False, certificate=cert,
+                                k_optimum=k_top, backoff=backoff, status="verified",
+                                multiplier={"q": 0.0})
+
+    # 3. The optimum of delta, then 4. back off below it until a certificate verifies
     # exactly. Margin 0 locates the optimum best; where the optimal set is degenerate
     # (an infinite true sector, say) the back-offs from it fail, and a small margin in the
-    # optimisation gives a finite optimum that can be proven.
+    # optimisation gives a finite optimum that can be proven. When the SDP for the
+    # optimum fails, the frequency-domain optimum (floats; a target only) stands in.
     last_reason = ""
     k_opt: float | None = None
-    P2, q2, t2 = probs.P[1], probs.q[1], probs.t[0]
-    for eps in OPT_MARGINS:
-        probs.eps_param.value = eps
-        status = _solve(probs.min_delta)
-        if status != "optimal" or probs.delta.value is None:
-            last_reason = f"SDP for the optimum returned status {status!r}"
-            continue
-        delta_s = float(probs.delta.value)
-        if delta_s < DELTA_FLOOR:
-            # The infimum is delta = 0 but [0, inf) did not verify (e.g. Re G(0) = 0 exactly):
-            # aim for a large finite sector instead.
-            delta_s = DELTA_FLOOR
-        k_opt = scaling.g / delta_s
+    targets: list[float | None] = list(OPT_MARGINS) + [None]
+    for eps in targets:
+        if eps is None:
+            from lurecert.frequency import FrequencyError, frequency_sector
+
+            try:
+                k_opt = float(frequency_sector(lure, criterion).k_max)
+            except (FrequencyError, ValueError, np.linalg.LinAlgError) as e:
+                last_reason = last_reason or f"frequency-domain target: {e}"
+                continue
+            if not math.isfinite(k_opt):
+                k_opt = scaling.g / DELTA_FLOOR
+        else:
+            probs.eps_param.value = eps
+            status = _solve(probs.min_delta)
+            if status != "optimal" or probs.delta.value is None:
+                last_reason = f"SDP for the optimum returned status {status!r}"
+                continue
+            delta_s = float(probs.delta.value)
+            if delta_s < DELTA_FLOOR:
+                # The infimum is delta = 0 but [0, inf) did not verify (e.g. Re G(0) = 0
+                # exactly): aim for a large finite sector instead.
+                delta_s = DELTA_FLOOR
+            k_opt = scaling.g / delta_s
         k_cap = min(k_opt, hl.k)
         if not (k_cap > 0 and math.isfinite(k_cap)):
             last_reason = f"no positive sector below {k_cap!r}"
@@ -446,32 +575,9 @@ def certify_criterion(
             k_c = round_down_sig(k_cap / (1.0 + backoff))
             if k_c <= 0:
                 break
-            probs.delta_param.value = scaling.g / float(k_c)
-            st = _solve(probs.margin)
-            if st != "optimal" or t2.value is None or float(t2.value) <= 0 or P2.value is None:
-                last_reason = f"margin SDP at k={float(k_c):.7g} returned status {st!r}"
-                continue
-            q_s = None if q2 is None else float(q2.value)
-            Ps = sym_upper(np.asarray(P2.value))
-            # A float screen before the exact check: the margin must be visible.
-            Mv = popov_matrix_value(As, Bs, Cs, Ds, Ps, max(0.0, q_s or 0.0),
-                                    scaling.g / float(k_c))
-            tv = float(t2.value)
-            if np.linalg.eigvalsh(Mv).max() > -0.5 * tv or np.linalg.eigvalsh(Ps).min() < 0.5 * tv:
-                last_reason = f"float eigenvalues at k={float(k_c):.7g} do not show the margin"
-                continue
-            q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
-            P = scaling.lyapunov_to_original(Ps)
-            kq = fmpq(k_c.numerator, k_c.denominator)
-            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
-            if not chk.passed:
-                last_reason = f"exact check at k={float(k_c):.7g}: {chk.reason}"
-                continue
-            if float(k_c) > hl.k:  # a proof above the Hurwitz limit means a bug somewhere
-                raise SolverError(f"{criterion} certificate k={float(k_c)} exceeds the Hurwitz "
-                                  f"limit {hl.k}")
-            cert = make_cert(P, q, k_c, "strict", chk, st, k_opt, backoff)
-            return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=k_opt,
-                        backoff=backoff, status="verified", multiplier={"q": float(q)})
+            res = prove_at(k_c, k_opt, backoff)
+            if isinstance(res, CriterionResult):
+                return res
+            last_reason = res
     return done(k_max=None, unbounded=False, certificate=None, k_optimum=k_opt, backoff=None,
                 status="failed", reason=last_reason or "no back-off verified")
