@@ -97,15 +97,27 @@ def _rel(a: float, b: float) -> float:
     return abs(a - b) / max(abs(b), 1e-300)
 
 
+def _beyond_resolution(k: float | None, ref_circle: float) -> bool:
+    """A finite exact Hurwitz limit where the ideal transfer function has none: the
+    crossing sits where ``|G|`` is below 1e-10 of its scale, i.e. it belongs to the
+    rounding of the stored realisation (and is exact for it), not to the zpk form."""
+    scale = ref_circle if math.isfinite(ref_circle) else 1.0
+    return k is not None and math.isfinite(k) and k > 1e10 * scale
+
+
 def figures(rows: list[dict[str, object]], *, zf: bool) -> dict[str, object]:
     above: list[str] = []
     missed: list[str] = []
     ratios: list[float] = []
     worst_ratio: tuple[float, str] = (math.inf, "")
     unb_missed: list[str] = []
-    twin_worst: tuple[float, str] = (0.0, "")
+    not_pr: list[str] = []
+    twin: dict[str, tuple[float, str]] = {}
+    twin_inf: list[str] = []
     zf_low: list[str] = []
+    zf_eq: list[str] = []
     hw_bad: list[str] = []
+    hw_res: list[str] = []
     total = 0
     for r in rows:
         ref = r["ref"]
@@ -115,7 +127,10 @@ def figures(rows: list[dict[str, object]], *, zf: bool) -> dict[str, object]:
             assert isinstance(row, dict)
             name = f"{r['index']}/{tag}"
             h, href = row["hurwitz"], ref["hurwitz"]
-            if h is None or _rel(h, href) > SOUND_RTOL:
+            resolution = math.isinf(href) and _beyond_resolution(h, ref["circle"])
+            if resolution:
+                hw_res.append(f"{name}: {h:.4g} (exact, for the stored matrices)")
+            elif h is None or _rel(h, href) > SOUND_RTOL:
                 hw_bad.append(f"{name}: {h} vs {href}")
             for crit in ("circle", "popov"):
                 k, kr = row[crit], ref[crit]
@@ -126,6 +141,8 @@ def figures(rows: list[dict[str, object]], *, zf: bool) -> dict[str, object]:
                 if math.isinf(kr):
                     if math.isinf(k):
                         ratios.append(1.0)
+                    elif resolution:
+                        not_pr.append(f"{name} {crit}: {k:.6g} (Hurwitz limit {h:.4g})")
                     else:
                         unb_missed.append(f"{name} {crit}: {k:.6g} (reference inf)")
                     continue
@@ -135,32 +152,38 @@ def figures(rows: list[dict[str, object]], *, zf: bool) -> dict[str, object]:
                 ratios.append(ratio)
                 if ratio < worst_ratio[0]:
                     worst_ratio = (ratio, f"{name} {crit}")
-            if zf and row.get("zames-falb") is not None and row.get("popov") is not None:
-                kz, kp = row["zames-falb"], row["popov"]
-                if kz < kp * (1 - 1e-6):
-                    zf_low.append(f"{name}: zf {kz} < popov {kp}")
-            elif zf and row.get("popov") is not None and row.get("zames-falb") is None:
-                zf_low.append(f"{name}: zf failed ({row.get('zames-falb_reason', '')[:80]})")
+            if zf:
+                kz, kp = row.get("zames-falb"), row.get("popov")
+                if kp is not None and kz is None:
+                    zf_low.append(f"{name}: zf failed ({row.get('zames-falb_reason', '')[:80]})")
+                elif kp is not None and kz < kp * (1 - 1e-6):
+                    (zf_eq if math.isinf(kp) else zf_low).append(f"{name}: zf {kz} < popov {kp}")
         for crit in ("circle", "popov", "hurwitz") + (("zames-falb",) if zf else ()):
             a, b = r["modal"].get(crit), r["twin"].get(crit)  # type: ignore[union-attr]
             if a is None or b is None:
                 continue
             d = _rel(a, b)
-            if d > twin_worst[0]:
-                twin_worst = (d, f"{r['index']} {crit}: {a} vs {b}")
+            if math.isinf(d):
+                twin_inf.append(f"{r['index']} {crit}: {a} vs {b}")
+            elif d > twin.get(crit, (0.0, ""))[0]:
+                twin[crit] = (d, f"{r['index']}: {a} vs {b}")
     certified = total - len(missed)
     return {
         "systems": len(rows),
-        "checks": total,
-        "above_reference": above,
+        "checks (system x realisation x {circle, popov})": total,
+        "above_reference (> 1e-7 rel)": above,
         "certified_fraction": certified / total if total else math.nan,
         "not_certified": missed,
         "unbounded_missed": unb_missed,
+        "finite_where_reference_unbounded_but_exact_hurwitz_finite": not_pr,
         "median_ratio": statistics.median(ratios) if ratios else math.nan,
         "min_ratio": worst_ratio,
-        "twin_worst": twin_worst,
+        "twin_worst_finite (per criterion)": twin,
+        "twin_finite_vs_inf": twin_inf,
         "zf_below_popov": zf_low,
+        "zf_finite_where_popov_unbounded_by_kyp_equality": zf_eq,
         "hurwitz_off": hw_bad,
+        "hurwitz_beyond_resolution": hw_res,
     }
 
 

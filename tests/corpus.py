@@ -218,21 +218,31 @@ def make_system(index: int, seed: int = 20261215) -> CorpusSystem:
             break
     else:
         raise RuntimeError(f"corpus system {index}: no modal realisation matches its zpk form")
+    # T = (units: a diagonal spread) x (mixing: orthogonal, log-spaced singular values,
+    # orthogonal), with cond(T) drawn up to 1e6; a twin that misses the transfer function
+    # by more than TF_RTOL is redrawn with a smaller condition number.
     log_cond = rng.uniform(3, 6)
-    for _ in range(20):
-        cond = 10**log_cond
-        T = (_orthogonal(rng, n) * np.geomspace(1.0, 1.0 / cond, n)) @ _orthogonal(rng, n)
+    for _ in range(40):
+        log_mix = min(log_cond, rng.uniform(1, 4))
+        spread = rng.uniform(-0.5, 0.5, size=n) * (log_cond - log_mix)
+        if n > 1:  # the full spread: one state in mm, another in um, say
+            spread[:2] = [-0.5 * (log_cond - log_mix), 0.5 * (log_cond - log_mix)]
+        units = 10.0**spread
+        mix = (_orthogonal(rng, n) * np.geomspace(1.0, 10.0**-log_mix, n)) @ _orthogonal(rng, n)
+        T = units[:, None] * mix
         if n == 1:
             T = np.array([[10 ** rng.uniform(-3, 3)]])
-            cond = 1.0
+        cond = float(np.linalg.cond(T))
+        if cond > 1e6 * (1 + 1e-9):
+            log_cond -= 0.25
+            continue
         Ti = np.linalg.inv(T)
         At, Bt, Ct = Ti @ A @ T, Ti @ B, C @ T
         g_t = _ss_response(At, Bt, Ct, base.d_inf, w)
         if tf_mismatch(g_t, g_ref) <= TF_RTOL:
             return CorpusSystem(index=index, kind=kind, poles=poles, zeros=zeros, gain=gain,
-                                d=d, A=A, B=B, C=C, At=At, Bt=Bt, Ct=Ct,
-                                cond_T=float(np.linalg.cond(T)))
-        log_cond -= 0.5
+                                d=d, A=A, B=B, C=C, At=At, Bt=Bt, Ct=Ct, cond_T=cond)
+        log_cond -= 0.25
     raise RuntimeError(f"corpus system {index}: no transformed twin matches to {TF_RTOL}")
 
 

@@ -74,8 +74,8 @@ def paper_case():
 
 
 @pytest.fixture(scope="module")
-def paper_data(paper_case):
-    return build_report(paper_case)  # every registered criterion, as the command does
+def paper_data(paper_report):
+    return paper_report  # every registered criterion, as the command does (conftest.py)
 
 
 @pytest.fixture(scope="module")

@@ -214,7 +214,12 @@ def _bisect_boundary(lure: LureSystem, k_hi: float) -> HurwitzLimit:
 #: Mantissa bits kept in a conditioning transform: enough to condition, few enough to
 #: keep the exact inverse (and the certificate's rationals) small.
 TRANSFORM_BITS = 24
-#: The diagonal (power-of-two) balancing is kept unless a full transform lowers the
+#: The canonical modal basis is used whenever its balanced ``A`` has a norm-to-radius
+#: ratio at most this (distinct, well separated eigenvalues).
+MODAL_SPREAD = 2.0
+#: ... and its residues do not cancel by more than this factor (near-repeated poles).
+MODAL_CANCELLATION = 1e3
+#: Otherwise the diagonal (power-of-two) balancing is kept unless a full transform lowers the
 #: norm-to-spectral-radius ratio of the result by more than this factor.
 KEEP_DIAGONAL = 4.0
 
@@ -251,18 +256,29 @@ def _round_columns(T: np.ndarray, bits: int = TRANSFORM_BITS) -> np.ndarray:
     return np.round(T * 2.0 ** (bits - e)) * 2.0 ** (e - bits)
 
 
-def _modal_basis(A: np.ndarray) -> np.ndarray | None:
-    """Real eigenvector basis (``[Re v, Im v]`` per complex pair), or ``None``."""
+def _modal_basis(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
+    """A canonical real modal basis: ``T^-1 A T`` block diagonal, ``T^-1 B`` all ones.
+
+    Eigenvalues in order of magnitude (then imaginary part); a real mode's column is
+    scaled so that its input entry is 1, a complex pair's columns ``[Re v, Im v]`` are
+    combined by the scaled rotation that commutes with the block ``[[s, w], [-w, s]]`` so
+    that its input entries are ``[1, 0]``. Two realisations of one transfer function
+    thus give the same conditioned realisation up to rounding: the same sector.
+    ``None`` when the eigenvalues are not distinct enough for a real eigenvector basis.
+    """
     w, V = np.linalg.eig(A)
     n = A.shape[0]
+    order = sorted(range(n), key=lambda i: (round(float(abs(w[i])), 12), float(w[i].imag)))
     cols: list[np.ndarray] = []
+    kinds: list[int] = []  # 1 for a real mode, 2 for the first column of a pair
     used: set[int] = set()
-    for i in range(n):
+    for i in order:
         if i in used:
             continue
         used.add(i)
         if w[i].imag == 0:
             cols.append(V[:, i].real)
+            kinds.append(1)
             continue
         j = min((k for k in range(n) if k not in used),
                 key=lambda k: abs(w[k] - np.conj(w[i])), default=None)
@@ -271,10 +287,44 @@ def _modal_basis(A: np.ndarray) -> np.ndarray | None:
         used.add(j)
         v = V[:, i] if w[i].imag > 0 else V[:, j]
         cols += [v.real, v.imag]
+        kinds += [2, 0]
     T = np.array(cols).T
-    if T.shape != (n, n) or not np.all(np.isfinite(T)):
+    if T.shape != (n, n) or not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e12:
         return None
+    bm = np.linalg.solve(T, B[:, 0])
+    bscale = max(float(np.max(np.abs(bm))), 1e-300)
+    for k, kind in enumerate(kinds):
+        if kind == 1:
+            f = bm[k] if abs(bm[k]) > 1e-12 * bscale else 1.0 / np.linalg.norm(T[:, k])
+            T[:, k] = T[:, k] * f
+        elif kind == 2:
+            b1, b2 = bm[k], bm[k + 1]
+            if math.hypot(b1, b2) <= 1e-12 * bscale:
+                T[:, k:k + 2] /= np.linalg.norm(T[:, k:k + 2])
+                continue
+            M = np.array([[b1, -b2], [b2, b1]])
+            T[:, k:k + 2] = T[:, k:k + 2] @ M
     return T
+
+
+def _modal_cancellation(lure: LureSystem, A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                        T: np.ndarray) -> float:
+    """``sum_k |c_k| |b_k| / |lambda_k|`` over the modes, relative to the peak ``|G|``.
+
+    Near-repeated eigenvalues give huge residues of opposite signs that cancel in ``G``:
+    a modal realisation then loses that many digits, and the ratio is large.
+    """
+    with np.errstate(all="ignore"):
+        A1, B1, C1 = _transformed(A, B, C, T)
+        lam = np.abs(np.diag(A1)) + np.abs(np.diag(A1, 1).tolist() + [0.0])  # |s| + |w|
+        terms = np.abs(C1[0]) * np.abs(B1[:, 0]) / np.maximum(lam, 1e-300)
+        eig = np.linalg.eigvals(A)
+        probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
+        peak = float(np.max(np.abs(lure.transfer(1j * probe))))
+    total = float(np.sum(terms))
+    if not (math.isfinite(total) and peak > 0):
+        return math.inf
+    return total / peak
 
 
 def norm_to_radius(A: np.ndarray) -> float:
@@ -335,8 +385,11 @@ def condition(lure: LureSystem) -> Conditioned:
     """The best-conditioned of three similar realisations of ``lure``.
 
     Candidates: power-of-two diagonal balancing of ``[[A, B], [C, 0]]`` alone (exact in
-    floating point), and the same after a real eigenvector (modal) basis or an orthogonal
-    real Schur basis, each rounded to ``TRANSFORM_BITS`` bits. The diagonal one is kept
+    floating point), and the same after the canonical real modal basis of
+    :func:`_modal_basis` or an orthogonal real Schur basis, each rounded to
+    ``TRANSFORM_BITS`` bits. The modal one is taken whenever its spread is at most
+    ``MODAL_SPREAD``, so that every realisation of one loop is solved in (nearly) the
+    same coordinates. The diagonal one is kept
     unless another lowers :func:`norm_to_radius` of the result by more than
     ``KEEP_DIAGONAL``: badly scaled or mixed realisations (``x = T z`` with ``cond(T)`` up
     to 1e6) then solve as well as their modal twin.
@@ -350,8 +403,8 @@ def condition(lure: LureSystem) -> Conditioned:
     if n > 1 and np.all(np.isfinite(A)):
         with np.errstate(all="ignore"):
             try:
-                V = _modal_basis(A)
-                if V is not None and np.linalg.cond(V) < 1e10:
+                V = _modal_basis(A, B)
+                if V is not None:
                     cands.append(("modal", _round_columns(V)))
                 _, Q = sla.schur(A, output="real")
                 cands.append(("schur", _round_columns(Q)))
@@ -372,8 +425,14 @@ def condition(lure: LureSystem) -> Conditioned:
             A2 = A1 * (t[None, :] / t[:, None])
             scored.append((norm_to_radius(A2), method, T))
     best = min(scored, key=lambda c: c[0])
-    keep = scored[0][0] <= KEEP_DIAGONAL * best[0]
-    spread, method, T = scored[0] if keep else best
+    modal = next((c for c in scored if c[1] == "modal"), None)
+    if modal is not None and modal[0] <= MODAL_SPREAD and _modal_cancellation(
+            lure, A, B, C, modal[2]) <= MODAL_CANCELLATION:
+        spread, method, T = modal  # canonical: the same for every realisation
+    elif scored[0][0] <= KEEP_DIAGONAL * best[0]:
+        spread, method, T = scored[0]
+    else:
+        spread, method, T = best
     Tq = exact.rational_matrix(T)
     if method == "diagonal":
         Tinv = exact.rational_matrix(np.diag(1.0 / np.diag(T)))  # powers of two: exact
