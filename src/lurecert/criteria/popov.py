@@ -553,8 +553,8 @@ def certify_criterion(
             except (FrequencyError, ValueError, np.linalg.LinAlgError) as e:
                 last_reason = last_reason or f"frequency-domain target: {e}"
                 continue
-            if not math.isfinite(k_opt):
-                k_opt = scaling.g / DELTA_FLOOR
+            # as for the SDP optimum: beyond g / DELTA_FLOOR no margin is visible
+            k_opt = min(k_opt, scaling.g / DELTA_FLOOR)
         else:
             probs.eps_param.value = eps
             status = _solve(probs.min_delta)
