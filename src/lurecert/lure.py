@@ -372,7 +372,11 @@ class Conditioned:
     omega: float
 
     def to_dict(self) -> dict[str, object]:
-        return {"method": self.method, "norm_to_radius": self.spread}
+        out: dict[str, object] = {"method": self.method, "norm_to_radius": self.spread}
+        if self.method == "diagonal":
+            T = self.T
+            out["state"] = [float(T[i, i]) for i in range(T.nrows())]  # type: ignore[attr-defined]
+        return out
 
 
 def _transformed(A: np.ndarray, B: np.ndarray, C: np.ndarray,
@@ -381,19 +385,29 @@ def _transformed(A: np.ndarray, B: np.ndarray, C: np.ndarray,
     return Ti @ A @ T, Ti @ B, C @ T
 
 
-def condition(lure: LureSystem) -> Conditioned:
+def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
     """The best-conditioned of three similar realisations of ``lure``.
 
     Candidates: power-of-two diagonal balancing of ``[[A, B], [C, 0]]`` alone (exact in
     floating point), and the same after the canonical real modal basis of
     :func:`_modal_basis` or an orthogonal real Schur basis, each rounded to
-    ``TRANSFORM_BITS`` bits. The modal one is taken whenever its spread is at most
-    ``MODAL_SPREAD``, so that every realisation of one loop is solved in (nearly) the
-    same coordinates. The diagonal one is kept
-    unless another lowers :func:`norm_to_radius` of the result by more than
-    ``KEEP_DIAGONAL``: badly scaled or mixed realisations (``x = T z`` with ``cond(T)`` up
-    to 1e6) then solve as well as their modal twin.
+    ``TRANSFORM_BITS`` bits. The diagonal one is kept unless another lowers
+    :func:`norm_to_radius` of the result by more than ``KEEP_DIAGONAL``: badly scaled or
+    mixed realisations (``x = T z`` with ``cond(T)`` up to 1e6) then solve as well as
+    their modal twin, and a realisation that is already well scaled keeps a certificate
+    ``P`` in its own, well-conditioned coordinates.
+
+    Parameters
+    ----------
+    lure : LureSystem
+    canonical : bool
+        Take the modal basis whenever its spread is at most ``MODAL_SPREAD`` and its
+        residues do not cancel (near-repeated poles), so that every realisation of one
+        loop is solved in (nearly) the same coordinates (used for Zames-Falb, whose
+        search is the most sensitive to them).
     """
+    if not isinstance(canonical, bool):
+        raise ValueError(f"canonical={canonical!r} must be True or False")
     from lurecert import exact  # flint only
 
     A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
@@ -426,7 +440,7 @@ def condition(lure: LureSystem) -> Conditioned:
             scored.append((norm_to_radius(A2), method, T))
     best = min(scored, key=lambda c: c[0])
     modal = next((c for c in scored if c[1] == "modal"), None)
-    if modal is not None and modal[0] <= MODAL_SPREAD and _modal_cancellation(
+    if canonical and modal is not None and modal[0] <= MODAL_SPREAD and _modal_cancellation(
             lure, A, B, C, modal[2]) <= MODAL_CANCELLATION:
         spread, method, T = modal  # canonical: the same for every realisation
     elif scored[0][0] <= KEEP_DIAGONAL * best[0]:

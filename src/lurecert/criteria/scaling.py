@@ -130,14 +130,14 @@ class Conditioning:
         return {"time": self.omega, "gain": self.g, **self.conditioned.to_dict()}
 
 
-def choose_conditioning(lure: LureSystem) -> Conditioning:
+def choose_conditioning(lure: LureSystem, *, canonical: bool = False) -> Conditioning:
     """Conditioning similarity (:func:`lurecert.lure.condition`), then time and gain scales.
 
     The gain ``g`` (a power of two) makes ``|g G|`` about 1 at its largest probed value,
     probing ``w = 0``, every eigenvalue's magnitude and imaginary part, and the peaks of
-    lightly damped modes.
+    lightly damped modes. ``canonical`` as for :func:`lurecert.lure.condition`.
     """
-    c = condition(lure)
+    c = condition(lure, canonical=canonical)
     A = np.asarray(c.A)
     eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
     probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])

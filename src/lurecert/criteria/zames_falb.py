@@ -721,8 +721,10 @@ def certify_zames_falb(
     seed_cert = seed.certificate
     if seed_cert is not None and not use_q and float(seed.multiplier.get("q", 0.0)) != 0.0:
         seed_cert = None  # a Popov term q > 0 is not part of this multiplier family
-    # A similar, well-conditioned realisation; P maps back exactly to the user's one.
-    scaling = choose_conditioning(lure)
+    # A similar, well-conditioned realisation (the canonical modal one when the poles
+    # are distinct: the bisection is then the same for every realisation); P maps back
+    # exactly to the user's one.
+    scaling = choose_conditioning(lure, canonical=True)
     As, Bs, Cs, Ds = scaling.apply(lure)
     poles_s = [p / scaling.omega for p in basis.poles]
     prob = build_zames_falb_problem(As, Bs, Cs, Ds, poles_s, basis.order, odd=is_odd,
