@@ -440,11 +440,14 @@ def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
             scored.append((norm_to_radius(A2), method, T))
     best = min(scored, key=lambda c: c[0])
     modal = next((c for c in scored if c[1] == "modal"), None)
-    if canonical and modal is not None and modal[0] <= MODAL_SPREAD and _modal_cancellation(
-            lure, A, B, C, modal[2]) <= MODAL_CANCELLATION:
-        spread, method, T = modal  # canonical: the same for every realisation
+    modal_ok = (modal is not None and modal[0] <= MODAL_SPREAD
+                and _modal_cancellation(lure, A, B, C, modal[2]) <= MODAL_CANCELLATION)
+    if canonical and modal_ok:
+        spread, method, T = modal  # type: ignore[misc]  # the same for every realisation
     elif scored[0][0] <= KEEP_DIAGONAL * best[0]:
         spread, method, T = scored[0]
+    elif modal_ok:
+        spread, method, T = modal  # type: ignore[misc]  # canonical when leaving diagonal
     else:
         spread, method, T = best
     Tq = exact.rational_matrix(T)
