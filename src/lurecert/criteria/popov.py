@@ -35,7 +35,7 @@ from flint import fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.certificate import Certificate, SolverInfo, solver_info
-from lurecert.criteria.scaling import Scaling, choose_conditioning
+from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning
 from lurecert.errors import SolverError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
@@ -426,158 +426,172 @@ def certify_criterion(
     t0 = time.perf_counter()
     hl = hurwitz if hurwitz is not None else hurwitz_limit(lure)
     use_q = criterion == "popov" and lure.strictly_proper
-    # A similar, well-conditioned realisation; P maps back exactly to the user's one.
-    scaling = choose_conditioning(lure)
-    As, Bs, Cs, Ds = scaling.apply(lure)
-    probs = build_popov_problems(As, Bs, Cs, Ds, use_q=use_q)
-    sysx = exact_system(lure)
-    info = solver_info()
+    def _attempt(scaling: Conditioning) -> CriterionResult:
+        As, Bs, Cs, Ds = scaling.apply(lure)
+        probs = build_popov_problems(As, Bs, Cs, Ds, use_q=use_q)
+        sysx = exact_system(lure)
+        info = solver_info()
 
-    def done(**kw: object) -> CriterionResult:
-        return CriterionResult(criterion=criterion, solve_seconds=time.perf_counter() - t0,
-                               **kw)  # type: ignore[arg-type]
+        def done(**kw: object) -> CriterionResult:
+            return CriterionResult(criterion=criterion, solve_seconds=time.perf_counter() - t0,
+                                   **kw)  # type: ignore[arg-type]
 
-    def make_cert(P: fmpq_mat, q: fmpq, k: Fraction | None, form: str, chk: ExactCheck,
-                  status: str, k_opt: float | None, backoff: float | None) -> Certificate:
-        return Certificate.build(
-            criterion=criterion, lure=lure, P=P, multiplier={"q": q}, k=k, form=form,
-            case=case_info or {"name": lure.name}, solver=SolverInfo(**{**info, "status": status}),
-            margin={"min_pivot_P": chk.min_pivot_P, "max_pivot_M": chk.max_pivot_M},
-            k_optimum=k_opt, backoff=backoff, scaling=scaling.to_dict(),
-        )
+        def make_cert(P: fmpq_mat, q: fmpq, k: Fraction | None, form: str, chk: ExactCheck,
+                      status: str, k_opt: float | None, backoff: float | None) -> Certificate:
+            return Certificate.build(
+                criterion=criterion, lure=lure, P=P, multiplier={"q": q}, k=k, form=form,
+                case=case_info or {"name": lure.name}, solver=SolverInfo(**{**info, "status": status}),
+                margin={"min_pivot_P": chk.min_pivot_P, "max_pivot_M": chk.max_pivot_M},
+                k_optimum=k_opt, backoff=backoff, scaling=scaling.to_dict(),
+            )
 
-    # 1. The unbounded sector, when the linear loop has no Hurwitz limit.
-    if math.isinf(hl.k):
-        P3, q3, t3 = probs.P[2], probs.q[2], probs.t[1]
-        attempts: list[tuple[cp.Problem, Any, Any, Any, Literal["strict", "equality"],
-                             bool]] = [
-            (probs.unbounded, P3, q3, t3, probs.unbounded_form, False),
-            (probs.unbounded_capped, P3, q3, t3, probs.unbounded_form, False),
-        ]
-        if probs.unbounded_equality is not None and probs.equality_vars is not None:
-            P4, q4, t4 = probs.equality_vars
-            attempts.append((probs.unbounded_equality, P4, q4, t4, "strict", True))
-        for prob_u, Pv, qv, tv, form, project in attempts:
-            status = _solve(prob_u)
-            if status != "optimal" or tv.value is None or tv.value <= 1e-9 or Pv.value is None:
-                continue
-            q = _q_exact(None if qv is None else qv.value, scaling)  # type: ignore[arg-type]
-            P = scaling.lyapunov_to_original(sym_upper(np.asarray(Pv.value)))
-            if form == "equality" or project:
-                P = _project_equality(P, sysx, q)
-            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, None, form)
-            if chk.passed:
-                cert = make_cert(P, q, None, form, chk, status, None, None)
-                return done(k_max=None, unbounded=True, certificate=cert, k_optimum=math.inf,
-                            backoff=0.0, status="verified", multiplier={"q": float(q)})
-
-    P2, q2, t2 = probs.P[1], probs.q[1], probs.t[0]
-
-    def margin_solution(k_c: Fraction) -> tuple[np.ndarray, float | None, str] | str:
-        """``(Ps, q_s, status)`` of the margin SDP at ``k_c`` (then in ``1/q``), or why not."""
-        delta_c = scaling.g / float(k_c)
-        probs.delta_param.value = delta_c
-        st = _solve(probs.margin)
-        why = f"margin SDP at k={float(k_c):.7g} returned status {st!r}"
-        if st == "optimal" and t2.value is not None and float(t2.value) > 0 and P2.value is not None:
-            q_s = None if q2 is None else max(0.0, float(q2.value))
-            Ps = sym_upper(np.asarray(P2.value))
-            # A float screen before the exact check: only a visible violation skips it (a
-            # tiny margin, as at a Popov optimum with q -> inf, may still hold exactly).
-            Mv = popov_matrix_value(As, Bs, Cs, Ds, Ps, q_s or 0.0, delta_c)
-            if np.linalg.eigvalsh(Mv).max() < 0 and np.linalg.eigvalsh(Ps).min() > 0:
-                return Ps, q_s, st
-            why = f"float eigenvalues at k={float(k_c):.7g} do not show the margin"
-        if probs.margin_inv is not None and probs.inv_vars is not None:
-            P6, r6, t6 = probs.inv_vars
-            st = _solve(probs.margin_inv)
-            if (st == "optimal" and t6.value is not None and float(t6.value) > 0
-                    and P6.value is not None and r6.value is not None and r6.value > 0):
-                r = float(r6.value)
-                return sym_upper(np.asarray(P6.value)) / r, 1.0 / r, st
-        return why
-
-    def prove_at(k_c: Fraction, k_opt: float | None,
-                 backoff: float | None) -> CriterionResult | str:
-        sol = margin_solution(k_c)
-        if isinstance(sol, str):
-            return sol
-        Ps, q_s, st = sol
-        q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
-        P = scaling.lyapunov_to_original(Ps)
-        kq = fmpq(k_c.numerator, k_c.denominator)
-        chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
-        if not chk.passed:
-            return f"exact check at k={float(k_c):.7g}: {chk.reason}"
-        if float(k_c) > hl.k:  # a proof above the Hurwitz limit means a bug somewhere
-            raise SolverError(f"{criterion} certificate k={float(k_c)} exceeds the Hurwitz "
-                              f"limit {hl.k}")
-        cert = make_cert(P, q, k_c, "strict", chk, st, k_opt, backoff)
-        return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=k_opt,
-                    backoff=backoff, status="verified", multiplier={"q": float(q)})
-
-    # 2. With D < 0 the sector may end at -1/D, the value at w = inf: try the KYP equality.
-    d_user = float(lure.D[0, 0])
-    if probs.corner_equality is not None and probs.corner_vars is not None:
-        P5, t5 = probs.corner_vars
-        st = _solve(probs.corner_equality)
-        if st == "optimal" and t5.value is not None and t5.value > 1e-9 and P5.value is not None:
-            q0 = fmpq(0)
-            P = _project_equality(scaling.lyapunov_to_original(sym_upper(np.asarray(P5.value))),
-                                  sysx, q0)
-            k_top = min(-1.0 / d_user, hl.k)
-            for backoff in BACKOFFS[:3]:
-                k_c = round_down_sig(k_top / (1.0 + backoff))
-                kq = fmpq(k_c.numerator, k_c.denominator)
-                chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q0, kq, "strict")
+        # 1. The unbounded sector, when the linear loop has no Hurwitz limit.
+        if math.isinf(hl.k):
+            P3, q3, t3 = probs.P[2], probs.q[2], probs.t[1]
+            attempts: list[tuple[cp.Problem, Any, Any, Any, Literal["strict", "equality"],
+                                 bool]] = [
+                (probs.unbounded, P3, q3, t3, probs.unbounded_form, False),
+                (probs.unbounded_capped, P3, q3, t3, probs.unbounded_form, False),
+            ]
+            if probs.unbounded_equality is not None and probs.equality_vars is not None:
+                P4, q4, t4 = probs.equality_vars
+                attempts.append((probs.unbounded_equality, P4, q4, t4, "strict", True))
+            for prob_u, Pv, qv, tv, form, project in attempts:
+                status = _solve(prob_u)
+                if status != "optimal" or tv.value is None or tv.value <= 1e-9 or Pv.value is None:
+                    continue
+                q = _q_exact(None if qv is None else qv.value, scaling)  # type: ignore[arg-type]
+                P = scaling.lyapunov_to_original(sym_upper(np.asarray(Pv.value)))
+                if form == "equality" or project:
+                    P = _project_equality(P, sysx, q)
+                chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, None, form)
                 if chk.passed:
-                    cert = make_cert(P, q0, k_c, "strict", chk, st, k_top, backoff)
-                    return done(k_max=float(k_c), unbounded=False, certificate=cert,
-                                k_optimum=k_top, backoff=backoff, status="verified",
-                                multiplier={"q": 0.0})
+                    cert = make_cert(P, q, None, form, chk, status, None, None)
+                    return done(k_max=None, unbounded=True, certificate=cert, k_optimum=math.inf,
+                                backoff=0.0, status="verified", multiplier={"q": float(q)})
 
-    # 3. The optimum of delta, then 4. back off below it until a certificate verifies
-    # exactly. Margin 0 locates the optimum best; where the optimal set is degenerate
-    # (an infinite true sector, say) the back-offs from it fail, and a small margin in the
-    # optimisation gives a finite optimum that can be proven. When the SDP for the
-    # optimum fails, the frequency-domain optimum (floats; a target only) stands in.
-    last_reason = ""
-    k_opt: float | None = None
-    targets: list[float | None] = list(OPT_MARGINS) + [None]
-    for eps in targets:
-        if eps is None:
-            from lurecert.frequency import FrequencyError, frequency_sector
+        P2, q2, t2 = probs.P[1], probs.q[1], probs.t[0]
 
-            try:
-                k_opt = float(frequency_sector(lure, criterion).k_max)
-            except (FrequencyError, ValueError, np.linalg.LinAlgError) as e:
-                last_reason = last_reason or f"frequency-domain target: {e}"
+        def margin_solution(k_c: Fraction) -> tuple[np.ndarray, float | None, str] | str:
+            """``(Ps, q_s, status)`` of the margin SDP at ``k_c`` (then in ``1/q``), or why not."""
+            delta_c = scaling.g / float(k_c)
+            probs.delta_param.value = delta_c
+            st = _solve(probs.margin)
+            why = f"margin SDP at k={float(k_c):.7g} returned status {st!r}"
+            if st == "optimal" and t2.value is not None and float(t2.value) > 0 and P2.value is not None:
+                q_s = None if q2 is None else max(0.0, float(q2.value))
+                Ps = sym_upper(np.asarray(P2.value))
+                # A float screen before the exact check: only a visible violation skips it (a
+                # tiny margin, as at a Popov optimum with q -> inf, may still hold exactly).
+                Mv = popov_matrix_value(As, Bs, Cs, Ds, Ps, q_s or 0.0, delta_c)
+                if np.linalg.eigvalsh(Mv).max() < 0 and np.linalg.eigvalsh(Ps).min() > 0:
+                    return Ps, q_s, st
+                why = f"float eigenvalues at k={float(k_c):.7g} do not show the margin"
+            if probs.margin_inv is not None and probs.inv_vars is not None:
+                P6, r6, t6 = probs.inv_vars
+                st = _solve(probs.margin_inv)
+                if (st == "optimal" and t6.value is not None and float(t6.value) > 0
+                        and P6.value is not None and r6.value is not None and r6.value > 0):
+                    r = float(r6.value)
+                    return sym_upper(np.asarray(P6.value)) / r, 1.0 / r, st
+            return why
+
+        def prove_at(k_c: Fraction, k_opt: float | None,
+                     backoff: float | None) -> CriterionResult | str:
+            sol = margin_solution(k_c)
+            if isinstance(sol, str):
+                return sol
+            Ps, q_s, st = sol
+            q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
+            P = scaling.lyapunov_to_original(Ps)
+            kq = fmpq(k_c.numerator, k_c.denominator)
+            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
+            if not chk.passed:
+                return f"exact check at k={float(k_c):.7g}: {chk.reason}"
+            if float(k_c) > hl.k:  # a proof above the Hurwitz limit means a bug somewhere
+                raise SolverError(f"{criterion} certificate k={float(k_c)} exceeds the Hurwitz "
+                                  f"limit {hl.k}")
+            cert = make_cert(P, q, k_c, "strict", chk, st, k_opt, backoff)
+            return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=k_opt,
+                        backoff=backoff, status="verified", multiplier={"q": float(q)})
+
+        # 2. With D < 0 the sector may end at -1/D, the value at w = inf: try the KYP equality.
+        d_user = float(lure.D[0, 0])
+        if probs.corner_equality is not None and probs.corner_vars is not None:
+            P5, t5 = probs.corner_vars
+            st = _solve(probs.corner_equality)
+            if st == "optimal" and t5.value is not None and t5.value > 1e-9 and P5.value is not None:
+                q0 = fmpq(0)
+                P = _project_equality(scaling.lyapunov_to_original(sym_upper(np.asarray(P5.value))),
+                                      sysx, q0)
+                k_top = min(-1.0 / d_user, hl.k)
+                for backoff in BACKOFFS[:3]:
+                    k_c = round_down_sig(k_top / (1.0 + backoff))
+                    kq = fmpq(k_c.numerator, k_c.denominator)
+                    chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q0, kq, "strict")
+                    if chk.passed:
+                        cert = make_cert(P, q0, k_c, "strict", chk, st, k_top, backoff)
+                        return done(k_max=float(k_c), unbounded=False, certificate=cert,
+                                    k_optimum=k_top, backoff=backoff, status="verified",
+                                    multiplier={"q": 0.0})
+
+        # 3. The optimum of delta, then 4. back off below it until a certificate verifies
+        # exactly. Margin 0 locates the optimum best; where the optimal set is degenerate
+        # (an infinite true sector, say) the back-offs from it fail, and a small margin in the
+        # optimisation gives a finite optimum that can be proven. When the SDP for the
+        # optimum fails, the frequency-domain optimum (floats; a target only) stands in.
+        last_reason = ""
+        k_opt: float | None = None
+        targets: list[float | None] = list(OPT_MARGINS) + [None]
+        for eps in targets:
+            if eps is None:
+                from lurecert.frequency import FrequencyError, frequency_sector
+
+                try:
+                    k_opt = float(frequency_sector(lure, criterion).k_max)
+                except (FrequencyError, ValueError, np.linalg.LinAlgError) as e:
+                    last_reason = last_reason or f"frequency-domain target: {e}"
+                    continue
+                # as for the SDP optimum: beyond g / DELTA_FLOOR no margin is visible
+                k_opt = min(k_opt, scaling.g / DELTA_FLOOR)
+            else:
+                probs.eps_param.value = eps
+                status = _solve(probs.min_delta)
+                if status != "optimal" or probs.delta.value is None:
+                    last_reason = f"SDP for the optimum returned status {status!r}"
+                    continue
+                delta_s = float(probs.delta.value)
+                if delta_s < DELTA_FLOOR:
+                    # The infimum is delta = 0 but [0, inf) did not verify (e.g. Re G(0) = 0
+                    # exactly): aim for a large finite sector instead.
+                    delta_s = DELTA_FLOOR
+                k_opt = scaling.g / delta_s
+            k_cap = min(k_opt, hl.k)
+            if not (k_cap > 0 and math.isfinite(k_cap)):
+                last_reason = f"no positive sector below {k_cap!r}"
                 continue
-            # as for the SDP optimum: beyond g / DELTA_FLOOR no margin is visible
-            k_opt = min(k_opt, scaling.g / DELTA_FLOOR)
-        else:
-            probs.eps_param.value = eps
-            status = _solve(probs.min_delta)
-            if status != "optimal" or probs.delta.value is None:
-                last_reason = f"SDP for the optimum returned status {status!r}"
-                continue
-            delta_s = float(probs.delta.value)
-            if delta_s < DELTA_FLOOR:
-                # The infimum is delta = 0 but [0, inf) did not verify (e.g. Re G(0) = 0
-                # exactly): aim for a large finite sector instead.
-                delta_s = DELTA_FLOOR
-            k_opt = scaling.g / delta_s
-        k_cap = min(k_opt, hl.k)
-        if not (k_cap > 0 and math.isfinite(k_cap)):
-            last_reason = f"no positive sector below {k_cap!r}"
-            continue
-        for backoff in BACKOFFS:
-            k_c = round_down_sig(k_cap / (1.0 + backoff))
-            if k_c <= 0:
-                break
-            res = prove_at(k_c, k_opt, backoff)
-            if isinstance(res, CriterionResult):
-                return res
-            last_reason = res
-    return done(k_max=None, unbounded=False, certificate=None, k_optimum=k_opt, backoff=None,
-                status="failed", reason=last_reason or "no back-off verified")
+            for backoff in BACKOFFS:
+                k_c = round_down_sig(k_cap / (1.0 + backoff))
+                if k_c <= 0:
+                    break
+                res = prove_at(k_c, k_opt, backoff)
+                if isinstance(res, CriterionResult):
+                    return res
+                last_reason = res
+        return done(k_max=None, unbounded=False, certificate=None, k_optimum=k_opt, backoff=None,
+                    status="failed", reason=last_reason or "no back-off verified")
+
+    # A similar, well-conditioned realisation; P maps back exactly to the user's one.
+    # When it proves nothing (or needs a large back-off), the canonical modal one is tried.
+    first = choose_conditioning(lure)
+    res = _attempt(first)
+    if res.certified and (res.unbounded or (res.backoff or 0.0) <= BACKOFFS[0]):
+        return res
+    second = choose_conditioning(lure, canonical=True)
+    if second.conditioned.method == first.conditioned.method:
+        return res
+    alt = _attempt(second)
+    if alt.certified and (not res.certified or alt.unbounded
+                          or (not res.unbounded and float(alt.k_max or 0) > float(res.k_max or 0))):
+        return alt
+    return res
