@@ -451,10 +451,14 @@ def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
     else:
         spread, method, T = best
     Tq = exact.rational_matrix(T)
+    if method != "diagonal":
+        try:
+            Tinv = Tq.inv()
+        except ZeroDivisionError:  # the rounded basis is singular: keep the diagonal one
+            spread, method, T = scored[0]
+            Tq = exact.rational_matrix(T)
     if method == "diagonal":
         Tinv = exact.rational_matrix(np.diag(1.0 / np.diag(T)))  # powers of two: exact
-    else:
-        Tinv = Tq.inv()
     Aq, Bq, Cq = (exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C))
 
     def to_float(m: object) -> np.ndarray:
