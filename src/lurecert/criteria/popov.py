@@ -585,6 +585,27 @@ def certify_criterion(
     # When it proves nothing (or needs a large back-off), the canonical modal one is tried.
     first = choose_conditioning(lure)
     res = _attempt(first)
+    if criterion == "popov" and math.isinf(hl.k) and not res.unbounded:
+        # q = 0 is a Popov multiplier: an unbounded circle certificate is a Popov one
+        circ = certify_criterion(lure, "circle", hurwitz=hl, case_info=case_info)
+        if circ.unbounded and circ.certificate is not None:
+            doc = circ.certificate.data
+            sysx = exact_system(lure)
+            P = fmpq_mat([[exact.to_rational(v) for v in row]
+                          for row in doc["lyapunov"]["P_exact"]])
+            form = doc["lmi"]["form"]
+            chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, fmpq(0), None, form)
+            if chk.passed:
+                cert = Certificate.build(
+                    criterion=criterion, lure=lure, P=P, multiplier={"q": fmpq(0)}, k=None,
+                    form=form, case=case_info or {"name": lure.name},
+                    solver=SolverInfo(**{**solver_info(), "status": doc["solver"]["status"]}),
+                    margin={"min_pivot_P": chk.min_pivot_P, "max_pivot_M": chk.max_pivot_M},
+                    k_optimum=None, backoff=None, scaling=dict(doc["lmi"]["scaling"]))
+                return CriterionResult(criterion=criterion, k_max=None, unbounded=True,
+                                       certificate=cert, k_optimum=math.inf, backoff=0.0,
+                                       status="verified", multiplier={"q": 0.0},
+                                       solve_seconds=time.perf_counter() - t0)
     if res.certified and (res.unbounded or (res.backoff or 0.0) <= BACKOFFS[0]):
         return res
     second = choose_conditioning(lure, canonical=True)
