@@ -215,7 +215,8 @@ def _bisect_boundary(lure: LureSystem, k_hi: float) -> HurwitzLimit:
 #: keep the exact inverse (and the certificate's rationals) small.
 TRANSFORM_BITS = 24
 #: The canonical modal basis is used whenever its balanced ``A`` has a norm-to-radius
-#: ratio at most this (distinct, well separated eigenvalues).
+#: ratio at most this, or at most twice the best candidate's (balancing a block
+#: diagonal A against very unequal B and C entries raises it a little).
 MODAL_SPREAD = 2.0
 #: ... and its residues do not cancel by more than this factor (near-repeated poles).
 MODAL_CANCELLATION = 1e3
@@ -440,7 +441,7 @@ def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
             scored.append((norm_to_radius(A2), method, T))
     best = min(scored, key=lambda c: c[0])
     modal = next((c for c in scored if c[1] == "modal"), None)
-    modal_ok = (modal is not None and modal[0] <= MODAL_SPREAD
+    modal_ok = (modal is not None and modal[0] <= max(MODAL_SPREAD, 2.0 * best[0])
                 and _modal_cancellation(lure, A, B, C, modal[2]) <= MODAL_CANCELLATION)
     if canonical and modal_ok:
         spread, method, T = modal  # type: ignore[misc]  # the same for every realisation
