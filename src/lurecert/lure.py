@@ -122,32 +122,62 @@ class LureSystem:
 
 @dataclass(frozen=True)
 class HurwitzLimit:
-    """The smallest ``k > 0`` at which ``A - k B C`` stops being Hurwitz.
+    """The smallest ``k > 0`` at which ``A - k B (1 + k D)^-1 C`` stops being Hurwitz.
 
     Attributes
     ----------
     k : float
-        ``math.inf`` when the linear loop is stable for every ``k >= 0``.
+        ``math.inf`` when the linear loop is stable for every ``k >= 0``. When
+        ``proven``, the loop is Hurwitz for every ``k`` in ``[0, k)`` and not Hurwitz
+        at a ``k`` within a few ulps above (validated root isolation over Q).
     frequency : float or None
         The crossing frequency in rad/s (0 for a real root crossing the origin,
         ``inf`` for a loss of well-posedness through ``D``).
+    proven : bool
+        ``False`` only when the exact computation could not decide (extreme models);
+        then ``k`` is a floating-point estimate, never ``inf``.
     """
 
     k: float
     frequency: float | None
+    proven: bool = True
 
     def __float__(self) -> float:
         return float(self.k)
 
 
 def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
-    """Compute the Hurwitz (Aizerman) limit from the phase crossovers of ``G(jw)``.
+    """The Hurwitz (Aizerman) limit, decided exactly over the rationals.
 
-    The closed loop ``1 + k G(s)`` has a root on the imaginary axis at ``jw``
-    exactly when ``G(jw)`` is real and equals ``-1/k``. The frequencies where
-    ``G(jw)`` is real are the imaginary-axis zeros of ``G(s) - G(-s)``, found
-    as generalized eigenvalues of its Rosenbrock pencil; no scan over ``k``.
+    The closed loop has the characteristic polynomial ``den(s) + k num(s)`` with
+    ``G = num/den``, both computed exactly from the stored matrices. A root can reach
+    the imaginary axis at ``jw`` only where ``Im[num(jw) conj(den(jw))] = 0``; its
+    positive real roots are isolated with validated (arb) arithmetic and the crossing
+    gains ``k = -den(jw)/num(jw)`` enclosed (see :mod:`lurecert.routh`). ``inf`` is
+    returned only when no positive crossing gain exists. The bracket is confirmed by
+    the exact Routh array at rationals just below the limit. When the exact route
+    cannot decide, the floating-point crossover method gives an estimate
+    (``proven=False``), capped at the largest float instead of ``inf``.
     """
+    from lurecert import exact, routh  # flint only: keeps this module light
+
+    mats = [exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C, lure.D)]
+    polys = routh.loop_polynomials(*mats)
+    res = routh.exact_hurwitz_limit(polys)
+    if res.proven:
+        if math.isinf(res.k_lower):
+            return HurwitzLimit(k=math.inf, frequency=None)
+        below = routh.fraction_below(res.k_lower)
+        kq = exact.to_rational(below)
+        if routh.is_stable_exact(polys, kq):
+            return HurwitzLimit(k=float(res.k_lower), frequency=res.frequency)
+    est = _float_hurwitz_limit(lure)
+    k = est.k if math.isfinite(est.k) else sys.float_info.max
+    return HurwitzLimit(k=k, frequency=est.frequency, proven=False)
+
+
+def _float_hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
+    """Floating-point estimate from the phase crossovers of ``G(jw)`` (fallback only)."""
     A, B, C = np.asarray(lure.A), np.asarray(lure.B), np.asarray(lure.C)
     n = lure.n_states
     d = float(lure.D[0, 0])
@@ -171,18 +201,15 @@ def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
             cands.append((-1.0 / g.real, w))
     if d < 0:
         cands.append((-1.0 / d, math.inf))
-    # A |G| near the underflow range puts the crossing beyond float range; cap it there
-    # rather than call the loop stable for every k.
     cands = [(k if math.isfinite(k) else sys.float_info.max, w) for k, w in cands]
     cands.sort()
     if not cands:
-        return HurwitzLimit(k=math.inf, frequency=None)
+        return HurwitzLimit(k=math.inf, frequency=None, proven=False)
     k, w = cands[0]
     if k == sys.float_info.max:
-        return HurwitzLimit(k=k, frequency=w)
-    # Confirm with eigenvalues: just below a true first crossing the loop is stable.
+        return HurwitzLimit(k=k, frequency=w, proven=False)
     if lure.is_stable(k * (1 - 1e-7)):
-        return HurwitzLimit(k=float(k), frequency=w)
+        return HurwitzLimit(k=float(k), frequency=w, proven=False)
     return _bisect_boundary(lure, k)
 
 
@@ -202,7 +229,273 @@ def _bisect_boundary(lure: LureSystem, k_hi: float) -> HurwitzLimit:
             break
         lo, hi = (mid, hi) if lure.is_stable(mid) else (lo, mid)
     eig = np.linalg.eigvals(lure.closed_loop_matrix(hi))
-    return HurwitzLimit(k=float(lo), frequency=float(abs(eig[np.argmax(eig.real)].imag)))
+    return HurwitzLimit(k=float(lo), frequency=float(abs(eig[np.argmax(eig.real)].imag)),
+                        proven=False)
+
+
+# ----------------------------------------------------------------------------
+# Conditioning: a similar realisation that is well conditioned for numerics
+# ----------------------------------------------------------------------------
+
+#: Mantissa bits kept in a conditioning transform: enough to condition, few enough to
+#: keep the exact inverse (and the certificate's rationals) small.
+TRANSFORM_BITS = 24
+#: The canonical modal basis is used whenever its balanced ``A`` has a norm-to-radius
+#: ratio at most this, or at most twice the best candidate's (balancing a block
+#: diagonal A against very unequal B and C entries raises it a little).
+MODAL_SPREAD = 2.0
+#: ... and its residues do not cancel by more than this factor (near-repeated poles).
+MODAL_CANCELLATION = 1e3
+#: Otherwise the diagonal (power-of-two) balancing is kept unless a full transform lowers the
+#: norm-to-spectral-radius ratio of the result by more than this factor.
+KEEP_DIAGONAL = 4.0
+
+
+def _pow2(x: float) -> float:
+    if not math.isfinite(x) or x <= 0:
+        return 1.0
+    return float(2.0 ** round(math.log2(x)))
+
+
+def time_scale(A: np.ndarray) -> float:
+    """A power of two near the largest eigenvalue magnitude of ``A`` (1 when none)."""
+    eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
+    return _pow2(float(np.max(np.abs(eig))) if eig.size else 1.0)
+
+
+def _balance_diagonal(A: np.ndarray, B: np.ndarray, C: np.ndarray, omega: float) -> np.ndarray:
+    """Power-of-two diagonal ``t`` balancing ``[[A, B], [C, 0]]`` in time units ``omega``."""
+    n = A.shape[0]
+    M = np.block([[A / omega, B / omega], [C, np.zeros((1, 1))]])
+    try:
+        _, (scale, _perm) = sla.matrix_balance(M, permute=False, separate=True)
+        t = np.asarray(scale[:n], dtype=float) / float(scale[n])
+        return np.array([_pow2(v) for v in t])
+    except (ValueError, np.linalg.LinAlgError):
+        return np.ones(n)
+
+
+def _round_columns(T: np.ndarray, bits: int = TRANSFORM_BITS) -> np.ndarray:
+    """Round each column to ``bits`` bits below its largest entry (exactly representable)."""
+    top = np.max(np.abs(T), axis=0)
+    top[top == 0] = 1.0
+    e = np.floor(np.log2(top))
+    return np.round(T * 2.0 ** (bits - e)) * 2.0 ** (e - bits)
+
+
+def _modal_basis(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
+    """A canonical real modal basis: ``T^-1 A T`` block diagonal, ``T^-1 B`` all ones.
+
+    Eigenvalues in order of magnitude (then imaginary part); a real mode's column is
+    scaled so that its input entry is 1, a complex pair's columns ``[Re v, Im v]`` are
+    combined by the scaled rotation that commutes with the block ``[[s, w], [-w, s]]`` so
+    that its input entries are ``[1, 0]``. Two realisations of one transfer function
+    thus give the same conditioned realisation up to rounding: the same sector.
+    ``None`` when the eigenvalues are not distinct enough for a real eigenvector basis.
+    """
+    w, V = np.linalg.eig(A)
+    n = A.shape[0]
+    order = sorted(range(n), key=lambda i: (round(float(abs(w[i])), 12), float(w[i].imag)))
+    cols: list[np.ndarray] = []
+    kinds: list[int] = []  # 1 for a real mode, 2 for the first column of a pair
+    used: set[int] = set()
+    for i in order:
+        if i in used:
+            continue
+        used.add(i)
+        if w[i].imag == 0:
+            cols.append(V[:, i].real)
+            kinds.append(1)
+            continue
+        j = min((k for k in range(n) if k not in used),
+                key=lambda k: abs(w[k] - np.conj(w[i])), default=None)
+        if j is None:
+            return None
+        used.add(j)
+        v = V[:, i] if w[i].imag > 0 else V[:, j]
+        cols += [v.real, v.imag]
+        kinds += [2, 0]
+    T = np.array(cols).T
+    if T.shape != (n, n) or not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e12:
+        return None
+    bm = np.linalg.solve(T, B[:, 0])
+    bscale = max(float(np.max(np.abs(bm))), 1e-300)
+    for k, kind in enumerate(kinds):
+        if kind == 1:
+            f = bm[k] if abs(bm[k]) > 1e-12 * bscale else 1.0 / np.linalg.norm(T[:, k])
+            T[:, k] = T[:, k] * f
+        elif kind == 2:
+            b1, b2 = bm[k], bm[k + 1]
+            if math.hypot(b1, b2) <= 1e-12 * bscale:
+                T[:, k:k + 2] /= np.linalg.norm(T[:, k:k + 2])
+                continue
+            M = np.array([[b1, -b2], [b2, b1]])
+            T[:, k:k + 2] = T[:, k:k + 2] @ M
+    return T
+
+
+def _modal_cancellation(lure: LureSystem, A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                        T: np.ndarray) -> float:
+    """``sum_k |c_k| |b_k| / |lambda_k|`` over the modes, relative to the peak ``|G|``.
+
+    Near-repeated eigenvalues give huge residues of opposite signs that cancel in ``G``:
+    a modal realisation then loses that many digits, and the ratio is large.
+    """
+    with np.errstate(all="ignore"):
+        A1, B1, C1 = _transformed(A, B, C, T)
+        lam = np.abs(np.diag(A1)) + np.abs(np.diag(A1, 1).tolist() + [0.0])  # |s| + |w|
+        terms = np.abs(C1[0]) * np.abs(B1[:, 0]) / np.maximum(lam, 1e-300)
+        eig = np.linalg.eigvals(A)
+        probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
+        peak = float(np.max(np.abs(lure.transfer(1j * probe))))
+    total = float(np.sum(terms))
+    if not (math.isfinite(total) and peak > 0):
+        return math.inf
+    return total / peak
+
+
+def norm_to_radius(A: np.ndarray) -> float:
+    """``|A|_2 / max |lambda|`` (>= 1; 1 for a normal matrix): how much larger the entries
+    are than the dynamics they produce, the spread that ruins interior-point accuracy."""
+    try:
+        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+        nrm = float(np.linalg.norm(A, 2))
+    except (np.linalg.LinAlgError, ValueError):
+        return math.inf
+    if rho == 0:
+        return 1.0 if nrm == 0 else math.inf
+    return nrm / rho
+
+
+@dataclass(frozen=True)
+class Conditioned:
+    """A similar realisation ``x = T z`` of a loop, chosen to be well conditioned.
+
+    ``T`` and its inverse are exact rationals (``fmpq_mat``); the float matrices are the
+    exact ``T^-1 A T``, ``T^-1 B``, ``C T`` rounded entrywise, so a Lyapunov matrix ``Pz``
+    found for them maps back exactly to ``T^-T Pz T^-1`` for the given realisation.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        The conditioned realisation (same time units and gain as the loop).
+    T, T_inv : flint.fmpq_mat
+    method : {"diagonal", "modal", "schur"}
+        Power-of-two balancing only, or a real eigenvector or Schur basis first.
+    spread : float
+        :func:`norm_to_radius` of the conditioned ``A``.
+    omega : float
+        The power-of-two time scale used for the balancing.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    T: object
+    T_inv: object
+    method: str
+    spread: float
+    omega: float
+
+    def to_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {"method": self.method, "norm_to_radius": self.spread}
+        if self.method == "diagonal":
+            T = self.T
+            out["state"] = [float(T[i, i]) for i in range(T.nrows())]  # type: ignore[attr-defined]
+        return out
+
+
+def _transformed(A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                 T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    Ti = np.linalg.inv(T)
+    return Ti @ A @ T, Ti @ B, C @ T
+
+
+def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
+    """The best-conditioned of three similar realisations of ``lure``.
+
+    Candidates: power-of-two diagonal balancing of ``[[A, B], [C, 0]]`` alone (exact in
+    floating point), and the same after the canonical real modal basis of
+    :func:`_modal_basis` or an orthogonal real Schur basis, each rounded to
+    ``TRANSFORM_BITS`` bits. The diagonal one is kept unless another lowers
+    :func:`norm_to_radius` of the result by more than ``KEEP_DIAGONAL``: badly scaled or
+    mixed realisations (``x = T z`` with ``cond(T)`` up to 1e6) then solve as well as
+    their modal twin, and a realisation that is already well scaled keeps a certificate
+    ``P`` in its own, well-conditioned coordinates.
+
+    Parameters
+    ----------
+    lure : LureSystem
+    canonical : bool
+        Take the modal basis whenever its spread is at most ``MODAL_SPREAD`` and its
+        residues do not cancel (near-repeated poles), so that every realisation of one
+        loop is solved in (nearly) the same coordinates (used for Zames-Falb, whose
+        search is the most sensitive to them).
+    """
+    if not isinstance(canonical, bool):
+        raise ValueError(f"canonical={canonical!r} must be True or False")
+    from lurecert import exact  # flint only
+
+    A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
+    n = A.shape[0]
+    omega = time_scale(A)
+    cands: list[tuple[str, np.ndarray]] = [("diagonal", np.eye(n))]
+    if n > 1 and np.all(np.isfinite(A)):
+        with np.errstate(all="ignore"):
+            try:
+                V = _modal_basis(A, B)
+                if V is not None:
+                    cands.append(("modal", _round_columns(V)))
+                _, Q = sla.schur(A, output="real")
+                cands.append(("schur", _round_columns(Q)))
+            except (np.linalg.LinAlgError, ValueError):
+                pass
+    scored: list[tuple[float, str, np.ndarray]] = []
+    for method, T0 in cands:
+        with np.errstate(all="ignore"):
+            try:
+                A1, B1, C1 = _transformed(A, B, C, T0)
+            except np.linalg.LinAlgError:
+                continue
+            if not (np.all(np.isfinite(A1)) and np.all(np.isfinite(B1))
+                    and np.all(np.isfinite(C1))):
+                continue
+            t = _balance_diagonal(A1, B1, C1, omega)
+            T = T0 * t[None, :]
+            A2 = A1 * (t[None, :] / t[:, None])
+            scored.append((norm_to_radius(A2), method, T))
+    best = min(scored, key=lambda c: c[0])
+    modal = next((c for c in scored if c[1] == "modal"), None)
+    modal_ok = (modal is not None and modal[0] <= max(MODAL_SPREAD, 2.0 * best[0])
+                and _modal_cancellation(lure, A, B, C, modal[2]) <= MODAL_CANCELLATION)
+    if canonical and modal_ok:
+        spread, method, T = modal  # type: ignore[misc]  # the same for every realisation
+    elif scored[0][0] <= KEEP_DIAGONAL * best[0]:
+        spread, method, T = scored[0]
+    elif modal_ok:
+        spread, method, T = modal  # type: ignore[misc]  # canonical when leaving diagonal
+    else:
+        spread, method, T = best
+    Tq = exact.rational_matrix(T)
+    if method != "diagonal":
+        try:
+            Tinv = Tq.inv()
+        except ZeroDivisionError:  # the rounded basis is singular: keep the diagonal one
+            spread, method, T = scored[0]
+            Tq = exact.rational_matrix(T)
+    if method == "diagonal":
+        Tinv = exact.rational_matrix(np.diag(1.0 / np.diag(T)))  # powers of two: exact
+    Aq, Bq, Cq = (exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C))
+
+    def to_float(m: object) -> np.ndarray:
+        return np.array([[float(m[i, j]) for j in range(m.ncols())]  # type: ignore[attr-defined]
+                         for i in range(m.nrows())], dtype=float)  # type: ignore[attr-defined]
+
+    return Conditioned(A=frozen_array(to_float(Tinv * Aq * Tq)),
+                       B=frozen_array(to_float(Tinv * Bq)), C=frozen_array(to_float(Cq * Tq)),
+                       D=frozen_array(np.asarray(lure.D, dtype=float)), T=Tq, T_inv=Tinv,
+                       method=method, spread=float(spread), omega=omega)
 
 
 def impedance_lure(

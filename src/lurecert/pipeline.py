@@ -253,10 +253,19 @@ def certify_loop(
     info = dict(case_info or {"name": system.name or "system"})
     relative: dict[str, CriterionResult] = {}
     results: dict[str, CriterionResult] = {}
-    for n in names:
+    # a criterion seeded by another one's result runs after it (when both are requested)
+    order = sorted(names, key=lambda n: crits[n].seed_from in names)
+    for n in order:
+        src = crits[n].seed_from
+        if src is not None and src in relative and "seed" not in opts[n]:
+            seed = relative[src]
+            if seed.criterion == src and seed.status != "failed":
+                opts[n] = {**opts[n], "seed": seed}
         rr = run_criterion(crits[n], loop, hurwitz=hl_rel, case_info=info, options=opts[n])
         relative[n] = rr
         results[n] = _lift(crits[n], rr, system, lower)
+    results = {n: results[n] for n in names}  # the order asked for
+    relative = {n: relative[n] for n in names}
     return CertifyResult(system=system, lower=lower, hurwitz=hl_abs, results=results,
                          assembly=assembly, relative=relative, loop=loop)
 

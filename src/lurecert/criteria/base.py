@@ -150,6 +150,9 @@ class Criterion:
     options: tuple[str, ...] = ()
     rebase: Callable[[Mapping[str, Any], Any], dict[str, Any]] | None = field(
         default=None, repr=False)
+    #: another criterion whose result on the same loop seeds this one (passed as
+    #: ``seed=``); the pipeline runs it first when both are requested
+    seed_from: str | None = None
 
     def run(self, lure: LureSystem, *, hurwitz: HurwitzLimit | None = None,
             case_info: Mapping[str, str] | None = None, **options: Any) -> CriterionResult:
