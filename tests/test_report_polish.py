@@ -227,9 +227,9 @@ def _handle_columns(band: np.ndarray) -> list[int]:
 
 SANDWICH = re.compile(
     r"Proven stable for every stiffness up to ([\d.]+) N/rad \((.+?), assuming a (.+?)\); "
-    r"(a bouncing limit cycle|an unstable in-contact mode|a trajectory that neither converges "
-    r"nor decays|above the Hurwitz limit) .*?the true limit lies in \[([\d.]+), ([\d.]+)\] "
-    r"N/rad: the lower end is proven")
+    r"(a periodic orbit|a bouncing limit cycle|an unstable in-contact mode|a trajectory that "
+    r"neither converges nor decays|above the Hurwitz limit) .*?the true limit lies in "
+    r"\[([\d.]+), ([\d.]+)\] N/rad: (the lower end is proven|both ends are proven)")
 
 
 @pytest.fixture(scope="module")
@@ -250,7 +250,7 @@ def test_sandwich_sentence_in_html(rendered):
     text = " ".join(html_lib.unescape(text).split())
     m = SANDWICH.search(text)
     assert m, text[:3000]
-    low, title, assumption, _what, a, b = m.groups()
+    low, title, assumption, _what, a, b, _ends = m.groups()
     # the lower end is the Popov bound of the paper's case (README: 209.3122), the proven one
     assert float(low) == pytest.approx(209.3122) and float(a) == float(low)
     assert title == "Popov" and "time-invariant" in assumption

@@ -261,7 +261,8 @@ def test_campaign_passes_and_has_the_json_of_check(client):
 
     case = load_case(PAPER)
     par = run_campaign_parallel(case, client=client, examples=8, seed=1)
-    ser = run_campaign(case, examples=2, seed=1)
+    # the parallel path re-certifies with Popov (its V is checked along every draw)
+    ser = run_campaign(case, examples=2, seed=1, criteria=("popov",))
     assert par.passed and par.examples == 8 and par.certified == 8
     assert set(par.to_json()) == set(ser.to_json())
     assert par.to_json()["nominal_k_max"] == ser.to_json()["nominal_k_max"] == 209.3122

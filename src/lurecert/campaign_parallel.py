@@ -203,8 +203,8 @@ def _certify_for(setup: CampaignSetup, pert: tuple[tuple[str, float], ...]) -> t
 
 def evaluate_draw(setup: CampaignSetup, draw: Draw) -> Outcome:
     """Check one draw: the properties of :mod:`lurecert.properties` (a pure function)."""
-    from lurecert.properties import V_TOLERANCE, Outcome, _decay_horizon, lyapunov_values
-    from lurecert.simulate import contact_loop, simulate
+    from lurecert.properties import V_TOLERANCE, Outcome, lyapunov_values
+    from lurecert.simulate import contact_loop, decay_horizon, simulate
 
     case = setup.case
     res, plant = _certify_for(setup, draw.perturbation)
@@ -216,8 +216,7 @@ def evaluate_draw(setup: CampaignSetup, draw: Draw) -> Outcome:
         return Outcome(draw=draw, certified=False, k_max=kmax)
     loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
                         design=setup.design)
-    A, B, C = (np.asarray(m) for m in (loop.lure.A, loop.lure.B, loop.lure.C))
-    T = max(setup.t_base, _decay_horizon(A, B, C, draw.stiffness))
+    T = max(setup.t_base, decay_horizon(loop.lure, draw.stiffness))
     sim = simulate(case, stiffness=draw.stiffness, location=draw.location, x0=list(draw.x0),
                    xhat0=None if draw.xhat0 is None else list(draw.xhat0), plant=plant,
                    design=setup.design, t_end=T, tail_tolerance=setup.tail_tolerance)
