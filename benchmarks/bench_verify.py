@@ -86,14 +86,18 @@ def whole_process(repeat: int) -> None:
     """
     import shutil
 
-    certs = sorted(str(p) for p in (ROOT / "certificates").glob("*.json"))
+    every = sorted((ROOT / "certificates").glob("*.json"))
+    sectors = [str(p) for p in every
+               if json.loads(p.read_text())["criterion"] in ("circle", "popov", "zames-falb")]
     exe = shutil.which("lurecert") or "lurecert"
     t_base = process_seconds([sys.executable, "-c", "import numpy, scipy.linalg, flint"], repeat)
-    t_verify = process_seconds([exe, "verify", *certs], repeat)
-    print(f"whole process: lurecert verify on {len(certs)} shipped certificates "
-          f"{t_verify:.2f} s median; python -c 'import numpy, scipy.linalg, flint' "
-          f"{t_base:.2f} s median")
-    print(f"whole-process ratio verify / imports = {t_verify / t_base:.2f} (goal <= 2)")
+    print(f"python -c 'import numpy, scipy.linalg, flint': {t_base:.2f} s median")
+    for label, certs in (("sector (circle, Popov, Zames-Falb)", sectors),
+                         ("all shipped", [str(p) for p in every])):
+        t_verify = process_seconds([exe, "verify", *certs], repeat)
+        print(f"whole process: lurecert verify on {len(certs)} {label} certificates "
+              f"{t_verify:.2f} s median; ratio verify / imports = {t_verify / t_base:.2f} "
+              "(goal <= 2)")
 
 
 def main() -> None:
