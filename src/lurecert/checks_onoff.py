@@ -1,0 +1,663 @@
+"""TRUSTED checker of on/off (impact-map) certificates, from the file alone.
+
+This module imports only the standard library, numpy, scipy, python-flint and
+:mod:`lurecert.exact` / :mod:`lurecert.errors`. It trusts nothing the file says
+about itself (status, margins): it rebuilds the loop from the stored design
+(exact rationals), normalises it about the in-contact equilibrium exactly, and
+proves the impact-map inequalities with ball arithmetic (python-flint ``arb``,
+``arb_mat``) on every cell of the stored cover of the flight times, plus an
+analytic tail for long flights.
+
+The mathematics (see :mod:`lurecert.criteria.onoff` for the proof sketch)
+-------------------------------------------------------------------------
+Normalised loop (states ``x`` scaled by ``D``, time by ``ts``): free mode
+``x' = A_f x + f_f``, contact mode ``x' = A_c x`` (equilibrium ``0``), switching
+surface ``S = {c x = -1}``, contact iff ``c x > -1``. Homogeneous surface
+coordinates ``eta = X^-1 x`` (``c X = [0, .., 0, -1]``); a mode ``j`` flight is
+written in its own chart ``X_j`` (base point ``X_j e_n`` on ``S``). With
+``phi_1(M) = sum M^m/(m+1)!``, ``phi_2(M) = sum M^m/(m+2)!``,
+``W_j = A_j X_j + f_j e_n'``:
+
+* landing condition ``hhat(t) eta' = 0``, ``hhat = c phi_1(A_j t) W_j``; its last
+  entry ``hhat_n(t)`` must not vanish (checked), ``E(t) = [I; -hhat_y/hhat_n]``;
+* ``S_j = X^-1 X_j``, ``U = X^-1 phi_1(A_j t) W_j``, ``r1 = -c A_j phi_2(A_j t) W_j E``,
+  ``ell' = c A_c X`` (the normal velocity, the same for both modes on ``S``),
+  ``P_- = P_+ + ell mu' + mu ell'``;
+* ``Rhat(t) = sigma sym(r1' mu' S_j E) + sym(E' S_j' P_b U E) + t E'U'P_b U E + S-proc``,
+  ``sigma = -1`` for the free map (``P_- -> P_+``), ``+1`` for the contact map
+  (``P_+ -> P_-``); ``Rhat(t) = (V_b(landing) - V_a(start)) / t`` on the landing set.
+  S-procedure: ``a = s_a r1``, ``b = s_b (r1 + ell' U E)``, ``c3 = e_n' E``
+  (start / end normal velocity signs and the homogeneous coordinate), adding
+  ``t tau_ab sym(a'b)/2 + tau_a3 sym(a'c3)/2 + tau_b3 sym(b'c3)/2`` with ``tau >= 0``.
+
+Each cell ``[t_lo, t_hi]`` of ``[0, t_max]`` proves ``-Rhat(t) > 0`` for every ``t`` in
+it: all of ``Rhat`` is enclosed in balls, and the midpoint matrix minus the largest
+row sum of radii (a bound on the spectral norm of the deviation) is shown positive
+definite by an exact LDL^T over the rationals. For ``t >= t_max`` every quantity
+depends on ``t`` only through ``e^{A_j t}``, which is enclosed by the entrywise box
+``[-beta, beta]``, ``beta = sup_{t >= t_max} ||e^{A_j t}||_F`` bounded by the
+semigroup property (``||e^{A_j t_max}||_F < 1`` and the sup over
+``[t_max, 2 t_max]``); the undivided ``R = t Rhat`` is proven negative definite
+on that box.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
+
+from lurecert import exact
+from lurecert.errors import VerificationError
+
+#: The criterion name of these certificates.
+CRITERION = "on-off"
+#: What the certificate assumes about the contact.
+ASSUMPTION = "exactly this unilateral spring, time-invariant"
+FORMAT = "lurecert-certificate"
+FORMAT_VERSION = 1
+#: Bounds on what a file may ask the checker to do.
+MAX_STATES = 12
+MAX_CELLS = 200_000
+MAX_DIGITS = 400
+MAX_PREC = 1024
+TAIL_SPLITS = 256
+
+
+@dataclass(frozen=True)
+class OnOffOutcome:
+    """Result of re-checking an on/off certificate.
+
+    Attributes
+    ----------
+    passed : bool
+    reason : str
+        ``""`` when passed, else the first failed check.
+    k : Fraction
+        The claimed contact stiffness.
+    criterion : str
+    assumption : str
+    cells : int
+        Number of flight-time cells checked (both maps).
+    max_radius : float
+        The largest radius bound met on a cell (after the midpoint).
+    min_margin : float
+        Smallest ``lambda_min(mid) - radius`` over the cells, as a float (reporting only).
+    """
+
+    passed: bool
+    reason: str
+    k: Fraction
+    criterion: str = CRITERION
+    assumption: str = ASSUMPTION
+    cells: int = 0
+    max_radius: float = 0.0
+    min_margin: float = 0.0
+
+
+# ----------------------------------------------------------------------------
+# Parsing
+# ----------------------------------------------------------------------------
+
+
+def _get(doc: Mapping[str, Any], path: str) -> Any:
+    cur: Any = doc
+    for part in path.split("."):
+        if not isinstance(cur, Mapping) or part not in cur:
+            raise VerificationError(f"certificate field {path!r} is missing")
+        cur = cur[part]
+    return cur
+
+
+def _rat(v: Any, field: str) -> fmpq:
+    if isinstance(v, bool) or not isinstance(v, (str, int)):
+        raise VerificationError(f"certificate field {field!r} must be an exact 'p/q' string")
+    s = str(v).strip()
+    if len(s) > MAX_DIGITS:
+        raise VerificationError(f"certificate field {field!r} has more than {MAX_DIGITS} "
+                                "characters")
+    try:
+        fr = Fraction(s)
+    except (ValueError, ZeroDivisionError):
+        raise VerificationError(f"certificate field {field!r}={s[:40]!r} is not a rational") from None
+    return fmpq(fr.numerator, fr.denominator)
+
+
+def _rat_vec(v: Any, field: str, n: int | None = None) -> list[fmpq]:
+    if not isinstance(v, list) or (n is not None and len(v) != n) or len(v) > MAX_STATES:
+        raise VerificationError(f"certificate field {field!r} must be a list"
+                                + (f" of {n} numbers" if n is not None else ""))
+    return [_rat(x, f"{field}[{i}]") for i, x in enumerate(v)]
+
+
+def _rat_mat(v: Any, field: str, rows: int | None = None, cols: int | None = None) -> fmpq_mat:
+    if not isinstance(v, list) or not v or len(v) > MAX_STATES:
+        raise VerificationError(f"certificate field {field!r} must be a non-empty matrix")
+    if rows is not None and len(v) != rows:
+        raise VerificationError(f"certificate field {field!r} must have {rows} rows")
+    out = [_rat_vec(r, f"{field}[{i}]", cols if cols is not None else None)
+           for i, r in enumerate(v)]
+    w = len(out[0])
+    if any(len(r) != w for r in out):
+        raise VerificationError(f"certificate field {field!r} has rows of unequal length")
+    return fmpq_mat(out)
+
+
+def _col(m: fmpq_mat, j: int) -> fmpq_mat:
+    return fmpq_mat([[m[i, j]] for i in range(m.nrows())])
+
+
+def _row(v: Sequence[fmpq]) -> fmpq_mat:
+    return fmpq_mat([list(v)])
+
+
+def _colv(v: Sequence[fmpq]) -> fmpq_mat:
+    return fmpq_mat([[x] for x in v])
+
+
+# ----------------------------------------------------------------------------
+# Exact model
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Model:
+    n: int
+    k: fmpq
+    A_modes: tuple[fmpq_mat, fmpq_mat]  # free, contact (normalised, scaled)
+    f_modes: tuple[fmpq_mat, fmpq_mat]  # columns
+    c: fmpq_mat  # row
+
+
+def _hurwitz_exact(M: fmpq_mat, what: str) -> str:
+    """Prove ``M`` Hurwitz by a rational Lyapunov matrix; returns a reason or ""."""
+    Mf = np.array([[float(Fraction(int(M[i, j].p), int(M[i, j].q))) for j in range(M.ncols())]
+                   for i in range(M.nrows())])
+    try:
+        Pf = sla.solve_continuous_lyapunov(Mf.T, -np.eye(Mf.shape[0]))
+    except (np.linalg.LinAlgError, ValueError):
+        return f"{what} is not Hurwitz (no Lyapunov matrix)"
+    if not np.all(np.isfinite(Pf)):
+        return f"{what} is not Hurwitz (no Lyapunov matrix)"
+    P = exact.symmetrize(exact.rational_matrix(np.round(Pf / np.max(np.abs(Pf)), 15)))
+    if not exact.ldl_positive_definite(P).positive_definite:
+        return f"{what} is not Hurwitz (Lyapunov matrix not positive definite)"
+    Q = exact.negate(M.transpose() * P + P * M)
+    if not exact.ldl_positive_definite(exact.symmetrize(Q)).positive_definite:
+        return f"{what} is not Hurwitz (Lyapunov decrease not proven)"
+    return ""
+
+
+def _reduced_system(doc: Mapping[str, Any]) -> tuple[fmpq_mat, fmpq_mat, fmpq_mat, fmpq, str]:
+    """``(A_r, b_r, c_r, xc, reason)`` of the loop the contact drives (exact)."""
+    kind = _get(doc, "system.kind")
+    if kind == "impedance":
+        d = _get(doc, "system.impedance")
+        A = _rat_mat(_get(d, "A") if "A" in d else None, "system.impedance.A")
+        n = A.nrows()
+        if A.ncols() != n:
+            raise VerificationError("certificate field 'system.impedance.A' must be square")
+        B = _rat_mat(_get(d, "B"), "system.impedance.B", rows=n)
+        m = B.ncols()
+        C = _rat_mat(_get(d, "C"), "system.impedance.C", cols=n)
+        L = _rat_mat(_get(d, "L"), "system.impedance.L", rows=m, cols=n)
+        cf = _rat_mat(_get(d, "c"), "system.impedance.c", rows=m, cols=1)
+        Kf = _rat_mat(_get(d, "Kf"), "system.impedance.Kf", rows=n, cols=C.nrows())
+        out = _rat_vec(_get(d, "output"), "system.impedance.output", n)
+        xc = _rat(_get(d, "location"), "system.impedance.location")
+        # The nominal 8-state loop [x, xhat] (as lurecert.lure.impedance_lure), in the
+        # coordinates [x, e = x - xhat]: its e-block must be autonomous (checked exactly).
+        Z = fmpq_mat(n, n)
+        A8 = _block([[A, -B * L], [Kf * C, A - B * L - Kf * C]])
+        Bf = _rat_mat(_get(d, "input"), "system.impedance.input", rows=n, cols=1)
+        B8 = _vstack(B * cf - Bf, B * cf)
+        T = _block([[_eye(n), Z], [_eye(n), -_eye(n)]])
+        Ti = _block([[_eye(n), Z], [_eye(n), -_eye(n)]])  # T is an involution
+        A8t, B8t = T * A8 * Ti, T * B8
+        for i in range(n, 2 * n):
+            for j in range(n):
+                if A8t[i, j] != 0:
+                    return A, B, C, xc, "the observer error is driven by the plant state"
+            if B8t[i, 0] != 0:
+                return A, B, C, xc, "the observer error is driven by the contact force"
+        reason = _hurwitz_exact(_sub(A8t, n, 2 * n, n, 2 * n), "A - Kf C")
+        Ar = _sub(A8t, 0, n, 0, n)
+        br = _sub(B8t, 0, n, 0, 1)
+        return Ar, br, _row(out), xc, reason
+    if kind == "lure":
+        d = _get(doc, "system.lure")
+        A = _rat_mat(_get(d, "A"), "system.lure.A")
+        n = A.nrows()
+        if A.ncols() != n:
+            raise VerificationError("certificate field 'system.lure.A' must be square")
+        B = _rat_mat(_get(d, "B"), "system.lure.B", rows=n, cols=1)
+        C = _rat_mat(_get(d, "C"), "system.lure.C", rows=1, cols=n)
+        xc = _rat(_get(d, "location"), "system.lure.location")
+        return A, B, C, xc, ""
+    raise VerificationError(f"certificate field 'system.kind'={kind!r} must be 'impedance' "
+                            "or 'lure'")
+
+
+def _eye(n: int) -> fmpq_mat:
+    m = fmpq_mat(n, n)
+    for i in range(n):
+        m[i, i] = 1
+    return m
+
+
+def _sub(m: fmpq_mat, r0: int, r1: int, c0: int, c1: int) -> fmpq_mat:
+    return fmpq_mat([[m[i, j] for j in range(c0, c1)] for i in range(r0, r1)])
+
+
+def _block(rows: list[list[fmpq_mat]]) -> fmpq_mat:
+    out = []
+    for br in rows:
+        for i in range(br[0].nrows()):
+            out.append([blk[i, j] for blk in br for j in range(blk.ncols())])
+    return fmpq_mat(out)
+
+
+def _vstack(a: fmpq_mat, b: fmpq_mat) -> fmpq_mat:
+    return fmpq_mat([[a[i, j] for j in range(a.ncols())] for i in range(a.nrows())]
+                    + [[b[i, j] for j in range(b.ncols())] for i in range(b.nrows())])
+
+
+def _model(doc: Mapping[str, Any]) -> tuple[_Model, str]:
+    Ar, br, cr, xc, reason = _reduced_system(doc)
+    n = Ar.nrows()
+    if n < 2 or n > MAX_STATES:
+        raise VerificationError(f"the loop must have 2..{MAX_STATES} states, not {n}")
+    k = _rat(_get(doc, "sector.upper_exact"), "sector.upper_exact")
+    if reason:
+        return _Model(n, k, (Ar, Ar), (br, br), cr), reason
+    if not k > 0:
+        return _Model(n, k, (Ar, Ar), (br, br), cr), "the stiffness must be positive"
+    if not xc < 0:
+        return (_Model(n, k, (Ar, Ar), (br, br), cr),
+                "the screen location must be negative (preload: the equilibrium in contact)")
+    Ac = Ar - br * cr * k
+    for M, what in ((Ar, "the free mode"), (Ac, "the contact mode")):
+        r = _hurwitz_exact(M, what)
+        if r:
+            return _Model(n, k, (Ar, Ac), (br, br), cr), r
+    # x' = A_r x - b_r F, F = k max(0, c x - xc); in contact A_c x_eq = -k b_r xc.
+    xeq = Ac.solve(br * (-k * xc))
+    delta = (cr * xeq)[0, 0] - xc
+    if not delta > 0:
+        return _Model(n, k, (Ar, Ac), (br, br), cr), "no equilibrium in contact"
+    # x~ = (x - x_eq)/delta: free x~' = A_r x~ + k b_r, contact x~' = A_c x~, S: c x~ = -1.
+    sc = _rat_vec(_get(doc, "scaling.state"), "scaling.state", n)
+    ts = _rat(_get(doc, "scaling.time"), "scaling.time")
+    if not ts > 0 or any(not s > 0 for s in sc):
+        raise VerificationError("certificate field 'scaling' must hold positive numbers")
+    D = fmpq_mat(n, n)
+    Di = fmpq_mat(n, n)
+    for i in range(n):
+        D[i, i] = sc[i]
+        Di[i, i] = 1 / sc[i]
+    Af = Di * Ar * D * ts
+    Acs = Di * Ac * D * ts
+    ff = Di * br * (k * ts)
+    return _Model(n, k, (Af, Acs), (ff, fmpq_mat(n, 1)), cr * D), ""
+
+
+# ----------------------------------------------------------------------------
+# Ball arithmetic
+# ----------------------------------------------------------------------------
+
+
+def _arb(m: fmpq_mat) -> arb_mat:
+    return arb_mat(m)
+
+
+def _fro_upper(m: arb_mat) -> arb:
+    s = arb(0)
+    for i in range(m.nrows()):
+        for j in range(m.ncols()):
+            s += arb(abs(m[i, j]).upper()) ** 2
+    return arb(s.upper()).sqrt()
+
+
+def _phi_series(M: arb_mat, p: int) -> arb_mat:
+    """``phi_p(M) = sum_m M^m / (m + p)!`` with a rigorous tail (any ball matrix M)."""
+    n = M.nrows()
+    r = _fro_upper(M).upper()
+    N = 12
+    while True:
+        tail = arb(r) ** (N + 1) / arb(math.factorial(N + 1)) * arb(r).exp()
+        if tail.upper() < arb(2) ** (-ctx.prec) or N > 400:
+            break
+        N += 8
+    out = arb_mat(n, n)
+    term = arb_mat(_eye(n))
+    for m in range(N + 1):
+        out += term * (arb(1) / arb(math.factorial(m + p)))
+        term = term * M
+    rad = arb(0, tail.upper())
+    return out + arb_mat([[rad] * n for _ in range(n)])
+
+
+def _expm_cell(A: arb_mat, lo: fmpq, hi: fmpq) -> arb_mat:
+    """An enclosure of ``{e^{A t}: lo <= t <= hi}``, centred: ``e^{A lo} e^{A s}``."""
+    E0 = (A * arb(lo)).exp()
+    half = (hi - lo) / 2
+    return E0 * (A * arb(half, arb(half).upper())).exp()
+
+
+def _cell_phis(A: arb_mat, lo: fmpq, hi: fmpq) -> tuple[arb_mat, arb_mat, arb]:
+    """Enclosures of ``phi_1(A t)``, ``phi_2(A t)`` and ``t`` over ``[lo, hi]``."""
+    mid = (lo + hi) / 2
+    t = arb(arb(mid), arb((hi - lo) / 2).upper())
+    n = A.nrows()
+    normA = _fro_upper(A).upper()
+    if arb(hi) * normA <= 2:
+        M = A * t
+        return _phi_series(M, 1), _phi_series(M, 2), t
+    if not lo > 0:
+        raise VerificationError("a cell reaching t = 0 must satisfy t_hi ||A||_F <= 2")
+    E = _expm_cell(A, lo, hi)
+    I = arb_mat(_eye(n))
+    Mi = (A * t).inv()
+    P1 = Mi * (E - I)
+    P2 = Mi * (P1 - I)
+    return P1, P2, t
+
+
+def _sym(m: arb_mat) -> arb_mat:
+    return m + m.transpose()
+
+
+def _outer_sym(a: arb_mat, b: arb_mat) -> arb_mat:
+    """``(a' b + b' a) / 2`` for row vectors a, b."""
+    return (a.transpose() * b + b.transpose() * a) * arb(fmpq(1, 2))
+
+
+def _neg_definite_margin(R: arb_mat, scale: Sequence[fmpq] | None = None) -> tuple[bool, float, float]:
+    """Prove every symmetric matrix in the ball matrix ``R`` negative definite.
+
+    Returns ``(proven, radius, margin_estimate)``.
+    """
+    m = R.nrows()
+    S = -R
+    mid = fmpq_mat(m, m)
+    rad = [fmpq(0)] * m
+    for i in range(m):
+        for j in range(m):
+            e = (S[i, j] + S[j, i]) * arb(fmpq(1, 2))
+            p, q = e.mid().man_exp()
+            mid[i, j] = fmpq(int(p)) * (fmpq(2) ** int(q)) if q >= 0 else fmpq(int(p), 2 ** (-int(q)))
+            rp, rq = e.rad().man_exp()
+            rr = fmpq(int(rp)) * (fmpq(2) ** int(rq)) if rq >= 0 else fmpq(int(rp), 2 ** (-int(rq)))
+            rad[i] += rr
+    r = max(rad)
+    M = mid - _eye(m) * r
+    ok = exact.ldl_positive_definite(exact.symmetrize(M)).positive_definite
+    midf = np.array([[float(Fraction(int(mid[i, j].p), int(mid[i, j].q))) for j in range(m)]
+                     for i in range(m)])
+    rf = float(Fraction(int(r.p), int(r.q)))
+    return ok, rf, float(np.linalg.eigvalsh(midf)[0]) - rf
+
+
+# ----------------------------------------------------------------------------
+# The impact-map inequality
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _MapData:
+    A: arb_mat
+    W: arb_mat
+    S: arb_mat
+    Xi: arb_mat
+    c: arb_mat
+    ell: arb_mat
+    Pb: arb_mat
+    Pa: arb_mat
+    mu: arb_mat  # row
+    sigma: int
+    sa: int
+    sb: int
+
+
+def _landing(hh: arb_mat, n: int) -> tuple[arb_mat, arb]:
+    hn = hh[0, n - 1]
+    E = arb_mat(n, n - 1)
+    for i in range(n - 1):
+        E[i, i] = arb(1)
+        E[n - 1, i] = -hh[0, i] / hn
+    return E, hn
+
+
+def _rhat(md: _MapData, P1: arb_mat, P2: arb_mat, t: arb, tau: Sequence[fmpq],
+          n: int) -> tuple[arb_mat, arb]:
+    hh = md.c * P1 * md.W
+    E, hn = _landing(hh, n)
+    SE = md.S * E
+    UE = md.Xi * P1 * md.W * E
+    r1 = -(md.c * md.A * P2 * md.W * E)
+    r2 = md.mu * SE
+    R = _outer_sym(r1, r2) * arb(2 * md.sigma)
+    R += _sym(SE.transpose() * md.Pb * UE)
+    R += UE.transpose() * md.Pb * UE * t
+    a = r1 * arb(md.sa)
+    b = (r1 + md.ell * UE) * arb(md.sb)
+    c3 = arb_mat([[E[n - 1, i] for i in range(n - 1)]])
+    R += _outer_sym(a, b) * (t * arb(tau[0]))
+    R += _outer_sym(a, c3) * arb(tau[1])
+    R += _outer_sym(b, c3) * arb(tau[2])
+    return R, hn
+
+
+def _r_tail(md: _MapData, Eexp: arb_mat, Ainv: arb_mat, tau: Sequence[fmpq],
+            n: int) -> tuple[arb_mat, arb]:
+    """Undivided ``R`` with ``e^{A t}`` replaced by the enclosure ``Eexp``."""
+    G = Ainv * (Eexp - arb_mat(_eye(n)))  # = t phi_1(A t)
+    hh = md.c * G * md.W
+    E, hn = _landing(hh, n)
+    SE = md.S * E
+    TE = SE + md.Xi * G * md.W * E
+    R = TE.transpose() * md.Pb * TE - SE.transpose() * md.Pa * SE
+    a = md.ell * SE * arb(md.sa)
+    b = md.ell * TE * arb(md.sb)
+    c3 = arb_mat([[E[n - 1, i] for i in range(n - 1)]])
+    R += _outer_sym(a, b) * arb(tau[0])
+    R += _outer_sym(a, c3) * arb(tau[1])
+    R += _outer_sym(b, c3) * arb(tau[2])
+    return R, hn
+
+
+def _tail_beta(A: arb_mat, t_max: fmpq) -> arb | None:
+    """``sup_{t >= t_max} ||e^{A t}||_F`` bound, or None when ``||e^{A t_max}||_F >= 1``."""
+    rho = _fro_upper((A * arb(t_max)).exp())
+    if not rho < 1:
+        return None
+    beta = arb(0)
+    step = t_max / TAIL_SPLITS
+    for i in range(TAIL_SPLITS):
+        lo = t_max + step * i
+        b = _fro_upper(_expm_cell(A, lo, lo + step))
+        beta = arb(max(beta.upper(), b.upper()))
+    return beta
+
+
+def _map_data(model: _Model, X: fmpq_mat, Xi: fmpq_mat, charts: Sequence[fmpq_mat],
+              ell: fmpq_mat, Pp: fmpq_mat, Pm: fmpq_mat, mu: fmpq_mat,
+              en: fmpq_mat) -> list[_MapData]:
+    out = []
+    for j, nm in enumerate(("free", "contact")):
+        Aj = model.A_modes[j]
+        Xj = charts[j]
+        W = Aj * Xj + model.f_modes[j] * en
+        sigma, sa, sb = (-1, -1, 1) if nm == "free" else (1, 1, -1)
+        Pb, Pa = (Pp, Pm) if nm == "free" else (Pm, Pp)
+        out.append(_MapData(A=_arb(Aj), W=_arb(W), S=_arb(Xi * Xj), Xi=_arb(Xi),
+                            c=_arb(model.c), ell=_arb(ell), Pb=_arb(Pb), Pa=_arb(Pa),
+                            mu=_arb(mu),
+                            sigma=sigma, sa=sa, sb=sb))
+    return out
+
+
+def check_cell(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int
+               ) -> tuple[bool, bool, float, float]:
+    """``(landing_ok, decrease_proven, radius, margin)`` of one flight-time cell."""
+    P1, P2, t = _cell_phis(md.A, lo, hi)
+    R, hn = _rhat(md, P1, P2, t, tau, n)
+    if hn.contains(0):
+        return False, False, math.inf, -math.inf
+    ok, rad, marg = _neg_definite_margin(R)
+    return True, ok, rad, marg
+
+
+# ----------------------------------------------------------------------------
+# Entry point
+# ----------------------------------------------------------------------------
+
+
+def verify_onoff(doc: Mapping[str, Any]) -> OnOffOutcome:
+    """Re-check an on/off certificate from its parsed JSON alone.
+
+    Raises
+    ------
+    VerificationError
+        If a field is missing or malformed (the message names it).
+    """
+    if not isinstance(doc, Mapping):
+        raise VerificationError("certificate must be a JSON object")
+    if _get(doc, "meta.format") != FORMAT or _get(doc, "meta.version") != FORMAT_VERSION:
+        raise VerificationError("certificate field 'meta.format'/'meta.version' is not "
+                                f"{FORMAT!r} version {FORMAT_VERSION}")
+    if _get(doc, "criterion") != CRITERION:
+        raise VerificationError(f"certificate field 'criterion' must be {CRITERION!r}")
+    prec = _get(doc, "cover.precision_bits")
+    if isinstance(prec, bool) or not isinstance(prec, int) or not 53 <= prec <= MAX_PREC:
+        raise VerificationError(f"certificate field 'cover.precision_bits' must be an integer "
+                                f"in [53, {MAX_PREC}]")
+    old = ctx.prec
+    ctx.prec = prec
+    try:
+        return _verify(doc)
+    finally:
+        ctx.prec = old
+
+
+def _fail(k: fmpq, reason: str, **kw: Any) -> OnOffOutcome:
+    return OnOffOutcome(passed=False, reason=reason, k=Fraction(int(k.p), int(k.q)), **kw)
+
+
+def prepare_maps(doc: Mapping[str, Any]) -> tuple[list[_MapData], int]:
+    """The two maps' ball data of a document (for the search's cell refinement)."""
+    old = ctx.prec
+    ctx.prec = int(_get(doc, "cover.precision_bits"))
+    try:
+        model, reason = _model(doc)
+        if reason:
+            raise VerificationError(reason)
+        n = model.n
+        X = _rat_mat(_get(doc, "chart.X"), "chart.X", rows=n, cols=n)
+        charts = [_rat_mat(_get(doc, f"chart.{nm}"), f"chart.{nm}", rows=n, cols=n)
+                  for nm in ("free", "contact")]
+        ell = model.c * model.A_modes[1] * X
+        Pp = _rat_mat(_get(doc, "lyapunov.P_plus"), "lyapunov.P_plus", rows=n, cols=n)
+        mu = _row(_rat_vec(_get(doc, "lyapunov.mu"), "lyapunov.mu", n))
+        Pm = Pp + ell.transpose() * mu + mu.transpose() * ell
+        en = _row([fmpq(0)] * (n - 1) + [fmpq(1)])
+        return _map_data(model, X, X.inv(), charts, ell, Pp, Pm, mu, en), n
+    finally:
+        ctx.prec = old
+
+
+def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
+    model, reason = _model(doc)
+    k = model.k
+    if reason:
+        return _fail(k, reason)
+    n = model.n
+    X = _rat_mat(_get(doc, "chart.X"), "chart.X", rows=n, cols=n)
+    charts = [_rat_mat(_get(doc, f"chart.{nm}"), f"chart.{nm}", rows=n, cols=n)
+              for nm in ("free", "contact")]
+    target = [fmpq(0)] * (n - 1) + [fmpq(-1)]
+    for M, nm in ((X, "X"), (charts[0], "free"), (charts[1], "contact")):
+        if [(model.c * M)[0, j] for j in range(n)] != target:
+            return _fail(k, f"chart.{nm} does not parametrise the switching surface")
+    if X.det() == 0:
+        return _fail(k, "chart.X is singular")
+    Xi = X.inv()
+    Ac = model.A_modes[1]
+    ell = model.c * Ac * X
+    Pp = _rat_mat(_get(doc, "lyapunov.P_plus"), "lyapunov.P_plus", rows=n, cols=n)
+    if not exact.is_symmetric(Pp):
+        return _fail(k, "lyapunov.P_plus is not symmetric")
+    mu = _row(_rat_vec(_get(doc, "lyapunov.mu"), "lyapunov.mu", n))
+    Pm = Pp + ell.transpose() * mu + mu.transpose() * ell
+    en = _row(target[:-1] + [fmpq(1)])
+    Lm = (ell.transpose() * en + en.transpose() * ell) * fmpq(1, 2)
+    sp = _rat(_get(doc, "lyapunov.s_plus"), "lyapunov.s_plus")
+    sm = _rat(_get(doc, "lyapunov.s_minus"), "lyapunov.s_minus")
+    if sp < 0 or sm < 0:
+        return _fail(k, "lyapunov.s_plus/s_minus must be >= 0")
+    # V_+ > 0 where the normal velocity is >= 0, V_- > 0 where it is <= 0 (S-procedure).
+    if not exact.ldl_positive_definite(Pp - Lm * sp).positive_definite:
+        return _fail(k, "V_+ is not proven positive on the entering half of the surface")
+    if not exact.ldl_positive_definite(Pm + Lm * sm).positive_definite:
+        return _fail(k, "V_- is not proven positive on the leaving half of the surface")
+    cells_total = 0
+    max_rad = 0.0
+    min_margin = math.inf
+    mds = _map_data(model, X, Xi, charts, ell, Pp, Pm, mu, en)
+    for j, nm in enumerate(("free", "contact")):
+        md = mds[j]
+        Aj = model.A_modes[j]
+        cover = _get(doc, f"cover.{nm}")
+        cells = _get(cover, "cells") if isinstance(cover, Mapping) else None
+        if not isinstance(cells, list) or not cells or len(cells) > MAX_CELLS:
+            raise VerificationError(f"certificate field 'cover.{nm}.cells' must be a non-empty "
+                                    f"list of at most {MAX_CELLS} cells")
+        t_max = _rat(_get(cover, "t_max"), f"cover.{nm}.t_max")
+        prev = fmpq(0)
+        for i, cell in enumerate(cells):
+            fld = f"cover.{nm}.cells[{i}]"
+            if not isinstance(cell, list) or len(cell) != 3:
+                raise VerificationError(f"certificate field {fld!r} must be [t_lo, t_hi, taus]")
+            lo, hi = _rat(cell[0], fld + "[0]"), _rat(cell[1], fld + "[1]")
+            tau = _rat_vec(cell[2], fld + "[2]", 3)
+            if lo != prev or not hi > lo:
+                return _fail(k, f"{fld} leaves a gap in the cover of the flight times")
+            if any(x < 0 for x in tau):
+                return _fail(k, f"{fld}: S-procedure multipliers must be >= 0")
+            prev = hi
+            hn_ok, ok, rad, marg = check_cell(md, lo, hi, tau, n)
+            if not hn_ok:
+                return _fail(k, f"{fld}: the landing condition degenerates (h_n contains 0)")
+            max_rad = max(max_rad, rad)
+            min_margin = min(min_margin, marg)
+            if not ok:
+                return _fail(k, f"{fld}: the {nm} impact-map decrease is not proven on "
+                             f"[{float(lo):.6g}, {float(hi):.6g}] (margin {marg:.3g}, "
+                             f"radius {rad:.3g})", cells=cells_total, max_radius=max_rad,
+                             min_margin=min_margin)
+            cells_total += 1
+        if prev != t_max:
+            return _fail(k, f"cover.{nm} does not reach t_max")
+        beta = _tail_beta(md.A, t_max)
+        if beta is None:
+            return _fail(k, f"cover.{nm}.t_max is too small: ||e^(A t_max)||_F >= 1")
+        box = arb_mat([[arb(0, beta.upper())] * n for _ in range(n)])
+        tau_t = _rat_vec(_get(cover, "tail_tau"), f"cover.{nm}.tail_tau", 3)
+        if any(x < 0 for x in tau_t):
+            return _fail(k, f"cover.{nm}.tail_tau must be >= 0")
+        R, hn = _r_tail(md, box, _arb(Aj.inv()), tau_t, n)
+        if hn.contains(0):
+            return _fail(k, f"cover.{nm}: the landing condition degenerates beyond t_max")
+        ok, rad, marg = _neg_definite_margin(R)
+        if not ok:
+            return _fail(k, f"cover.{nm}: the decrease for flights longer than t_max is not "
+                         f"proven (margin {marg:.3g}, radius {rad:.3g})", cells=cells_total,
+                         max_radius=max_rad, min_margin=min_margin)
+    return OnOffOutcome(passed=True, reason="", k=Fraction(int(k.p), int(k.q)),
+                        cells=cells_total, max_radius=max_rad, min_margin=min_margin)

@@ -1,0 +1,625 @@
+"""The impact-map (surface Lyapunov function) certificate for one unilateral contact.
+
+After Gonçalves, Megretski & Dahleh, "Global analysis of piecewise linear systems
+using impact maps and surface Lyapunov functions", IEEE TAC 48(12), 2003, made
+rigorous for every flight time with ball arithmetic (:mod:`lurecert.checks_onoff`).
+
+Reduction (impedance cases)
+---------------------------
+With the nominal plant the loop ``[x, xhat]`` in the coordinates ``[x, e = x - xhat]``
+is block triangular: ``e' = (A - Kf C) e`` is autonomous (the observer sees the same
+``u``, including ``-c F``, as the plant), and ``x' = (A - B L) x - B c F + B L e``.
+The contact therefore drives only the 4-state loop ``x' = A_r x - b_r F`` with
+``A_r = A - B L``, ``b_r = B c``; ``e = 0`` (``xhat = x``) is an invariant subspace
+on which the full loop *is* the reduced loop. The checker verifies this structure
+exactly from the stored design (a physical force path ``contact.input`` breaks it and
+is rejected) and proves ``A - Kf C`` Hurwitz with a rational Lyapunov matrix.
+
+What is proven, precisely: global asymptotic stability of the in-contact equilibrium
+of the reduced loop (so of the full loop on ``xhat(0) = x(0)``), and local exponential
+stability of the full 8-state loop. For ``xhat(0) != x(0)`` the error decays
+exponentially and enters linearly; convergence of the full loop then follows from the
+cascade argument *for bounded trajectories* (Sontag, 1989). Boundedness of the driven
+trajectories (an ISS property of the reduced loop) is **not** part of this certificate.
+
+Normalisation and surface
+-------------------------
+About the in-contact equilibrium ``x_eq`` (``xc < 0``: preload) with penetration
+``delta = Cc x_eq - xc > 0`` and ``x~ = (x - x_eq)/delta``: contact ``x~' = A_c x~``,
+``A_c = A_r - k b_r Cc``, free ``x~' = A_r x~ + k b_r``, surface ``S = {Cc x~ = -1}``.
+The preload's size drops out, only its sign matters. Homogeneous surface coordinates
+``eta = X^-1 x~``; each mode's flights are written in a chart whose base point is the
+point of ``S`` tangent to a Lyapunov ellipsoid of that mode about its (real or virtual)
+equilibrium, so the landing condition never degenerates for ``t > 0``.
+
+Certificate
+-----------
+Surface Lyapunov functions ``V_+(eta) = eta' P_+ eta`` on the entering half of ``S``
+and ``V_- = V_+ + 2 (ell' eta)(mu' eta)`` on the leaving half (``ell' eta`` is the normal
+velocity, so ``V_+ = V_-`` on the grazing set, which is what ``t -> 0`` requires). For
+every flight time ``t > 0`` of each mode, ``(V_b(landing) - V_a(start)) / t`` is a
+quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.checks_onoff`),
+finite at ``t = 0`` (the grazing limit, enclosed by Taylor series with a remainder
+bound) and proven negative definite on each cell of ``[0, t_max]``; beyond ``t_max``
+the undivided form is proven negative definite for every ``e^{At}`` in a box whose
+size comes from the semigroup bound. ``V_+ > 0``, ``V_- > 0`` on their halves.
+
+Why that proves GAS: every crossing point has ``|y| >= rho > 0`` in the surface chart,
+so each flight of duration ``t`` lowers ``V`` by at least ``rho^2 min(eps_0 t, eps_1)``;
+``V >= 0`` gives finitely many flights, or infinitely many with finite total time
+(Zeno), which continuous piecewise-affine systems do not have (Çamlibel, Pang & Shen,
+SIAM J. Control Optim. 45(5), 2006, for the conewise case; cited, not re-proven here).
+After the last crossing the loop stays in one mode: a free flight cannot last forever
+(the free equilibrium is virtual, inside the contact region), so it is in contact, where
+``A_c`` is Hurwitz. Near the equilibrium it never leaves contact.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+import scipy.linalg as sla
+from flint import ctx, fmpq, fmpq_mat
+
+from lurecert import __version__, exact
+from lurecert._util import atomic_write_text
+from lurecert.case import ImpedanceCase
+from lurecert.checks_onoff import (
+    ASSUMPTION,
+    CRITERION,
+    FORMAT,
+    FORMAT_VERSION,
+    OnOffOutcome,
+    check_cell,
+    prepare_maps,
+    verify_onoff,
+)
+from lurecert.design import Design, design_controller
+from lurecert.errors import CaseError, SolverError
+from lurecert.lure import LureSystem
+
+#: Default number of SDP sample cells per map.
+DEFAULT_CELLS = 120
+#: Default largest (scaled) flight time of the cover.
+DEFAULT_T_MAX = 400.0
+
+
+# ----------------------------------------------------------------------------
+# The reduced, normalised loop (floats, for the search)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ReducedLoop:
+    """The loop the contact drives: ``x' = A x - b F``, ``F = k max(0, c x - xc)``.
+
+    ``design`` is kept (exact data for the certificate) for impedance loops.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    location: float
+    name: str
+    unit: str
+    impedance: dict[str, Any] | None = None
+
+
+def reduce_case(case: ImpedanceCase | LureSystem, *, location: float | None = None) -> ReducedLoop:
+    """The contact-driven loop of an impedance case (or a SISO Lur'e loop as it is)."""
+    if isinstance(case, LureSystem):
+        if float(case.D[0, 0]) != 0.0:
+            raise CaseError("lure", "the on/off certificate needs D = 0")
+        if location is None:
+            raise CaseError("location", "a Lur'e loop needs the screen location")
+        return ReducedLoop(A=np.array(case.A), b=np.array(case.B)[:, 0], c=np.array(case.C)[0],
+                           location=float(location), name=case.name, unit=case.unit)
+    if not isinstance(case, ImpedanceCase):
+        raise CaseError("case", f"case={type(case).__name__!r} must be an impedance case or "
+                        "a LureSystem")
+    design: Design = design_controller(case)
+    pl = case.plant
+    A, B, C = (np.asarray(m, dtype=float) for m in (pl.A, pl.B, pl.C))
+    L = np.asarray(design.L, dtype=float)
+    cf = np.asarray(design.c, dtype=float).reshape(-1, 1)
+    Kf = np.asarray(design.Kf, dtype=float)
+    Bf = np.asarray(case.contact.input, dtype=float).reshape(-1, 1)
+    if np.any(Bf != 0):
+        raise CaseError("contact.input", "a physical force path drives the observer error; "
+                        "the reduction does not apply")
+    out = np.asarray(case.contact.output, dtype=float).reshape(-1)
+    xc = float(case.contact.location if location is None else location)
+    imp = {"A": A, "B": B, "C": C, "L": L, "c": cf, "Kf": Kf, "input": Bf,
+           "output": out, "location": xc}
+    return ReducedLoop(A=A - B @ L, b=(B @ cf)[:, 0], c=out, location=xc, name=case.name,
+                       unit="N/rad", impedance=imp)
+
+
+@dataclass(frozen=True)
+class _Setup:
+    n: int
+    k: float
+    modes: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    c: np.ndarray
+    X: fmpq_mat
+    charts: tuple[fmpq_mat, fmpq_mat]
+    Xf: np.ndarray
+    chartsf: tuple[np.ndarray, np.ndarray]
+    ell: np.ndarray
+    sc: list[Fraction]
+    ts: Fraction
+
+
+def _pow2(x: float) -> Fraction:
+    e = int(round(math.log2(x)))
+    return Fraction(2) ** e
+
+
+def _setup(red: ReducedLoop, k: float) -> _Setup:
+    n = len(red.b)
+    Ar, br, cr = red.A, red.b, red.c
+    Ac = Ar - k * np.outer(br, cr)
+    if np.max(np.linalg.eigvals(Ac).real) >= 0:
+        raise SolverError(f"stiffness={k!r}: the contact mode is not Hurwitz")
+    _, (scv, _) = sla.matrix_balance(Ar, permute=False, separate=True)
+    sc = [_pow2(float(s)) for s in scv]
+    ts = _pow2(1.0 / float(np.max(np.abs(np.linalg.eigvals(Ar)))))
+    D = np.diag([float(s) for s in sc])
+    Di = np.diag([1.0 / float(s) for s in sc])
+    tsf = float(ts)
+    modes = ((tsf * Di @ Ar @ D, tsf * k * Di @ br), (tsf * Di @ Ac @ D, np.zeros(n)))
+    c = cr @ D
+    cq = [exact.to_rational(v) for v in c]
+    cc = sum((x * x for x in cq), fmpq(0))
+
+    def on_surface(v: np.ndarray, target: int) -> list[fmpq]:
+        q = [exact.to_rational(float(x)) for x in v]
+        corr = (sum((a * b for a, b in zip(cq, q, strict=True)), fmpq(0)) - target) / cc
+        return [x - corr * a for x, a in zip(q, cq, strict=True)]
+
+    N = sla.null_space(c.reshape(1, -1))
+    cols = [on_surface(np.round(N[:, i], 12), 0) for i in range(n - 1)]
+    xs = [-a / cc for a in cq]
+    X = fmpq_mat([[cols[j][i] for j in range(n - 1)] + [xs[i]] for i in range(n)])
+    charts = []
+    for Aj, fj in modes:
+        eq = -np.linalg.solve(Aj, fj)
+        Pl = sla.solve_continuous_lyapunov(Aj.T, -np.eye(n))
+        Pli = np.linalg.inv(Pl)
+        s = (-1 - c @ eq) / (c @ Pli @ c)
+        xstar = on_surface(eq + s * Pli @ c, -1)
+        charts.append(fmpq_mat([[cols[j][i] for j in range(n - 1)] + [xstar[i]]
+                                for i in range(n)]))
+    Xf = _f(X)
+    chartsf = (_f(charts[0]), _f(charts[1]))
+    ell = c @ modes[1][0] @ Xf
+    return _Setup(n=n, k=k, modes=modes, c=c, X=X, charts=(charts[0], charts[1]), Xf=Xf,
+                  chartsf=chartsf, ell=ell, sc=sc, ts=ts)
+
+
+def _f(m: fmpq_mat) -> np.ndarray:
+    return np.array([[float(Fraction(int(m[i, j].p), int(m[i, j].q))) for j in range(m.ncols())]
+                     for i in range(m.nrows())])
+
+
+def _phis(Aj: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    n = Aj.shape[0]
+    if t * np.linalg.norm(Aj) < 0.5:
+        P1 = np.zeros((n, n))
+        P2 = np.zeros((n, n))
+        term = np.eye(n)
+        for m in range(25):
+            P1 += term / math.factorial(m + 1)
+            P2 += term / math.factorial(m + 2)
+            term = term @ (Aj * t)
+        return P1, P2
+    e = sla.expm(Aj * t)
+    Mi = np.linalg.inv(Aj * t)
+    P1 = Mi @ (e - np.eye(n))
+    return P1, Mi @ (P1 - np.eye(n))
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    SE: np.ndarray
+    UE: np.ndarray
+    r1: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c3: np.ndarray
+    t: float
+    TE: np.ndarray | None = None
+
+
+def _pieces(S: _Setup, j: int, t: float, *, tail_e: np.ndarray | None = None) -> _Pieces:
+    Aj, fj = S.modes[j]
+    n = S.n
+    Xj = S.chartsf[j]
+    Xi = np.linalg.inv(S.Xf)
+    en = np.zeros(n)
+    en[-1] = 1.0
+    W = Aj @ Xj + np.outer(fj, en)
+    if tail_e is not None:
+        G = np.linalg.solve(Aj, tail_e - np.eye(n))
+        hh = S.c @ G @ W
+        E = np.vstack([np.eye(n - 1), -hh[:-1] / hh[-1]])
+        SE = Xi @ Xj @ E
+        TE = SE + Xi @ G @ W @ E
+        sa, sb = (-1.0, 1.0) if j == 0 else (1.0, -1.0)
+        return _Pieces(SE=SE, UE=TE - SE, r1=S.ell @ SE, a=sa * (S.ell @ SE),
+                       b=sb * (S.ell @ TE), c3=E[-1], t=t, TE=TE)
+    P1, P2 = _phis(Aj, t)
+    hh = S.c @ P1 @ W
+    E = np.vstack([np.eye(n - 1), -hh[:-1] / hh[-1]])
+    SE = Xi @ Xj @ E
+    UE = Xi @ P1 @ W @ E
+    r1 = -(S.c @ Aj @ P2 @ W) @ E
+    sa, sb = (-1.0, 1.0) if j == 0 else (1.0, -1.0)
+    return _Pieces(SE=SE, UE=UE, r1=r1, a=sa * r1, b=sb * (r1 + S.ell @ UE), c3=E[-1], t=t)
+
+
+def _osym(a: Any, b: Any) -> Any:
+    return (a.T @ b + b.T @ a) / 2
+
+
+def _rhat_expr(S: _Setup, j: int, pc: _Pieces, Pb: Any, mu: Any, tau: Any) -> Any:
+    sigma = -1.0 if j == 0 else 1.0
+    m = S.n - 1
+    r1 = pc.r1.reshape(1, -1)
+    r2 = cp.reshape(mu @ pc.SE, (1, m), order="C")
+    M = pc.SE.T @ Pb @ pc.UE
+    R = sigma * (r1.T @ r2 + r2.T @ r1) + M + M.T + pc.t * (pc.UE.T @ Pb @ pc.UE)
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + pc.t * tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _rtail_expr(S: _Setup, j: int, pc: _Pieces, Pb: Any, Pa: Any, tau: Any) -> Any:
+    assert pc.TE is not None
+    R = pc.TE.T @ Pb @ pc.TE - pc.SE.T @ Pa @ pc.SE
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _grid(S: _Setup, n_cells: int, t_max: float) -> list[Fraction]:
+    """Cell ends: series cells near 0 (``t ||A||_F <= 2``), then geometric to ``t_max``."""
+    norm = max(float(np.linalg.norm(Aj)) for Aj, _ in S.modes)
+    t0 = Fraction(2) ** math.floor(math.log2(1.0 / norm))
+    pts = np.geomspace(float(t0), t_max, n_cells)
+    out = [Fraction(0)] + [Fraction(float(p)).limit_denominator(2 ** 20) for p in pts]
+    out[1] = t0
+    out = sorted(set(out))
+    return out
+
+
+@dataclass(frozen=True)
+class _SDPSolution:
+    status: str
+    margin: float
+    P: np.ndarray
+    mu: np.ndarray
+    s_plus: float
+    s_minus: float
+    taus: tuple[np.ndarray, np.ndarray]
+    tail_taus: tuple[np.ndarray, np.ndarray]
+
+
+def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
+    n = S.n
+    P = cp.Variable((n, n), symmetric=True)
+    mu = cp.Variable(n)
+    ell = S.ell.reshape(-1, 1)
+    mur = cp.reshape(mu, (1, n), order="C")
+    Pm = P + ell @ mur + mur.T @ ell.T
+    en = np.zeros((n, 1))
+    en[-1] = 1
+    Lm = (ell @ en.T + en @ ell.T) / 2
+    s1 = cp.Variable(nonneg=True)
+    s2 = cp.Variable(nonneg=True)
+    eps = cp.Variable()
+    cons = [P - s1 * Lm >> 1e-6 * np.eye(n), Pm + s2 * Lm >> 1e-6 * np.eye(n),
+            cp.trace(P) == 1]
+    taus: list[list[Any]] = [[], []]
+    tails = []
+    ident = np.eye(n - 1)
+    for j in (0, 1):
+        Pb, Pa = (P, Pm) if j == 0 else (Pm, P)
+        cache: dict[Fraction, _Pieces] = {}
+        for i in range(len(grid) - 1):
+            tau = cp.Variable(3, nonneg=True)
+            taus[j].append(tau)
+            for t in (grid[i], grid[i + 1]):
+                if t not in cache:
+                    cache[t] = _pieces(S, j, float(t))
+                w = 1.0 + float(t)
+                cons.append(w * _rhat_expr(S, j, cache[t], Pb, mu, tau) << -eps * ident)
+        tt = cp.Variable(3, nonneg=True)
+        tails.append(tt)
+        Aj = S.modes[j][0]
+        for e in (np.zeros((n, n)), sla.expm(Aj * t_max)):
+            pc = _pieces(S, j, t_max, tail_e=e)
+            cons.append(_rtail_expr(S, j, pc, Pb, Pa, tt) << -eps * ident)
+    prob = cp.Problem(cp.Maximize(eps), cons + [eps <= 1.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            prob.solve(solver="CLARABEL")
+        except cp.error.SolverError as exc:
+            raise SolverError(f"on/off SDP: {exc}") from None
+    if prob.status not in ("optimal", "optimal_inaccurate") or eps.value is None:
+        return _SDPSolution(str(prob.status), -math.inf, np.eye(n), np.zeros(n), 0, 0,
+                            (np.zeros((0, 3)), np.zeros((0, 3))), (np.zeros(3), np.zeros(3)))
+    return _SDPSolution(
+        status=str(prob.status), margin=float(eps.value), P=np.array(P.value),
+        mu=np.array(mu.value), s_plus=float(s1.value), s_minus=float(s2.value),
+        taus=(np.array([np.maximum(t.value, 0) for t in taus[0]]),
+              np.array([np.maximum(t.value, 0) for t in taus[1]])),
+        tail_taus=(np.maximum(tails[0].value, 0), np.maximum(tails[1].value, 0)))
+
+
+# ----------------------------------------------------------------------------
+# Certificate document
+# ----------------------------------------------------------------------------
+
+
+def _q(x: float | Fraction | fmpq) -> str:
+    if isinstance(x, fmpq):
+        return exact.rational_str(x)
+    fr = Fraction(x) if not isinstance(x, Fraction) else x
+    return str(fr.numerator) if fr.denominator == 1 else f"{fr.numerator}/{fr.denominator}"
+
+
+def _qmat(m: Any) -> list[list[str]]:
+    if isinstance(m, fmpq_mat):
+        return exact.matrix_strs(m)
+    return [[_q(float(v)) for v in row] for row in np.atleast_2d(np.asarray(m, dtype=float))]
+
+
+def _round_rational(x: float, digits: int = 12) -> Fraction:
+    if x == 0:
+        return Fraction(0)
+    e = math.floor(math.log10(abs(x)))
+    return Fraction(round(x * 10 ** (digits - e)), 1) / Fraction(10) ** (digits - e)
+
+
+@dataclass(frozen=True)
+class OnOffCertificate:
+    """An on/off certificate document (verified before it is returned)."""
+
+    k: Fraction
+    data: dict[str, Any] = field(repr=False)
+    criterion: str = CRITERION
+
+    def to_json(self) -> str:
+        import json
+
+        return json.dumps(self.data, indent=1, allow_nan=False) + "\n"
+
+    def write(self, path: str | Path) -> Path:
+        """Write atomically; a directory gets ``<case>-on-off.json``."""
+        p = Path(path)
+        if p.is_dir():
+            p = p / f"{self.data['case']['name']}-{CRITERION}.json"
+        atomic_write_text(p, self.to_json())
+        return p
+
+
+def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, list[Any]],
+              t_max: Fraction, k: Fraction, prec: int) -> dict[str, Any]:
+    if red.impedance is not None:
+        imp = red.impedance
+        system: dict[str, Any] = {"kind": "impedance", "impedance": {
+            "A": _qmat(imp["A"]), "B": _qmat(imp["B"]), "C": _qmat(imp["C"]),
+            "L": _qmat(imp["L"]), "c": _qmat(imp["c"]), "Kf": _qmat(imp["Kf"]),
+            "input": _qmat(imp["input"]), "output": [_q(float(v)) for v in imp["output"]],
+            "location": _q(float(imp["location"]))}}
+    else:
+        system = {"kind": "lure", "lure": {"A": _qmat(red.A), "B": _qmat(red.b.reshape(-1, 1)),
+                                            "C": _qmat(red.c.reshape(1, -1)),
+                                            "location": _q(red.location)}}
+    P = np.array(sol.P)
+    Pq = [[_round_rational(float((P[i, j] + P[j, i]) / 2)) for j in range(S.n)]
+          for i in range(S.n)]
+    import datetime as _dt
+
+    return {
+        "meta": {"format": FORMAT, "version": FORMAT_VERSION, "lurecert_version": __version__,
+                 "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")},
+        "case": {"name": red.name},
+        "criterion": CRITERION,
+        "assumption": ASSUMPTION,
+        "sector": {"lower": 0, "upper": float(k), "upper_exact": _q(k), "unbounded": False,
+                   "unit": red.unit},
+        "system": system,
+        "scaling": {"state": [_q(s) for s in S.sc], "time": _q(S.ts)},
+        "chart": {"X": exact.matrix_strs(S.X), "free": exact.matrix_strs(S.charts[0]),
+                  "contact": exact.matrix_strs(S.charts[1])},
+        "lyapunov": {"P_plus": [[_q(v) for v in row] for row in Pq],
+                     "mu": [_q(_round_rational(float(v))) for v in sol.mu],
+                     "s_plus": _q(_round_rational(sol.s_plus)),
+                     "s_minus": _q(_round_rational(sol.s_minus))},
+        "cover": {"precision_bits": prec,
+                  "free": {"t_max": _q(t_max), "cells": cells["free"],
+                           "tail_tau": [_q(_round_rational(float(v))) for v in sol.tail_taus[0]]},
+                  "contact": {"t_max": _q(t_max), "cells": cells["contact"],
+                              "tail_tau": [_q(_round_rational(float(v)))
+                                           for v in sol.tail_taus[1]]}},
+        "sdp": {"status": sol.status, "sampled_margin": sol.margin},
+        "verification": {"status": "verified",
+                         "method": "exact LDL^T over Q of midpoint minus radius of arb "
+                                   "enclosures (python-flint), per flight-time cell"},
+    }
+
+
+def _cells(grid: list[Fraction], taus: np.ndarray, split: int) -> list[list[Any]]:
+    out: list[list[Any]] = []
+    for i in range(len(grid) - 1):
+        lo, hi = grid[i], grid[i + 1]
+        tq = [_q(_round_rational(float(v))) for v in taus[i]]
+        for s in range(split):
+            out.append([_q(lo + (hi - lo) * s / split), _q(lo + (hi - lo) * (s + 1) / split), tq])
+    return out
+
+
+def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list[list[Any]]:
+    """Bisect cells whose enclosure is too wide, down to ``max_depth`` halvings.
+
+    Stops (returning the cells so far plus the unrefined rest, which the checker then
+    rejects) when the budget ``max_cells`` is spent.
+    """
+    mds, n = prepare_maps(doc)
+    md = mds[j]
+    nm = ("free", "contact")[j]
+    old = ctx.prec
+    ctx.prec = int(doc["cover"]["precision_bits"])
+    out: list[list[Any]] = []
+    try:
+        for cell in doc["cover"][nm]["cells"]:
+            tau = [exact.to_rational(v) for v in cell[2]]
+            stack = [(exact.to_rational(cell[0]), exact.to_rational(cell[1]), 0)]
+            while stack:
+                lo, hi, d = stack.pop()
+                if len(out) + len(stack) >= max_cells:
+                    out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
+                    continue
+                ok_h, ok, _, _ = check_cell(md, lo, hi, tau, n)
+                if (ok_h and ok) or d >= max_depth:
+                    out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
+                else:
+                    mid = (lo + hi) / 2
+                    stack.append((mid, hi, d + 1))
+                    stack.append((lo, mid, d + 1))
+    finally:
+        ctx.prec = old
+    return out
+
+
+# ----------------------------------------------------------------------------
+# Public API
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OnOffAttempt:
+    """One stiffness tried: the sampled SDP margin and the rigorous outcome."""
+
+    k: float
+    sdp_status: str
+    sampled_margin: float
+    outcome: OnOffOutcome | None
+    seconds: float
+
+
+@dataclass(frozen=True)
+class OnOffResult:
+    """Outcome of :func:`certify_onoff`.
+
+    Attributes
+    ----------
+    k : Fraction or None
+        The largest stiffness whose certificate passed the rigorous check (None: none).
+    certificate : OnOffCertificate or None
+    k_sampled : float or None
+        The largest stiffness with a positive *sampled* SDP margin (NOT a proof).
+    attempts : tuple of OnOffAttempt
+    """
+
+    k: Fraction | None
+    certificate: OnOffCertificate | None
+    k_sampled: float | None
+    attempts: tuple[OnOffAttempt, ...]
+
+    @property
+    def proven(self) -> bool:
+        return self.certificate is not None
+
+
+def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
+                  t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
+                  rigorous: bool = True, max_depth: int = 0, max_cells: int = 20000
+                  ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
+    """Search and (optionally) rigorously check a certificate at one stiffness."""
+    t0 = time.perf_counter()
+    kq = Fraction(k).limit_denominator(10 ** 6) if not isinstance(k, Fraction) else k
+    S = _setup(red, float(kq))
+    grid = _grid(S, n_cells, t_max)
+    sol = _solve_sdp(S, grid, t_max)
+    if not (sol.margin > 0) or not rigorous:
+        return OnOffAttempt(float(kq), sol.status, sol.margin, None,
+                            time.perf_counter() - t0), None
+    tq = Fraction(grid[-1])
+    cells = {"free": _cells(grid, sol.taus[0], split),
+             "contact": _cells(grid, sol.taus[1], split)}
+    doc = _document(red, S, sol, cells, tq, kq, prec)
+    if max_depth > 0:
+        doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
+            _refine(doc, j, max_depth, max_cells) for j in (0, 1))
+    out = verify_onoff(doc)
+    cert = OnOffCertificate(k=kq, data=doc) if out.passed else None
+    return OnOffAttempt(float(kq), sol.status, sol.margin, out, time.perf_counter() - t0), cert
+
+
+def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
+                  location: float | None = None, steps: int = 6,
+                  n_cells: int = DEFAULT_CELLS, t_max: float = DEFAULT_T_MAX, split: int = 1,
+                  prec: int = 128) -> OnOffResult:
+    """Bisect for the largest stiffness with a rigorously verified on/off certificate.
+
+    Parameters
+    ----------
+    lure_or_case : ImpedanceCase or LureSystem
+        An impedance case (reduced to the contact-driven loop, see the module docstring)
+        or a SISO Lur'e loop ``x' = A x + B w``, ``y = C x``, ``w = -k max(0, y - xc)``.
+    k_lo, k_hi : float
+        The bracket, ``0 < k_lo < k_hi``.
+    location : float, optional
+        ``xc`` (required for a LureSystem; must be negative).
+    steps : int
+        Bisection steps after the end points.
+    n_cells, t_max, split, prec
+        SDP sample cells per map, largest scaled flight time of the cover, rigorous
+        sub-cells per SDP cell, arb precision in bits.
+    """
+    for name, v in (("k_lo", k_lo), ("k_hi", k_hi), ("t_max", t_max)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise CaseError(name, f"{name}={v!r} must be a positive finite number")
+    if not k_lo < k_hi:
+        raise CaseError("k_hi", f"k_hi={k_hi!r} must exceed k_lo={k_lo!r}")
+    for name, iv in (("steps", steps), ("n_cells", n_cells), ("split", split), ("prec", prec)):
+        if isinstance(iv, bool) or not isinstance(iv, int) or iv < (0 if name == "steps" else 1):
+            raise CaseError(name, f"{name}={iv!r} must be a positive integer")
+    red = reduce_case(lure_or_case, location=location)
+    if not red.location < 0:
+        raise CaseError("location", f"location={red.location!r} must be negative (preload)")
+    attempts: list[OnOffAttempt] = []
+    best: OnOffCertificate | None = None
+    k_samp: float | None = None
+
+    def run(k: float) -> bool:
+        nonlocal best, k_samp
+        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec)
+        attempts.append(att)
+        if att.sampled_margin > 0:
+            k_samp = max(k_samp or 0.0, att.k)
+        if cert is not None and (best is None or cert.k > best.k):
+            best = cert
+        return cert is not None
+
+    lo, hi = k_lo, k_hi
+    if run(hi):
+        lo = hi
+    elif run(lo):
+        for _ in range(steps):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if run(mid) else (lo, mid)
+    return OnOffResult(k=None if best is None else best.k, certificate=best, k_sampled=k_samp,
+                       attempts=tuple(attempts))
