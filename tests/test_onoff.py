@@ -1,0 +1,107 @@
+"""On/off (impact-map) certificates: a rigorous pass, failures where stability is false,
+and tampered files rejected."""
+
+from __future__ import annotations
+
+import copy
+import json
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from lurecert.case import load_case
+from lurecert.checks_onoff import ASSUMPTION, CRITERION, verify_onoff
+from lurecert.criteria.onoff import attempt_onoff, certify_onoff, reduce_case
+from lurecert.errors import CaseError, VerificationError
+from lurecert.lure import LureSystem
+
+# x'' + 0.5 x' + x = -F, F = k max(0, x - xc): the energy
+# V = v^2/2 + x^2/2 + (k/2) max(0, x - xc)^2 has V' = -0.5 v^2, so by LaSalle the
+# in-contact equilibrium is globally asymptotically stable for EVERY k > 0 (exact limit inf).
+OSC = LureSystem(A=np.array([[0.0, 1.0], [-1.0, -0.5]]), B=np.array([[0.0], [1.0]]),
+                 C=np.array([[1.0, 0.0]]), D=np.zeros((1, 1)), name="osc2")
+
+
+@pytest.fixture(scope="module")
+def osc_doc() -> dict:
+    red = reduce_case(OSC, location=-0.5)
+    att, cert = attempt_onoff(red, 1.0, n_cells=40, t_max=60.0, max_depth=10)
+    assert cert is not None, att
+    return json.loads(cert.to_json())
+
+
+def test_oscillator_certificate_verifies(osc_doc: dict) -> None:
+    out = verify_onoff(osc_doc)
+    assert out.passed, out.reason
+    assert out.k == Fraction(1)
+    assert out.criterion == CRITERION == "on-off"
+    assert out.assumption == ASSUMPTION
+    assert out.cells > 40  # the cover was refined beyond the SDP's cells
+
+
+def test_gap_in_cover_rejected(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    cells = doc["cover"]["free"]["cells"]
+    del cells[1]  # cells[0].hi != cells[1].lo now
+    out = verify_onoff(doc)
+    assert not out.passed and "gap" in out.reason
+
+
+def test_short_t_max_rejected(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["cover"]["contact"]["t_max"] = "1"
+    out = verify_onoff(doc)
+    assert not out.passed
+
+
+def test_raised_stiffness_rejected(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["sector"]["upper_exact"] = "40"
+    assert not verify_onoff(doc).passed
+
+
+def test_edited_lyapunov_rejected(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["lyapunov"]["P_plus"][0][0] = "-1"
+    assert not verify_onoff(doc).passed
+
+
+def test_negative_multiplier_rejected(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["cover"]["free"]["cells"][0][2] = ["-1", "0", "0"]
+    assert not verify_onoff(doc).passed
+
+
+@pytest.mark.parametrize("path", ["lyapunov.mu", "cover.free", "chart.X", "scaling.time",
+                                  "sector.upper_exact"])
+def test_missing_field_is_a_clean_error(osc_doc: dict, path: str) -> None:
+    doc = copy.deepcopy(osc_doc)
+    head, _, last = path.rpartition(".")
+    del doc[head][last]
+    with pytest.raises(VerificationError, match=last):
+        verify_onoff(doc)
+
+
+def test_huge_number_is_a_clean_error(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["sector"]["upper_exact"] = "9" * 5000
+    with pytest.raises(VerificationError, match="upper_exact"):
+        verify_onoff(doc)
+
+
+def test_options_validated() -> None:
+    with pytest.raises(CaseError, match="k_hi"):
+        certify_onoff(OSC, k_lo=2.0, k_hi=1.0, location=-0.5)
+    with pytest.raises(CaseError, match="location"):
+        certify_onoff(OSC, k_lo=1.0, k_hi=2.0, location=0.5)
+
+
+@pytest.mark.slow
+def test_above_the_bouncing_cycle_never_verifies() -> None:
+    # lurecert falsify finds a bouncing limit cycle at 1326.4 N/rad on the paper's case, so
+    # the in-contact equilibrium is not globally attractive at 1400: no certificate may pass.
+    red = reduce_case(load_case("cases/irb2000_joint1.toml"))
+    att, cert = attempt_onoff(red, 1400.0, n_cells=40)
+    assert cert is None
+    assert att.outcome is None or not att.outcome.passed
