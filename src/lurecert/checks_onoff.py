@@ -363,7 +363,7 @@ def _cell_phis(A: arb_mat, lo: fmpq, hi: fmpq) -> tuple[arb_mat, arb_mat, arb]:
         raise VerificationError("a cell reaching t = 0 must satisfy t_hi ||A||_F <= 2")
     E = _expm_cell(A, lo, hi)
     I = arb_mat(_eye(n))
-    Mi = (A * t).inv()
+    Mi = A.inv() * (arb(1) / t)
     P1 = Mi * (E - I)
     P2 = Mi * (P1 - I)
     return P1, P2, t
@@ -506,8 +506,11 @@ def _map_data(model: _Model, X: fmpq_mat, Xi: fmpq_mat, charts: Sequence[fmpq_ma
 def check_cell(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int
                ) -> tuple[bool, bool, float, float]:
     """``(landing_ok, decrease_proven, radius, margin)`` of one flight-time cell."""
-    P1, P2, t = _cell_phis(md.A, lo, hi)
-    R, hn = _rhat(md, P1, P2, t, tau, n)
+    try:
+        P1, P2, t = _cell_phis(md.A, lo, hi)
+        R, hn = _rhat(md, P1, P2, t, tau, n)
+    except ZeroDivisionError:  # an enclosure too wide to invert: nothing proven
+        return False, False, math.inf, -math.inf
     if hn.contains(0):
         return False, False, math.inf, -math.inf
     ok, rad, marg = _neg_definite_margin(R)
@@ -651,7 +654,10 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
         tau_t = _rat_vec(_get(cover, "tail_tau"), f"cover.{nm}.tail_tau", 3)
         if any(x < 0 for x in tau_t):
             return _fail(k, f"cover.{nm}.tail_tau must be >= 0")
-        R, hn = _r_tail(md, box, _arb(Aj.inv()), tau_t, n)
+        try:
+            R, hn = _r_tail(md, box, _arb(Aj.inv()), tau_t, n)
+        except ZeroDivisionError:
+            return _fail(k, f"cover.{nm}: the tail enclosure is too wide to evaluate")
         if hn.contains(0):
             return _fail(k, f"cover.{nm}: the landing condition degenerates beyond t_max")
         ok, rad, marg = _neg_definite_margin(R)
