@@ -26,7 +26,7 @@ OSC = LureSystem(A=np.array([[0.0, 1.0], [-1.0, -0.5]]), B=np.array([[0.0], [1.0
 @pytest.fixture(scope="module")
 def osc_doc() -> dict:
     red = reduce_case(OSC, location=-0.5)
-    att, cert = attempt_onoff(red, 1.0, n_cells=40, t_max=60.0, max_depth=10)
+    att, cert = attempt_onoff(red, 1.0, n_cells=40, t_max=60.0, max_depth=10, rounds=0)
     assert cert is not None, att
     return json.loads(cert.to_json())
 
@@ -102,6 +102,6 @@ def test_above_the_bouncing_cycle_never_verifies() -> None:
     # lurecert falsify finds a bouncing limit cycle at 1326.4 N/rad on the paper's case, so
     # the in-contact equilibrium is not globally attractive at 1400: no certificate may pass.
     red = reduce_case(load_case("cases/irb2000_joint1.toml"))
-    att, cert = attempt_onoff(red, 1400.0, n_cells=40)
+    att, cert = attempt_onoff(red, 1400.0, n_cells=40, rounds=0, max_depth=4)
     assert cert is None
     assert att.outcome is None or not att.outcome.passed

@@ -378,7 +378,7 @@ def _outer_sym(a: arb_mat, b: arb_mat) -> arb_mat:
     return (a.transpose() * b + b.transpose() * a) * arb(fmpq(1, 2))
 
 
-def _neg_definite_margin(R: arb_mat, scale: Sequence[fmpq] | None = None) -> tuple[bool, float, float]:
+def _neg_definite_margin(R: arb_mat, extra: fmpq | None = None) -> tuple[bool, float, float]:
     """Prove every symmetric matrix in the ball matrix ``R`` negative definite.
 
     Returns ``(proven, radius, margin_estimate)``.
@@ -395,7 +395,7 @@ def _neg_definite_margin(R: arb_mat, scale: Sequence[fmpq] | None = None) -> tup
             rp, rq = e.rad().man_exp()
             rr = fmpq(int(rp)) * (fmpq(2) ** int(rq)) if rq >= 0 else fmpq(int(rp), 2 ** (-int(rq)))
             rad[i] += rr
-    r = max(rad)
+    r = max(rad) + (extra if extra is not None else fmpq(0))
     M = mid - _eye(m) * r
     ok = exact.ldl_positive_definite(exact.symmetrize(M)).positive_definite
     midf = np.array([[float(Fraction(int(mid[i, j].p), int(mid[i, j].q))) for j in range(m)]
@@ -503,9 +503,206 @@ def _map_data(model: _Model, X: fmpq_mat, Xi: fmpq_mat, charts: Sequence[fmpq_ma
     return out
 
 
+# ----------------------------------------------------------------------------
+# Second-order jets in t: value, d/dt, d^2/dt^2 (ball matrices)
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Jet:
+    """``(f, f', f'')`` of a matrix function of ``t``, each an arb ball matrix."""
+
+    a: arb_mat
+    b: arb_mat
+    c: arb_mat
+
+    @staticmethod
+    def const(m: arb_mat) -> _Jet:
+        z = arb_mat(m.nrows(), m.ncols())
+        return _Jet(m, z, z)
+
+    def __add__(self, o: _Jet) -> _Jet:
+        return _Jet(self.a + o.a, self.b + o.b, self.c + o.c)
+
+    def __sub__(self, o: _Jet) -> _Jet:
+        return _Jet(self.a - o.a, self.b - o.b, self.c - o.c)
+
+    def __neg__(self) -> _Jet:
+        return _Jet(-self.a, -self.b, -self.c)
+
+    def __mul__(self, o: _Jet) -> _Jet:
+        return _Jet(self.a * o.a, self.a * o.b + self.b * o.a,
+                    self.a * o.c + self.b * o.b * arb(2) + self.c * o.a)
+
+    def lmul(self, m: arb_mat) -> _Jet:
+        return _Jet(m * self.a, m * self.b, m * self.c)
+
+    def rmul(self, m: arb_mat) -> _Jet:
+        return _Jet(self.a * m, self.b * m, self.c * m)
+
+    def scale(self, x: arb) -> _Jet:
+        return _Jet(self.a * x, self.b * x, self.c * x)
+
+    def sjet(self, s: tuple[arb, arb, arb]) -> _Jet:
+        """Times a scalar jet."""
+        s0, s1, s2 = s
+        return _Jet(self.a * s0, self.a * s1 + self.b * s0,
+                    self.a * s2 + self.b * s1 * arb(2) + self.c * s0)
+
+    def T(self) -> _Jet:
+        return _Jet(self.a.transpose(), self.b.transpose(), self.c.transpose())
+
+    def entry(self, i: int, j: int) -> tuple[arb, arb, arb]:
+        return self.a[i, j], self.b[i, j], self.c[i, j]
+
+
+def _sinv(s: tuple[arb, arb, arb]) -> tuple[arb, arb, arb]:
+    s0, s1, s2 = s
+    q0 = 1 / s0
+    return q0, -s1 * q0 * q0, (arb(2) * s1 * s1 - s0 * s2) * q0 * q0 * q0
+
+
+def _smul(x: tuple[arb, arb, arb], y: tuple[arb, arb, arb]) -> tuple[arb, arb, arb]:
+    return x[0] * y[0], x[0] * y[1] + x[1] * y[0], x[0] * y[2] + arb(2) * x[1] * y[1] + x[2] * y[0]
+
+
+def _phi_jets(A: arb_mat, t: arb, lo: fmpq, hi: fmpq) -> tuple[_Jet, _Jet]:
+    """Jets of ``phi_1(A t)``, ``phi_2(A t)`` for every ``t`` in the ball ``t`` (in [lo, hi])."""
+    n = A.nrows()
+    normA = _fro_upper(A).upper()
+    I = arb_mat(_eye(n))
+    if arb(hi) * normA <= 2:
+        # phi_p(At) = sum_m A^m t^m/(m+p)!, differentiated termwise; tails bounded by
+        # ||A||^k z^(N+1-k)/(N+1-k)! e^z with z = ||A|| max|t|.
+        z = arb(normA) * arb(hi)
+        N = 30
+        while N < 400:
+            tl = z ** (N - 1) / arb(math.factorial(N - 1)) * z.exp()
+            if tl.upper() < arb(2) ** (-ctx.prec):
+                break
+            N += 10
+        out = []
+        for p in (1, 2):
+            f0, f1, f2 = arb_mat(n, n), arb_mat(n, n), arb_mat(n, n)
+            Am = I  # A^m
+            for m in range(N + 1):
+                w = arb(1) / arb(math.factorial(m + p))
+                f0 += Am * (w * t ** m)
+                if m >= 1:
+                    f1 += Am * (w * arb(m) * t ** (m - 1))
+                if m >= 2:
+                    f2 += Am * (w * arb(m * (m - 1)) * t ** (m - 2))
+                Am = Am * A
+            rads = []
+            for kd in range(3):
+                bound = (arb(normA) ** kd * z ** (N + 1 - kd) / arb(math.factorial(N + 1 - kd))
+                         * z.exp())
+                rads.append(arb(0, bound.upper()))
+            box = [arb_mat([[r] * n for _ in range(n)]) for r in rads]
+            out.append(_Jet(f0 + box[0], f1 + box[1], f2 + box[2]))
+        return out[0], out[1]
+    if not lo > 0:
+        raise VerificationError("a cell reaching t = 0 must satisfy t_hi ||A||_F <= 2")
+    E = _expm_cell(A, lo, hi) if lo != hi else (A * arb(lo)).exp()
+    Ej = _Jet(E, A * E, A * A * E)
+    ti = _sinv((t, arb(1), arb(0)))
+    Ai = A.inv()
+    P1 = (Ej - _Jet.const(I)).lmul(Ai).sjet(ti)
+    P2 = (P1 - _Jet.const(I)).lmul(Ai).sjet(ti)
+    return P1, P2
+
+
+def _osym_j(a: _Jet, b: _Jet) -> _Jet:
+    return (a.T() * b + b.T() * a).scale(arb(fmpq(1, 2)))
+
+
+def _rhat_jet(md: _MapData, t: arb, lo: fmpq, hi: fmpq, tau: Sequence[fmpq],
+              n: int) -> tuple[_Jet, arb]:
+    P1, P2 = _phi_jets(md.A, t, lo, hi)
+    hh = P1.lmul(md.c).rmul(md.W)
+    hn = hh.entry(0, n - 1)
+    ihn = _sinv(hn)
+    e0, e1, e2 = (arb_mat(n, n - 1) for _ in range(3))
+    for i in range(n - 1):
+        e0[i, i] = arb(1)
+        q = _smul(hh.entry(0, i), ihn)
+        e0[n - 1, i], e1[n - 1, i], e2[n - 1, i] = -q[0], -q[1], -q[2]
+    E = _Jet(e0, e1, e2)
+    SE = E.lmul(md.S)
+    PW = P1.rmul(md.W)
+    UE = PW.lmul(md.Xi) * E
+    r1 = -((P2.lmul(md.c * md.A).rmul(md.W)) * E)
+    r2 = SE.lmul(md.mu)
+    tj = (t, arb(1), arb(0))
+    R = _osym_j(r1, r2).scale(arb(2 * md.sigma))
+    M = SE.T().rmul(md.Pb) * UE
+    R = R + M + M.T()
+    R = R + (UE.T().rmul(md.Pb) * UE).sjet(tj)
+    a = r1.scale(arb(md.sa))
+    b = (r1 + UE.lmul(md.ell)).scale(arb(md.sb))
+    c3 = _Jet(arb_mat([[e0[n - 1, i] for i in range(n - 1)]]),
+              arb_mat([[e1[n - 1, i] for i in range(n - 1)]]),
+              arb_mat([[e2[n - 1, i] for i in range(n - 1)]]))
+    R = R + _osym_j(a, b).sjet(tj).scale(arb(tau[0]))
+    R = R + _osym_j(a, c3).scale(arb(tau[1]))
+    R = R + _osym_j(b, c3).scale(arb(tau[2]))
+    return R, hn[0]
+
+
+def _row_sum_upper(m: arb_mat) -> fmpq:
+    best = fmpq(0)
+    for i in range(m.nrows()):
+        s = arb(0)
+        for j in range(m.ncols()):
+            s += arb(abs(m[i, j]).upper())
+        best = max(best, _exact_upper(s))
+    return best
+
+
+def _exact_upper(x: arb) -> fmpq:
+    u = x.upper()
+    p, q = u.man_exp()
+    return fmpq(int(p)) * (fmpq(2) ** int(q)) if q >= 0 else fmpq(int(p), 2 ** (-int(q)))
+
+
+def check_cell_taylor(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int
+                      ) -> tuple[bool, bool, float, float]:
+    """Second-order test of one cell: ``(landing_ok, decrease_proven, radius, margin)``.
+
+    ``-Rhat(t_m + s) = -(R0 + s R1) - (s^2/2) R2(xi)``: the affine part is concave in ``s``
+    in the sense of ``lambda_min``, so it is checked at ``s = +-h``; the remainder is
+    bounded by ``(h^2/2)`` times the largest row sum of the ball enclosure of ``Rhat''``
+    over the whole cell.
+    """
+    try:
+        tm = (lo + hi) / 2
+        h = (hi - lo) / 2
+        J0, _ = _rhat_jet(md, arb(tm), tm, tm, tau, n)
+        tb = arb(arb(tm), arb(h).upper())
+        Jb, hn = _rhat_jet(md, tb, lo, hi, tau, n)
+    except ZeroDivisionError:
+        return False, False, math.inf, -math.inf
+    if hn.contains(0):
+        return False, False, math.inf, -math.inf
+    rem = _row_sum_upper(Jb.c) * h * h / 2
+    worst_ok, worst_rad, worst_marg = True, 0.0, math.inf
+    for sgn in (1, -1):
+        Rs = J0.a + J0.b * arb(sgn * h)
+        ok, rad, marg = _neg_definite_margin(Rs, extra=rem)
+        worst_ok = worst_ok and ok
+        worst_rad = max(worst_rad, rad)
+        worst_marg = min(worst_marg, marg)
+    return True, worst_ok, worst_rad, worst_marg
+
+
+
 def check_cell(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int
                ) -> tuple[bool, bool, float, float]:
-    """``(landing_ok, decrease_proven, radius, margin)`` of one flight-time cell."""
+    """Zeroth-order (wrapping) test of one cell, kept as the benchmark's baseline.
+
+    ``(landing_ok, decrease_proven, radius, margin)``; :func:`verify_onoff` uses
+    :func:`check_cell_taylor`.
+    """
     try:
         P1, P2, t = _cell_phis(md.A, lo, hi)
         R, hn = _rhat(md, P1, P2, t, tau, n)
@@ -634,7 +831,7 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
             if any(x < 0 for x in tau):
                 return _fail(k, f"{fld}: S-procedure multipliers must be >= 0")
             prev = hi
-            hn_ok, ok, rad, marg = check_cell(md, lo, hi, tau, n)
+            hn_ok, ok, rad, marg = check_cell_taylor(md, lo, hi, tau, n)
             if not hn_ok:
                 return _fail(k, f"{fld}: the landing condition degenerates (h_n contains 0)")
             max_rad = max(max_rad, rad)

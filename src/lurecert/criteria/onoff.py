@@ -78,7 +78,7 @@ from lurecert.checks_onoff import (
     FORMAT,
     FORMAT_VERSION,
     OnOffOutcome,
-    check_cell,
+    check_cell_taylor,
     prepare_maps,
     verify_onoff,
 )
@@ -366,6 +366,53 @@ def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
         tail_taus=(np.maximum(tails[0].value, 0), np.maximum(tails[1].value, 0)))
 
 
+def _rhat_float(S: _Setup, j: int, t: float, sol: _SDPSolution, tau: np.ndarray) -> float:
+    """Largest eigenvalue of ``(1 + t) Rhat(t)`` in floats (search only, proves nothing)."""
+    pc = _pieces(S, j, t)
+    n = S.n
+    P = sol.P
+    ell = S.ell.reshape(-1, 1)
+    mu = sol.mu.reshape(1, -1)
+    Pm = P + ell @ mu + mu.T @ ell.T
+    Pb = P if j == 0 else Pm
+    sigma = -1.0 if j == 0 else 1.0
+    r1 = pc.r1.reshape(1, -1)
+    r2 = (mu @ pc.SE).reshape(1, -1)
+    M = pc.SE.T @ Pb @ pc.UE
+    R = sigma * (r1.T @ r2 + r2.T @ r1) + M + M.T + t * (pc.UE.T @ Pb @ pc.UE)
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + t * tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    del n
+    return float(np.linalg.eigvalsh((1 + t) * (R + R.T) / 2)[-1])
+
+
+def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int
+            ) -> tuple[list[Fraction], _SDPSolution]:
+    """SDP on a grid, then add the worst float probe points inside cells, and re-solve."""
+    grid = _grid(S, n_cells, t_max)
+    sol = _solve_sdp(S, grid, t_max)
+    for _ in range(rounds):
+        if not sol.margin > 0:
+            break
+        new: set[Fraction] = set()
+        for j in (0, 1):
+            for i in range(len(grid) - 1):
+                lo, hi = grid[i], grid[i + 1]
+                worst, tw = -math.inf, None
+                for q in range(1, probes):
+                    t = lo + (hi - lo) * Fraction(q, probes)
+                    v = _rhat_float(S, j, float(t), sol, sol.taus[j][i])
+                    if v > worst:
+                        worst, tw = v, t
+                if tw is not None and worst > -0.5 * sol.margin:
+                    new.add(Fraction(float(tw)).limit_denominator(2 ** 24))
+        if not new:
+            break
+        grid = sorted(set(grid) | new)
+        sol = _solve_sdp(S, grid, t_max)
+    return grid, sol
+
+
 # ----------------------------------------------------------------------------
 # Certificate document
 # ----------------------------------------------------------------------------
@@ -491,7 +538,7 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list
                 if len(out) + len(stack) >= max_cells:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                     continue
-                ok_h, ok, _, _ = check_cell(md, lo, hi, tau, n)
+                ok_h, ok, _, _ = check_cell_taylor(md, lo, hi, tau, n)
                 if (ok_h and ok) or d >= max_depth:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                 else:
@@ -545,14 +592,14 @@ class OnOffResult:
 
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
-                  rigorous: bool = True, max_depth: int = 0, max_cells: int = 20000
+                  rigorous: bool = True, max_depth: int = 0, max_cells: int = 20000,
+                  rounds: int = 4, probes: int = 8
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
     """Search and (optionally) rigorously check a certificate at one stiffness."""
     t0 = time.perf_counter()
     kq = Fraction(k).limit_denominator(10 ** 6) if not isinstance(k, Fraction) else k
     S = _setup(red, float(kq))
-    grid = _grid(S, n_cells, t_max)
-    sol = _solve_sdp(S, grid, t_max)
+    grid, sol = _search(S, n_cells, t_max, rounds, probes)
     if not (sol.margin > 0) or not rigorous:
         return OnOffAttempt(float(kq), sol.status, sol.margin, None,
                             time.perf_counter() - t0), None
