@@ -3,7 +3,8 @@
 For a fixed SDP solution (the paper's case at ``--k`` and the 2-state oscillator of
 ``tests/test_onoff.py`` at k = 1) one flight-time window ``[0, --window]`` of each impact
 map is cut into ``N`` equal cells, and every cell's enclosure of ``Rhat(t)`` is built and
-tested (``lurecert.checks_onoff.check_cell``, S-procedure multipliers set to 0).
+tested, S-procedure multipliers set to 0, by the zeroth-order wrapping test
+(``check_cell``) and by the second-order test the checker uses (``check_cell_taylor``).
 Reported per ``N``: seconds, seconds per cell, the largest radius bound met and the
 worst ``lambda_min(mid) - radius`` (the proof
 needs it > 0 on every cell). Baseline (same run): one float evaluation of ``Rhat`` per
@@ -21,7 +22,7 @@ import numpy as np
 from flint import ctx, fmpq
 
 from lurecert.case import load_case
-from lurecert.checks_onoff import check_cell, prepare_maps
+from lurecert.checks_onoff import check_cell, check_cell_taylor, prepare_maps
 from lurecert.criteria import onoff
 from lurecert.lure import LureSystem
 
@@ -46,19 +47,20 @@ def run(label: str, red: onoff.ReducedLoop, k: float, window: float, counts: lis
     for j, nm in enumerate(("free", "contact")):
         tau = [fmpq(0)] * 3
         for N in counts:
-            t0 = time.perf_counter()
-            worst_r, worst_m = 0.0, np.inf
-            for i in range(N):
-                _, _, r, m = check_cell(mds[j], w * i / N, w * (i + 1) / N, tau, n)
-                worst_r, worst_m = max(worst_r, r), min(worst_m, m)
-            dt = time.perf_counter() - t0
             t1 = time.perf_counter()
             for i in range(N):
                 onoff._pieces(S, j, float(window) * (i + 0.5) / N)
             base = time.perf_counter() - t1
-            print(f"  {nm:7s} N={N:5d}  {dt:7.3f} s  {1e3 * dt / N:6.2f} ms/cell  "
-                  f"{dt / max(base, 1e-9):5.2f}x float  max radius {worst_r:9.3g}  "
-                  f"worst margin {worst_m:9.3g}")
+            for method, fn in (("wrap", check_cell), ("taylor2", check_cell_taylor)):
+                t0 = time.perf_counter()
+                worst_r, worst_m = 0.0, np.inf
+                for i in range(N):
+                    _, _, r, m = fn(mds[j], w * i / N, w * (i + 1) / N, tau, n)
+                    worst_r, worst_m = max(worst_r, r), min(worst_m, m)
+                dt = time.perf_counter() - t0
+                print(f"  {nm:7s} {method:7s} N={N:5d}  {dt:7.3f} s  {1e3 * dt / N:6.2f} ms/cell"
+                      f"  {dt / max(base, 1e-9):6.1f}x float  max radius {worst_r:9.3g}  "
+                      f"worst margin {worst_m:9.3g}")
 
 
 def main() -> None:

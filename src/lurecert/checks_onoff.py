@@ -567,49 +567,52 @@ def _smul(x: tuple[arb, arb, arb], y: tuple[arb, arb, arb]) -> tuple[arb, arb, a
 
 
 def _phi_jets(A: arb_mat, t: arb, lo: fmpq, hi: fmpq) -> tuple[_Jet, _Jet]:
-    """Jets of ``phi_1(A t)``, ``phi_2(A t)`` for every ``t`` in the ball ``t`` (in [lo, hi])."""
+    """Jets of ``phi_1(A t)``, ``phi_2(A t)`` for every ``t`` in the ball ``t``.
+
+    ``phi_0 .. phi_4`` of ``X = A t`` are the top block row of ``exp`` of the block
+    matrix ``[[X, I, 0, 0, 0], [0, 0, I, 0, 0], .., [0, 0, 0, 0, 0]]`` (no division by
+    ``t``, so no cancellation near ``t = 0``), and ``phi_p' = phi_p - p phi_(p+1)`` gives
+    ``d/dt phi_p(A t) = A (phi_p - p phi_(p+1))`` and
+    ``d2/dt2 phi_p(A t) = A^2 (phi_p - 2p phi_(p+1) + p(p+1) phi_(p+2))``.
+    """
     n = A.nrows()
-    normA = _fro_upper(A).upper()
-    I = arb_mat(_eye(n))
-    if arb(hi) * normA <= 2:
-        # phi_p(At) = sum_m A^m t^m/(m+p)!, differentiated termwise; tails bounded by
-        # ||A||^k z^(N+1-k)/(N+1-k)! e^z with z = ||A|| max|t|.
-        z = arb(normA) * arb(hi)
-        N = 30
-        while N < 400:
-            tl = z ** (N - 1) / arb(math.factorial(N - 1)) * z.exp()
-            if tl.upper() < arb(2) ** (-ctx.prec):
-                break
-            N += 10
-        out = []
-        for p in (1, 2):
-            f0, f1, f2 = arb_mat(n, n), arb_mat(n, n), arb_mat(n, n)
-            Am = I  # A^m
-            for m in range(N + 1):
-                w = arb(1) / arb(math.factorial(m + p))
-                f0 += Am * (w * t ** m)
-                if m >= 1:
-                    f1 += Am * (w * arb(m) * t ** (m - 1))
-                if m >= 2:
-                    f2 += Am * (w * arb(m * (m - 1)) * t ** (m - 2))
-                Am = Am * A
-            rads = []
-            for kd in range(3):
-                bound = (arb(normA) ** kd * z ** (N + 1 - kd) / arb(math.factorial(N + 1 - kd))
-                         * z.exp())
-                rads.append(arb(0, bound.upper()))
-            box = [arb_mat([[r] * n for _ in range(n)]) for r in rads]
-            out.append(_Jet(f0 + box[0], f1 + box[1], f2 + box[2]))
-        return out[0], out[1]
-    if not lo > 0:
-        raise VerificationError("a cell reaching t = 0 must satisfy t_hi ||A||_F <= 2")
-    E = _expm_cell(A, lo, hi) if lo != hi else (A * arb(lo)).exp()
-    Ej = _Jet(E, A * E, A * A * E)
-    ti = _sinv((t, arb(1), arb(0)))
-    Ai = A.inv()
-    P1 = (Ej - _Jet.const(I)).lmul(Ai).sjet(ti)
-    P2 = (P1 - _Jet.const(I)).lmul(Ai).sjet(ti)
-    return P1, P2
+    big = arb_mat(5 * n, 5 * n)
+    for blk in range(4):
+        for i in range(n):
+            big[blk * n + i, (blk + 1) * n + i] = arb(1)
+    if lo >= 1:
+        # Away from 0: exp(t B) with B = [[A, I, ..], ..] has top row t^k phi_k(A t); centred
+        # as exp(t_m B) exp(s B), s in [-h, h], so the ball does not wrap through the
+        # squarings of a long flight.
+        for i in range(n):
+            for j in range(n):
+                big[i, j] = A[i, j]
+        tm = (lo + hi) / 2
+        h = (hi - lo) / 2
+        ex = (big * arb(tm)).exp()
+        if h != 0:
+            ex = ex * (big * arb(0, arb(h).upper())).exp()
+        tk = arb(1)
+        ph = []
+        for b in range(5):
+            ph.append(arb_mat([[ex[i, b * n + j] / tk for j in range(n)] for i in range(n)]))
+            tk = tk * t
+    else:
+        X = A * t
+        for i in range(n):
+            for j in range(n):
+                big[i, j] = X[i, j]
+        ex = big.exp()
+        ph = [arb_mat([[ex[i, b * n + j] for j in range(n)] for i in range(n)])
+              for b in range(5)]
+    A2 = A * A
+    out = []
+    for p in (1, 2):
+        f0 = ph[p]
+        f1 = A * (ph[p] - ph[p + 1] * arb(p))
+        f2 = A2 * (ph[p] - ph[p + 1] * arb(2 * p) + ph[p + 2] * arb(p * (p + 1)))
+        out.append(_Jet(f0, f1, f2))
+    return out[0], out[1]
 
 
 def _osym_j(a: _Jet, b: _Jet) -> _Jet:
