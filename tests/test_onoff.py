@@ -105,3 +105,34 @@ def test_above_the_bouncing_cycle_never_verifies() -> None:
     att, cert = attempt_onoff(red, 1400.0, n_cells=40, rounds=0, max_depth=4)
     assert cert is None
     assert att.outcome is None or not att.outcome.passed
+
+
+def _jets_at(doc: dict, j: int, t: Fraction):
+    from flint import arb, ctx, fmpq
+
+    from lurecert.checks_onoff import _rhat_jet, prepare_maps
+
+    mds, n = prepare_maps(doc)
+    old = ctx.prec
+    ctx.prec = 128
+    try:
+        tq = fmpq(t.numerator, t.denominator)
+        J, _ = _rhat_jet(mds[j], arb(tq), tq, tq, [fmpq(0)] * 3, n)
+        return [[[float(M[r, c].mid()) for c in range(M.ncols())] for r in range(M.nrows())]
+                for M in (J.a, J.b, J.c)]
+    finally:
+        ctx.prec = old
+
+
+@pytest.mark.parametrize("j", [0, 1])
+@pytest.mark.parametrize("t", [Fraction(1, 8), Fraction(3, 2)])
+def test_jet_derivatives_match_finite_differences(osc_doc: dict, j: int, t: Fraction) -> None:
+    # The cell proof uses Rhat' and an enclosure of Rhat''; check both against central
+    # differences of the jet's own value (an independent route to the derivatives).
+    d = Fraction(1, 2 ** 12)
+    f0, f1, f2 = (np.array(m) for m in _jets_at(osc_doc, j, t))
+    fp = np.array(_jets_at(osc_doc, j, t + d)[0])
+    fm = np.array(_jets_at(osc_doc, j, t - d)[0])
+    dd = float(d)
+    assert np.allclose(f1, (fp - fm) / (2 * dd), rtol=1e-4, atol=1e-6)
+    assert np.allclose(f2, (fp - 2 * f0 + fm) / dd ** 2, rtol=1e-3, atol=1e-4)
