@@ -31,14 +31,18 @@ written in its own chart ``X_j`` (base point ``X_j e_n`` on ``S``). With
   ``t tau_ab sym(a'b)/2 + tau_a3 sym(a'c3)/2 + tau_b3 sym(b'c3)/2`` with ``tau >= 0``.
 
 Each cell ``[t_lo, t_hi]`` of ``[0, t_max]`` proves ``-Rhat(t) > 0`` for every ``t`` in
-it: all of ``Rhat`` is enclosed in balls, and the midpoint matrix minus the largest
-row sum of radii (a bound on the spectral norm of the deviation) is shown positive
-definite by an exact LDL^T over the rationals. For ``t >= t_max`` every quantity
-depends on ``t`` only through ``e^{A_j t}``, which is enclosed by the entrywise box
-``[-beta, beta]``, ``beta = sup_{t >= t_max} ||e^{A_j t}||_F`` bounded by the
-semigroup property (``||e^{A_j t_max}||_F < 1`` and the sup over
-``[t_max, 2 t_max]``); the undivided ``R = t Rhat`` is proven negative definite
-on that box.
+it by a second-order Taylor test (:func:`check_cell_taylor`): jets ``(f, f', f'')`` of
+every quantity are computed in ball arithmetic from ``phi_0 .. phi_4`` (one block
+exponential); at the midpoint ``t_m`` the value and derivative are tight balls, over the
+whole cell the second derivative is enclosed; ``-(R0 + s R1)`` is shown positive definite
+at ``s = +-h`` (``lambda_min`` of an affine matrix function is concave, so that covers
+``[-h, h]``) with the remainder ``(h^2/2) max row sum |R2|`` added to the radius; the
+midpoint matrix minus the radius bound is shown positive definite by an exact LDL^T
+over the rationals. For ``t >= t_max`` every quantity depends on ``t`` only through
+``e^{A_j t} = e^{A_j t_max} e^{A_j s}``, ``s >= 0``, enclosed by ``e^{A_j t_max}`` times the
+entrywise box ``[-beta, beta]`` with ``beta >= sup_s ||e^{A_j s}||_F`` (semigroup
+property, needs ``||e^{A_j t_max}||_F < 1``); the undivided ``R = t Rhat`` is proven
+negative definite on that set.
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ MAX_STATES = 12
 MAX_CELLS = 200_000
 MAX_DIGITS = 400
 MAX_PREC = 1024
-TAIL_SPLITS = 256
+TAIL_SPLITS = 2048
 
 
 @dataclass(frozen=True)
@@ -472,18 +476,25 @@ def _r_tail(md: _MapData, Eexp: arb_mat, Ainv: arb_mat, tau: Sequence[fmpq],
     return R, hn
 
 
-def _tail_beta(A: arb_mat, t_max: fmpq) -> arb | None:
-    """``sup_{t >= t_max} ||e^{A t}||_F`` bound, or None when ``||e^{A t_max}||_F >= 1``."""
-    rho = _fro_upper((A * arb(t_max)).exp())
-    if not rho < 1:
+def _tail_box(A: arb_mat, t_max: fmpq) -> arb_mat | None:
+    """An enclosure of ``{e^{A t}: t >= t_max}``, or None when ``||e^{A t_max}||_F >= 1``.
+
+    ``e^{A t} = e^{A t_max} e^{A s}`` with ``s >= 0``; every entry of ``e^{A s}`` is bounded
+    by ``beta = sup_{s >= 0} ||e^{A s}||_F``, and with ``rho = ||e^{A t_max}||_F < 1`` the
+    semigroup property (``s = s1 + m t_max``) gives ``beta = sup_{0 <= s <= t_max}``, bounded
+    over :data:`TAIL_SPLITS` centred sub-cells.
+    """
+    n = A.nrows()
+    Et = (A * arb(t_max)).exp()
+    if not _fro_upper(Et) < 1:
         return None
     beta = arb(0)
     step = t_max / TAIL_SPLITS
     for i in range(TAIL_SPLITS):
-        lo = t_max + step * i
+        lo = step * i
         b = _fro_upper(_expm_cell(A, lo, lo + step))
         beta = arb(max(beta.upper(), b.upper()))
-    return beta
+    return Et * arb_mat([[arb(0, beta.upper())] * n for _ in range(n)])
 
 
 def _map_data(model: _Model, X: fmpq_mat, Xi: fmpq_mat, charts: Sequence[fmpq_mat],
@@ -847,19 +858,20 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
             cells_total += 1
         if prev != t_max:
             return _fail(k, f"cover.{nm} does not reach t_max")
-        beta = _tail_beta(md.A, t_max)
-        if beta is None:
+        box = _tail_box(md.A, t_max)
+        if box is None:
             return _fail(k, f"cover.{nm}.t_max is too small: ||e^(A t_max)||_F >= 1")
-        box = arb_mat([[arb(0, beta.upper())] * n for _ in range(n)])
         tau_t = _rat_vec(_get(cover, "tail_tau"), f"cover.{nm}.tail_tau", 3)
         if any(x < 0 for x in tau_t):
             return _fail(k, f"cover.{nm}.tail_tau must be >= 0")
         try:
             R, hn = _r_tail(md, box, _arb(Aj.inv()), tau_t, n)
         except ZeroDivisionError:
-            return _fail(k, f"cover.{nm}: the tail enclosure is too wide to evaluate")
+            return _fail(k, f"cover.{nm}: the tail enclosure is too wide to evaluate",
+                         cells=cells_total, max_radius=max_rad, min_margin=min_margin)
         if hn.contains(0):
-            return _fail(k, f"cover.{nm}: the landing condition degenerates beyond t_max")
+            return _fail(k, f"cover.{nm}: the landing condition degenerates beyond t_max",
+                         cells=cells_total, max_radius=max_rad, min_margin=min_margin)
         ok, rad, marg = _neg_definite_margin(R)
         if not ok:
             return _fail(k, f"cover.{nm}: the decrease for flights longer than t_max is not "
