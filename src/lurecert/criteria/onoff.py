@@ -89,7 +89,7 @@ from lurecert.lure import LureSystem
 #: Default number of SDP sample cells per map.
 DEFAULT_CELLS = 120
 #: Default largest (scaled) flight time of the cover.
-DEFAULT_T_MAX = 400.0
+DEFAULT_T_MAX = 1024.0
 
 
 # ----------------------------------------------------------------------------
