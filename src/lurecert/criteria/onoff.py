@@ -87,7 +87,7 @@ from lurecert.errors import CaseError, SolverError
 from lurecert.lure import LureSystem
 
 #: Default number of SDP sample cells per map.
-DEFAULT_CELLS = 120
+DEFAULT_CELLS = 60
 #: Default largest (scaled) flight time of the cover.
 DEFAULT_T_MAX = 1024.0
 
@@ -592,7 +592,7 @@ class OnOffResult:
 
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
-                  rigorous: bool = True, max_depth: int = 0, max_cells: int = 20000,
+                  rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
                   rounds: int = 4, probes: int = 8
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
     """Search and (optionally) rigorously check a certificate at one stiffness."""
@@ -618,7 +618,8 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
 def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
                   location: float | None = None, steps: int = 6,
                   n_cells: int = DEFAULT_CELLS, t_max: float = DEFAULT_T_MAX, split: int = 1,
-                  prec: int = 128) -> OnOffResult:
+                  prec: int = 128, max_depth: int = 16, max_cells: int = 150_000
+                  ) -> OnOffResult:
     """Bisect for the largest stiffness with a rigorously verified on/off certificate.
 
     Parameters
@@ -635,13 +636,21 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
     n_cells, t_max, split, prec
         SDP sample cells per map, largest scaled flight time of the cover, rigorous
         sub-cells per SDP cell, arb precision in bits.
+    max_depth, max_cells
+        Bisections of an SDP cell whose enclosure is too wide, and the cell budget per map.
+
+    Returns
+    -------
+    OnOffResult
+        ``k`` is set only from a certificate that passed :func:`verify_onoff`.
     """
     for name, v in (("k_lo", k_lo), ("k_hi", k_hi), ("t_max", t_max)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise CaseError(name, f"{name}={v!r} must be a positive finite number")
     if not k_lo < k_hi:
         raise CaseError("k_hi", f"k_hi={k_hi!r} must exceed k_lo={k_lo!r}")
-    for name, iv in (("steps", steps), ("n_cells", n_cells), ("split", split), ("prec", prec)):
+    for name, iv in (("steps", steps), ("n_cells", n_cells), ("split", split), ("prec", prec),
+                     ("max_depth", max_depth), ("max_cells", max_cells)):
         if isinstance(iv, bool) or not isinstance(iv, int) or iv < (0 if name == "steps" else 1):
             raise CaseError(name, f"{name}={iv!r} must be a positive integer")
     red = reduce_case(lure_or_case, location=location)
@@ -653,7 +662,8 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
 
     def run(k: float) -> bool:
         nonlocal best, k_samp
-        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec)
+        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
+                                  max_depth=max_depth, max_cells=max_cells)
         attempts.append(att)
         if att.sampled_margin > 0:
             k_samp = max(k_samp or 0.0, att.k)
