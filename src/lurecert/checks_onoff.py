@@ -282,6 +282,8 @@ def _model(doc: Mapping[str, Any]) -> tuple[_Model, str]:
         return _Model(n, k, (Ar, Ar), (br, br), cr), reason
     if not k > 0:
         return _Model(n, k, (Ar, Ar), (br, br), cr), "the stiffness must be positive"
+    # xc < 0 also puts the free mode's equilibrium (x = 0, y = 0 > xc) inside the contact
+    # region: with A_r Hurwitz no trajectory can stay free for ever.
     if not xc < 0:
         return (_Model(n, k, (Ar, Ar), (br, br), cr),
                 "the screen location must be negative (preload: the equilibrium in contact)")

@@ -39,8 +39,9 @@ and ``V_- = V_+ + 2 (ell' eta)(mu' eta)`` on the leaving half (``ell' eta`` is t
 velocity, so ``V_+ = V_-`` on the grazing set, which is what ``t -> 0`` requires). For
 every flight time ``t > 0`` of each mode, ``(V_b(landing) - V_a(start)) / t`` is a
 quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.checks_onoff`),
-finite at ``t = 0`` (the grazing limit, enclosed by Taylor series with a remainder
-bound) and proven negative definite on each cell of ``[0, t_max]``; beyond ``t_max``
+finite at ``t = 0`` (the grazing limit: the same formula, through ``phi_1(At)``,
+``phi_2(At)``, with no division by ``t``) and proven negative definite on each cell of
+``[0, t_max]`` by a second-order Taylor test in ball arithmetic; beyond ``t_max``
 the undivided form is proven negative definite for every ``e^{At}`` in a box whose
 size comes from the semigroup bound. ``V_+ > 0``, ``V_- > 0`` on their halves.
 
