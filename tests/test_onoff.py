@@ -136,3 +136,25 @@ def test_jet_derivatives_match_finite_differences(osc_doc: dict, j: int, t: Frac
     dd = float(d)
     assert np.allclose(f1, (fp - fm) / (2 * dd), rtol=1e-4, atol=1e-6)
     assert np.allclose(f2, (fp - 2 * f0 + fm) / dd ** 2, rtol=1e-3, atol=1e-4)
+
+
+PAPER_CERT = "notes/onoff_certificates/irb2000_joint1-1265.json"
+
+
+@pytest.mark.parametrize("k", ["1400", "1266"])
+def test_paper_certificate_with_raised_stiffness_rejected(k: str) -> None:
+    # The shipped certificate passed verify_onoff at 1265 N/rad (15997 cells, minutes);
+    # raising the claim, even by 1 N/rad, must fail (it does within the first cells).
+    with open(PAPER_CERT) as fh:
+        doc = json.load(fh)
+    doc["sector"]["upper_exact"] = k
+    out = verify_onoff(doc)
+    assert not out.passed and "not proven" in out.reason
+
+
+def test_paper_certificate_gap_rejected() -> None:
+    with open(PAPER_CERT) as fh:
+        doc = json.load(fh)
+    del doc["cover"]["free"]["cells"][3]
+    out = verify_onoff(doc)
+    assert not out.passed and "gap" in out.reason
