@@ -22,9 +22,9 @@ import numpy as np
 from flint import ctx, fmpq
 
 from lurecert.case import load_case
-from lurecert.checks_onoff import check_cell, check_cell_taylor, prepare_maps
 from lurecert.criteria import onoff
 from lurecert.lure import LureSystem
+from lurecert.trusted.onoff import check_cell, check_cell_taylor, prepare_maps
 
 
 def _doc(red: onoff.ReducedLoop, k: float, n_cells: int) -> tuple[dict, onoff._Setup]:

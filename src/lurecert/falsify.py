@@ -274,7 +274,8 @@ def falsify(
     k_cert: float | None = None
     cert_name: str | None = None
     if proven is None:
-        crits = [c for c in registry.criteria().values() if c.applies_to_contact]
+        crits = [c for c in registry.criteria().values()
+                 if c.applies_to_contact and c.runs_by_default]
         proven = {c.name: c.run(asm.lure, hurwitz=asm.hurwitz) for c in crits}
     for name, r in proven.items():
         if not registry.get_criterion(name).applies_to_contact:

@@ -277,7 +277,9 @@ def campaign_criterion(case: ImpedanceCase, criteria: Sequence[str] | None = Non
     Only criteria valid for the unilateral contact (``applies_to_contact``) count; ties go
     to the stronger one. ``proven`` reuses results already computed for the case.
     """
-    names = registry.criterion_names() if criteria is None else tuple(criteria)
+    names = (tuple(n for n in registry.criterion_names()
+                   if registry.get_criterion(n).runs_by_default)
+             if criteria is None else tuple(criteria))
     for n in names:
         registry.get_criterion(n)  # a ValueError naming an unknown criterion
     asm = assemble(case)

@@ -63,6 +63,8 @@ BUILTIN: tuple[Entry, ...] = (
           "lurecert.trusted.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA),
+    Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
+          "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
           describe="lurecert.trusted.orbit:describe"),

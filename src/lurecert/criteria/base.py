@@ -153,6 +153,9 @@ class Criterion:
     #: another criterion whose result on the same loop seeds this one (passed as
     #: ``seed=``); the pipeline runs it first when both are requested
     seed_from: str | None = None
+    #: whether the report and ``falsify`` run it when no criteria are named (minutes-long
+    #: criteria are opt-in: ``--criterion on-off``)
+    runs_by_default: bool = True
 
     def run(self, lure: LureSystem, *, hurwitz: HurwitzLimit | None = None,
             case_info: Mapping[str, str] | None = None, **options: Any) -> CriterionResult:

@@ -2,7 +2,7 @@
 
 After Gonçalves, Megretski & Dahleh, "Global analysis of piecewise linear systems
 using impact maps and surface Lyapunov functions", IEEE TAC 48(12), 2003, made
-rigorous for every flight time with ball arithmetic (:mod:`lurecert.checks_onoff`).
+rigorous for every flight time with ball arithmetic (:mod:`lurecert.trusted.onoff`).
 
 Reduction (impedance cases)
 ---------------------------
@@ -38,7 +38,7 @@ Surface Lyapunov functions ``V_+(eta) = eta' P_+ eta`` on the entering half of `
 and ``V_- = V_+ + 2 (ell' eta)(mu' eta)`` on the leaving half (``ell' eta`` is the normal
 velocity, so ``V_+ = V_-`` on the grazing set, which is what ``t -> 0`` requires). For
 every flight time ``t > 0`` of each mode, ``(V_b(landing) - V_a(start)) / t`` is a
-quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.checks_onoff`),
+quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.trusted.onoff`),
 finite at ``t = 0`` (the grazing limit: the same formula, through ``phi_1(At)``,
 ``phi_2(At)``, with no division by ``t``) and proven negative definite on each cell of
 ``[0, t_max]`` by a second-order Taylor test in ball arithmetic; beyond ``t_max``
@@ -60,6 +60,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -73,7 +74,10 @@ from flint import ctx, fmpq, fmpq_mat
 from lurecert import __version__, exact
 from lurecert._util import atomic_write_text
 from lurecert.case import ImpedanceCase
-from lurecert.checks_onoff import (
+from lurecert.design import Design, design_controller
+from lurecert.errors import CaseError, SolverError
+from lurecert.lure import LureSystem
+from lurecert.trusted.onoff import (
     ASSUMPTION,
     CRITERION,
     FORMAT,
@@ -83,9 +87,6 @@ from lurecert.checks_onoff import (
     prepare_maps,
     verify_onoff,
 )
-from lurecert.design import Design, design_controller
-from lurecert.errors import CaseError, SolverError
-from lurecert.lure import LureSystem
 
 #: Default number of SDP sample cells per map.
 DEFAULT_CELLS = 60
@@ -681,3 +682,65 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
             lo, hi = (mid, hi) if run(mid) else (lo, mid)
     return OnOffResult(k=None if best is None else best.k, certificate=best, k_sampled=k_samp,
                        attempts=tuple(attempts))
+
+
+# ----------------------------------------------------------------------------
+# Registration (lurecert.registry): an opt-in criterion for impedance cases
+# ----------------------------------------------------------------------------
+
+
+def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
+                        case_info: Mapping[str, str] | None = None, k_lo: float | None = None,
+                        k_hi: float | None = None, steps: int = 6, **options: Any) -> Any:
+    """The registry's entry: bisect on ``[k_lo, k_hi]`` (default: 1 to the Hurwitz limit) for
+    the impedance case named by ``case_info`` (the reduction needs its design)."""
+    import dataclasses
+
+    from lurecert.case import ImpedanceCase, load_case
+    from lurecert.certificate import Certificate
+    from lurecert.criteria.base import CriterionResult
+
+    t0 = time.perf_counter()
+    info = dict(case_info or {})
+
+    def failed(reason: str) -> CriterionResult:
+        return CriterionResult(criterion=CRITERION, k_max=None, unbounded=False,
+                               certificate=None, k_optimum=None, backoff=None, status="failed",
+                               reason=reason, solve_seconds=time.perf_counter() - t0)
+
+    case = load_case(info["path"]) if info.get("kind") == "impedance" and info.get("path") else None
+    if not isinstance(case, ImpedanceCase):
+        return failed("the on-off certificate needs an impedance case (its contact and design)")
+    hk = float(getattr(hurwitz, "k", math.inf)) if hurwitz is not None else math.inf
+    hi = float(k_hi) if k_hi is not None else (hk if math.isfinite(hk) else 1e4)
+    lo = float(k_lo) if k_lo is not None else min(1.0, 0.5 * hi)
+    res = certify_onoff(case, k_lo=lo, k_hi=hi, steps=steps, **options)
+    if res.certificate is None or res.k is None:
+        return failed("no on-off certificate passed the rigorous check in "
+                      f"[{lo:g}, {hi:g}] (sampled margin positive up to {res.k_sampled})")
+    doc = dict(res.certificate.data)
+    doc["case"] = {**dict(doc.get("case", {})), **{k: v for k, v in info.items() if v}}
+    cert = Certificate(criterion=CRITERION, k=res.k, data=doc)
+    out = CriterionResult(criterion=CRITERION, k_max=float(res.k), unbounded=False,
+                          certificate=cert, k_optimum=res.k_sampled, backoff=None,
+                          status="verified", solve_seconds=time.perf_counter() - t0)
+    return dataclasses.replace(out, extra={"k_sampled_not_proven": res.k_sampled})
+
+
+def _definition() -> Any:
+    from lurecert import registry
+    from lurecert.criteria.base import Criterion
+
+    return Criterion(
+        name=CRITERION,
+        title=registry.entry(CRITERION).title,
+        assumptions=registry.entry(CRITERION).assumptions,
+        certify=_certify_registered,
+        strength=3,
+        options=("k_lo", "k_hi", "steps", "n_cells", "t_max", "split", "prec", "max_depth",
+                 "max_cells"),
+        runs_by_default=False,
+    )
+
+
+DEFINITION = _definition()

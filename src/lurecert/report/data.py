@@ -557,7 +557,8 @@ def build_report(
     if not isinstance(examples, int) or isinstance(examples, bool) or examples < 0:
         raise ValueError(f"examples={examples!r} must be an integer >= 0")
     known = registry.criterion_names()
-    names = known if criteria is None else tuple(criteria)
+    names = (tuple(n for n in known if registry.get_criterion(n).runs_by_default)
+             if criteria is None else tuple(criteria))
     for n in names:
         if n not in known:
             raise ValueError(f"criterion={n!r} must be one of {', '.join(known)}")

@@ -881,3 +881,20 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
                          max_radius=max_rad, min_margin=min_margin)
     return OnOffOutcome(passed=True, reason="", k=Fraction(int(k.p), int(k.q)),
                         cells=cells_total, max_radius=max_rad, min_margin=min_margin)
+
+
+# ----------------------------------------------------------------------------
+# Registry adapter (lurecert.registry: the "on-off" kind)
+# ----------------------------------------------------------------------------
+
+
+def verify_document(doc: Mapping[str, Any]) -> Any:
+    """:func:`verify_onoff` as the registry's ``VerifyOutcome`` (``k``: the stiffness up to
+    which the in-contact equilibrium is proven globally asymptotically stable)."""
+    from lurecert.trusted.schema import VerifyOutcome
+
+    out = verify_onoff(doc)
+    unit = ""
+    if isinstance(doc.get("sector"), Mapping):
+        unit = str(doc["sector"].get("unit", ""))
+    return VerifyOutcome(out.passed, CRITERION, out.k, unit, out.reason)
