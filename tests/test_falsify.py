@@ -91,14 +91,16 @@ def test_decay_ratio_distinguishes_decay_from_sustained(paper):
     assert not slow.converged and not is_falsifying(slow)
 
 
-def test_cli_falsify_json():
+def test_cli_falsify_json(tmp_path):
     r = CliRunner().invoke(app, ["falsify", str(PAPER), "--stiffness-range", "1400", "1700",
-                                 "--rtol", "0.01", "--json"])
+                                 "--rtol", "0.01", "--json", "--out", str(tmp_path)])
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
     for key in ("certified_k_max", "hurwitz_limit", "falsified", "counterexample", "sandwich"):
         assert key in doc
     assert 1400 <= doc["falsified"] <= doc["hurwitz_limit"]
+    if doc["proven"]:  # the orbit certificate goes to --out, never into the source tree
+        assert Path(doc["certificate"]).parent == tmp_path
     assert set(doc["counterexample"]) >= {"stiffness", "location", "x0", "xhat0", "t_end",
                                           "replay"}
     r = CliRunner().invoke(app, ["falsify", str(PAPER), "--stiffness-range", "5", "1"])
