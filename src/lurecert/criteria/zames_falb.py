@@ -77,7 +77,7 @@ from lurecert.criteria.popov import (
     round_down_sig,
     sym_upper,
 )
-from lurecert.criteria.scaling import Scaling, choose_conditioning, choose_scaling
+from lurecert.criteria.scaling import choose_conditioning, choose_scaling
 from lurecert.errors import SolverError
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 from lurecert.trusted.zames_falb import (
@@ -398,20 +398,6 @@ def certificate_frequency_check(certificate: Mapping[str, Any]) -> FrequencyChec
 # ----------------------------------------------------------------------------
 # Certification
 # ----------------------------------------------------------------------------
-
-
-def _exact_augmented_lyapunov(Ps: np.ndarray, scaling: Scaling, nb: int) -> fmpq_mat:
-    """Map the scaled ``Ps`` to ``P = (g/omega) S^-T Ps S^-1``, ``S = diag(T, I, g I)``.
-
-    Every factor is a power of two, so the map is exact in floating point.
-    """
-    s = np.concatenate([np.asarray(scaling.t), np.ones(nb), scaling.g * np.ones(nb)])
-    sinv = 1.0 / s
-    P = (scaling.g / scaling.omega) * sym_upper(Ps) * sinv[:, None] * sinv[None, :]
-    R = exact.rational_matrix(P)
-    if not exact.is_symmetric(R):  # cannot happen with power-of-two scalings
-        R = exact.symmetrize(R)
-    return R
 
 
 @dataclass(frozen=True)
