@@ -9,6 +9,7 @@ product of the first ``i`` pivots is the ``i``-th leading principal minor.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -118,7 +119,11 @@ def ldl_positive_definite(S: fmpq_mat) -> Definiteness:
 
 
 def _to_float(x: fmpq) -> float:
-    return float(Fraction(int(x.p), int(x.q)))
+    """A reporting float of ``x``; beyond the double range it is ``+-inf`` (never raises)."""
+    try:
+        return float(Fraction(int(x.p), int(x.q)))
+    except OverflowError:
+        return math.inf if x > 0 else -math.inf
 
 
 def negate(m: fmpq_mat) -> fmpq_mat:

@@ -140,14 +140,7 @@ def _verify_kyp(doc: Mapping[str, Any], criterion: str, sector: Sector) -> Verif
     width = sector.width
     k = None if width is None else _to_fmpq(width)
     loop = shift_exact(sysx.Aq, sysx.Bq, sysx.Cq, sysx.Dq, sector.lower)
-    try:
-        chk = exact_popov_check(loop.A, loop.B, loop.C, loop.D, P, _to_fmpq(q), k, form)
-    except OverflowError:
-        # exact.ldl_positive_definite converts a failing pivot's numerator and
-        # denominator to float separately, which overflows for long rationals.
-        # Not proven is the sound answer.
-        raise CheckFailed("the exact check could not complete: a pivot is too long to "
-                          "convert to float; not verified") from None
+    chk = exact_popov_check(loop.A, loop.B, loop.C, loop.D, P, _to_fmpq(q), k, form)
     return VerifyOutcome(chk.passed, criterion, sector.k, sector.unit, chk.reason,
                          chk.min_pivot_P, chk.max_pivot_M, lower=sector.lower)
 

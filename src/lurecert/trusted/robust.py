@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
+from lurecert import exact
 from lurecert.errors import VerificationError
 
 #: ``meta.kind`` of a robust certificate; ``criterion`` is ``"robust-<name>"``.
@@ -152,26 +153,12 @@ def to_fraction(x: fmpq) -> Fraction:
 
 
 def positive_definite(S: fmpq_mat) -> int | None:
-    """Exact LDL^T without pivoting: ``None`` if ``S`` (symmetric) is positive definite,
-    else the 0-based index of the first pivot ``<= 0``."""
-    n = S.nrows()
-    a = [[S[i, j] for j in range(n)] for i in range(n)]
-    zero = fmpq(0)
-    for k in range(n):
-        d = a[k][k]
-        if d <= zero:
-            return k
-        row = a[k]
-        for i in range(k + 1, n):
-            f = a[i][k] / d
-            if f == zero:
-                continue
-            ai = a[i]
-            for j in range(k + 1, i + 1):
-                ai[j] -= f * row[j]
-            for j in range(k + 1, i + 1):
-                a[j][i] = ai[j]
-    return None
+    """Exact LDL^T: ``None`` if the symmetric ``S`` is positive definite, else the 0-based
+    index of the first pivot ``<= 0`` (:func:`lurecert.exact.ldl_positive_definite`); a
+    non-symmetric ``S`` fails at pivot 0."""
+    if not exact.is_symmetric(S):
+        return 0
+    return exact.ldl_positive_definite(S).failed_pivot
 
 
 def positive_semidefinite(S: fmpq_mat) -> bool:
