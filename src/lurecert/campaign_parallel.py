@@ -112,31 +112,13 @@ def campaign_setup(
     if nominal.certificate is None:
         raise CaseError("controller", f"the nominal loop has no Popov certificate "
                         f"({nominal.reason}); nothing to check")
-    k_nom = math.inf
-    if nominal.certificate.k is not None:
-        # the largest float not above the exact certified k
-        k_nom = float(nominal.certificate.k)
-        if Fraction(k_nom) > nominal.certificate.k:
-            k_nom = math.nextafter(k_nom, 0.0)
-    if stiffness_range is None:
-        if not math.isfinite(k_nom):
-            raise CaseError("stiffness", "the certified sector is unbounded: give a stiffness range")
-        k_lo, k_hi = 0.0, k_nom
-    else:
-        k_lo, k_hi = (float(v) for v in stiffness_range)
-    if not (0.0 <= k_lo <= k_hi and math.isfinite(k_hi)):
-        raise ValueError(f"stiffness_range=({k_lo!r}, {k_hi!r}) must satisfy 0 <= lo <= hi < inf")
-    xc0 = case.contact.location
-    if location_range is None:
-        w = max(abs(xc0), 0.01)
-        x_lo, x_hi = xc0 - w, xc0 + w
-    else:
-        x_lo, x_hi = (float(v) for v in location_range)
-    if not (x_lo <= x_hi and math.isfinite(x_lo) and math.isfinite(x_hi)):
-        raise ValueError(f"location_range=({x_lo!r}, {x_hi!r}) must be finite with lo <= hi")
-    n = case.plant.n_states
-    x0c = np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0)
-    rad = x0_radius if x0_radius is not None else max(float(np.max(np.abs(x0c))), 2 * abs(xc0), 0.01)
+    from lurecert.properties import campaign_ranges
+
+    rg = campaign_ranges(case, nominal.certificate, stiffness_range=stiffness_range,
+                         location_range=location_range, x0_radius=x0_radius)
+    k_nom = rg.nominal_k_max
+    (k_lo, k_hi), (x_lo, x_hi) = rg.stiffness, rg.location
+    x0c, rad = rg.x0_center, rg.x0_radius
     if not (math.isfinite(rad) and rad >= 0):
         raise ValueError(f"x0_radius={x0_radius!r} must be finite and >= 0")
     t_base = float(t_end) if t_end is not None else (case.simulation.t_end or DEFAULT_T_END)

@@ -316,6 +316,66 @@ def replay(case: ImpedanceCase, draw: Draw, *, t_end: float | None = None) -> Si
                     plant=plant, t_end=t_end)
 
 
+@dataclass(frozen=True)
+class CampaignRanges:
+    """Where a campaign draws: stiffness, screen location and initial states.
+
+    ``nominal_k_max`` is the largest float not above the exact certified ``k`` (``inf``
+    when unbounded); the default stiffness range is ``[0, nominal_k_max]``.
+    """
+
+    nominal_k_max: float
+    stiffness: tuple[float, float]
+    location: tuple[float, float]
+    x0_center: np.ndarray
+    x0_radius: float
+
+
+def campaign_ranges(case: ImpedanceCase, certificate: Any, *,
+                    stiffness_range: Sequence[float] | None = None,
+                    location_range: Sequence[float] | None = None,
+                    x0_radius: float | None = None) -> CampaignRanges:
+    """The ranges of a campaign from the nominal certificate and the options (shared by
+    :func:`run_campaign` and :mod:`lurecert.campaign_parallel`).
+
+    Raises
+    ------
+    CaseError
+        If the certified sector is unbounded and no stiffness range is given.
+    ValueError
+        If a range is malformed.
+    """
+    k_nom = math.inf
+    if certificate.k is not None:
+        # the largest float not above the exact certified k: float(k) may round up past it
+        k_nom = float(certificate.k)
+        if Fraction(k_nom) > certificate.k:
+            k_nom = math.nextafter(k_nom, 0.0)
+    if stiffness_range is None:
+        if not math.isfinite(k_nom):
+            raise CaseError("stiffness", "the certified sector is unbounded: give a stiffness "
+                            "range")
+        k_lo, k_hi = 0.0, k_nom
+    else:
+        k_lo, k_hi = (float(v) for v in stiffness_range)
+    if not (0.0 <= k_lo <= k_hi and math.isfinite(k_hi)):
+        raise ValueError(f"stiffness_range=({k_lo!r}, {k_hi!r}) must satisfy 0 <= lo <= hi < inf")
+    xc0 = case.contact.location
+    if location_range is None:
+        w = max(abs(xc0), 0.01)
+        x_lo, x_hi = xc0 - w, xc0 + w
+    else:
+        x_lo, x_hi = (float(v) for v in location_range)
+    if not (x_lo <= x_hi and math.isfinite(x_lo) and math.isfinite(x_hi)):
+        raise ValueError(f"location_range=({x_lo!r}, {x_hi!r}) must be finite with lo <= hi")
+    n = case.plant.n_states
+    x0c = np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0)
+    rad = x0_radius if x0_radius is not None else max(float(np.max(np.abs(x0c))), 2 * abs(xc0),
+                                                      0.01)
+    return CampaignRanges(nominal_k_max=k_nom, stiffness=(k_lo, k_hi), location=(x_lo, x_hi),
+                          x0_center=x0c, x0_radius=rad)
+
+
 def run_campaign(
     case: ImpedanceCase,
     *,
@@ -373,33 +433,13 @@ def run_campaign(
     crit_name, nominal = campaign_criterion(case, criteria, proven)
     crit = registry.get_criterion(crit_name)
     assert nominal.certificate is not None
-    k_nom = math.inf
-    if nominal.certificate.k is not None:
-        # the largest float not above the exact certified k: float(k) may round up past it
-        k_nom = float(nominal.certificate.k)
-        if Fraction(k_nom) > nominal.certificate.k:
-            k_nom = math.nextafter(k_nom, 0.0)
-    if stiffness_range is None:
-        if not math.isfinite(k_nom):
-            raise CaseError("stiffness", "the certified sector is unbounded: give a stiffness "
-                            "range")
-        k_lo, k_hi = 0.0, k_nom
-    else:
-        k_lo, k_hi = (float(v) for v in stiffness_range)
-    if not (0.0 <= k_lo <= k_hi and math.isfinite(k_hi)):
-        raise ValueError(f"stiffness_range=({k_lo!r}, {k_hi!r}) must satisfy 0 <= lo <= hi < inf")
+    rg = campaign_ranges(case, nominal.certificate, stiffness_range=stiffness_range,
+                         location_range=location_range, x0_radius=x0_radius)
+    k_nom = rg.nominal_k_max
+    (k_lo, k_hi), (x_lo, x_hi) = rg.stiffness, rg.location
     xc0 = case.contact.location
-    if location_range is None:
-        w = max(abs(xc0), 0.01)
-        x_lo, x_hi = xc0 - w, xc0 + w
-    else:
-        x_lo, x_hi = (float(v) for v in location_range)
-    if not (x_lo <= x_hi and math.isfinite(x_lo) and math.isfinite(x_hi)):
-        raise ValueError(f"location_range=({x_lo!r}, {x_hi!r}) must be finite with lo <= hi")
     n = case.plant.n_states
-    x0c = np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0)
-    rad = x0_radius if x0_radius is not None else max(float(np.max(np.abs(x0c))), 2 * abs(xc0),
-                                                      0.01)
+    x0c, rad = rg.x0_center, rg.x0_radius
     ranges = parameter_ranges(case.uncertainty)
     T_base = case.simulation.t_end or DEFAULT_T_END
     if t_end is not None:
