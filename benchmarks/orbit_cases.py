@@ -60,7 +60,8 @@ def main() -> None:
             out = verify_periodic_orbit(res.certificate.data)
             print(f"    verify_periodic_orbit: passed={out.passed} k={float(out.k):.10g}")
             if args.out is not None:
-                print(f"    wrote {res.certificate.write(args.out)}")
+                dest = Path(args.out) / res.certificate.filename
+                print(f"    wrote {res.certificate.write(dest)}")
 
 
 if __name__ == "__main__":

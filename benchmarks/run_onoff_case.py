@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from lurecert.case import load_case
 from lurecert.criteria.onoff import attempt_onoff, reduce_case
@@ -35,7 +36,8 @@ def main() -> None:
         print(f"  passed={o.passed} cells={o.cells} max_radius={o.max_radius:.3g} "
               f"min_margin={o.min_margin:.3g} {o.reason}")
     if cert is not None and a.out:
-        print(f"  wrote {cert.write(a.out)}")
+        dest = Path(a.out)
+        print(f"  wrote {cert.write(dest / cert.filename if dest.is_dir() else dest)}")
 
 
 if __name__ == "__main__":

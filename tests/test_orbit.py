@@ -112,7 +112,7 @@ def doc(paper_result):
 def test_paper_orbit_proven_at_or_below_1330(paper_result, doc, tmp_path):
     assert paper_result.proven, paper_result.reason
     assert paper_result.stiffness <= 1330
-    path = paper_result.certificate.write(tmp_path)
+    path = paper_result.certificate.write(tmp_path / paper_result.certificate.filename)
     assert path.name == "irb2000_joint1-periodic-orbit.json"
     again = json.loads(path.read_text())
     out = verify_periodic_orbit(again)

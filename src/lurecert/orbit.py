@@ -23,22 +23,20 @@ Pipeline: ``case -> seed cycle (simulation) -> PeriodicOrbit (float Newton)
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from flint import arb, arb_mat, ctx, fmpq
 
 from lurecert import __version__, exact
-from lurecert._util import FloatArray, atomic_write_text, frozen_array
+from lurecert._util import FloatArray, frozen_array
 from lurecert.case import ImpedanceCase
-from lurecert.certificate import FORMAT, FORMAT_VERSION, system_dict
+from lurecert.certificate import FORMAT, FORMAT_VERSION, Certificate, system_dict
 from lurecert.errors import LurecertError
 from lurecert.lure import LureSystem, assemble
 from lurecert.simulate import expm_small
@@ -338,36 +336,10 @@ class PeriodicOrbit:
         return np.concatenate([np.asarray(self.switching_point), list(self.durations)])
 
 
-@dataclass(frozen=True)
-class OrbitCertificate:
-    """A periodic-orbit certificate document (see :mod:`lurecert.trusted.orbit`).
-
-    Attributes
-    ----------
-    k : Fraction
-        The stiffness at which the orbit is proven (exactly the stored ``stiffness_exact``).
-    data : dict
-        The JSON document; re-check it with
-        :func:`lurecert.trusted.orbit.verify_periodic_orbit`.
-    criterion : str
-        ``"periodic-orbit"``.
-    """
-
-    k: Fraction
-    data: Mapping[str, Any] = field(repr=False)
-
-    criterion: str = CRITERION
-
-    def to_json(self) -> str:
-        return json.dumps(self.data, indent=2, allow_nan=False) + "\n"
-
-    def write(self, path: str | Path) -> Path:
-        """Write atomically to ``path`` (a ``.json`` file) or ``<path>/<case>-periodic-orbit.json``."""
-        p = Path(path)
-        if p.suffix != ".json":
-            p = p / f"{self.data['case']['name'] or 'loop'}-{CRITERION}.json"
-        atomic_write_text(p, self.to_json())
-        return p
+#: A periodic-orbit certificate is the shared :class:`~lurecert.certificate.Certificate`
+#: (``criterion = "periodic-orbit"``, ``k`` the stiffness of the proven orbit); re-check its
+#: document with :func:`lurecert.trusted.orbit.verify_periodic_orbit`.
+OrbitCertificate = Certificate
 
 
 @dataclass(frozen=True)
@@ -728,7 +700,7 @@ def _build_certificate(lure: LureSystem, info: Mapping[str, str], kq: fmpq, xq: 
                          "method": "Krawczyk test and phase enclosures in ball arithmetic "
                                    "(python-flint arb_mat, validated exponentials)"},
     }
-    return OrbitCertificate(k=Fraction(int(kq.p), int(kq.q)), data=doc)
+    return Certificate(criterion=CRITERION, k=Fraction(int(kq.p), int(kq.q)), data=doc)
 
 
 def _prove_located(lure: LureSystem, info: Mapping[str, str], orbit: PeriodicOrbit, *,

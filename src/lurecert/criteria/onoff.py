@@ -61,9 +61,8 @@ import math
 import time
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
-from pathlib import Path
 from typing import Any
 
 import cvxpy as cp
@@ -72,8 +71,8 @@ import scipy.linalg as sla
 from flint import ctx, fmpq, fmpq_mat
 
 from lurecert import __version__, exact
-from lurecert._util import atomic_write_text
 from lurecert.case import ImpedanceCase
+from lurecert.certificate import Certificate
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError, SolverError
 from lurecert.lure import LureSystem
@@ -440,26 +439,10 @@ def _round_rational(x: float, digits: int = 12) -> Fraction:
     return Fraction(round(x * 10 ** (digits - e)), 1) / Fraction(10) ** (digits - e)
 
 
-@dataclass(frozen=True)
-class OnOffCertificate:
-    """An on/off certificate document (verified before it is returned)."""
-
-    k: Fraction
-    data: dict[str, Any] = field(repr=False)
-    criterion: str = CRITERION
-
-    def to_json(self) -> str:
-        import json
-
-        return json.dumps(self.data, indent=1, allow_nan=False) + "\n"
-
-    def write(self, path: str | Path) -> Path:
-        """Write atomically; a directory gets ``<case>-on-off.json``."""
-        p = Path(path)
-        if p.is_dir():
-            p = p / f"{self.data['case']['name']}-{CRITERION}.json"
-        atomic_write_text(p, self.to_json())
-        return p
+#: An on/off certificate is the shared :class:`~lurecert.certificate.Certificate`
+#: (``criterion = "on-off"``; verified by :func:`lurecert.trusted.onoff.verify_onoff`
+#: before it is returned).
+OnOffCertificate = Certificate
 
 
 def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, list[Any]],
@@ -613,7 +596,7 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
         doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
             _refine(doc, j, max_depth, max_cells) for j in (0, 1))
     out = verify_onoff(doc)
-    cert = OnOffCertificate(k=kq, data=doc) if out.passed else None
+    cert = Certificate(criterion=CRITERION, k=kq, data=doc) if out.passed else None
     return OnOffAttempt(float(kq), sol.status, sol.margin, out, time.perf_counter() - t0), cert
 
 
@@ -696,8 +679,7 @@ def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
     the impedance case named by ``case_info`` (the reduction needs its design)."""
     import dataclasses
 
-    from lurecert.case import ImpedanceCase, load_case
-    from lurecert.certificate import Certificate
+    from lurecert.case import load_case
     from lurecert.criteria.base import CriterionResult
 
     t0 = time.perf_counter()
