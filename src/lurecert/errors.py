@@ -34,3 +34,15 @@ class StageError(LurecertError):
     def __init__(self, stage: str, message: str) -> None:
         self.stage = stage
         super().__init__(f"{stage} failed: {message}")
+
+
+def one_line_message(exc: BaseException, *, empty: str = "no message") -> str:
+    """An exception's message as one line, without its class name (it reaches the user).
+
+    An ``OSError`` gives ``"<file>: <reason>"``; an exception without a message gives
+    ``empty``.
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f"{exc.filename}: " if exc.filename is not None else ""
+        return f"{where}{exc.strerror.lower()}"
+    return " ".join(str(exc).split()) or empty

@@ -58,7 +58,7 @@ from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_RTOL
 from lurecert.design import design_controller
-from lurecert.errors import CaseError
+from lurecert.errors import CaseError, one_line_message
 from lurecert.lure import assemble
 from lurecert.simulate import DEFAULT_T_END, SimulationResult, contact_equilibrium, simulate
 
@@ -382,9 +382,9 @@ def falsify(
         try:
             orbit = prove_periodic_orbit(case, stiffness=found[0], location=found[1].location,
                                          start=np.asarray(found[2].z[-1]))
-            why = "" if orbit.proven else str(getattr(orbit, "reason", ""))
+            why = "" if orbit.proven else orbit.reason
         except OrbitError as exc:
-            why = " ".join(str(exc).split())
+            why = one_line_message(exc)
     return FalsifyResult(
         case_name=case.name, certified_k_max=k_cert, certified_by=cert_name,
         hurwitz_limit=float(kh),

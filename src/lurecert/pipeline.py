@@ -24,7 +24,7 @@ from lurecert._util import parse_choices
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename, system_dict
 from lurecert.criteria.base import Criterion, CriterionResult
-from lurecert.errors import LurecertError
+from lurecert.errors import LurecertError, one_line_message
 from lurecert.lure import Assembly, HurwitzLimit, LureSystem, assemble, check_stable_at, hurwitz_limit
 
 DEFAULT_CRITERIA = ("circle", "popov")
@@ -131,11 +131,6 @@ def _failed(name: str, reason: str, t0: float, lower: float) -> CriterionResult:
                            solve_seconds=time.perf_counter() - t0, lower=lower)
 
 
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return text if text else "no message"
-
-
 def run_criterion(crit: Criterion, loop: LureSystem, *, hurwitz: HurwitzLimit,
                   case_info: Mapping[str, str], options: Mapping[str, Any]) -> CriterionResult:
     """Run one criterion on the loop of the sector ``[0, k]``; a crash is a failed result.
@@ -152,7 +147,7 @@ def run_criterion(crit: Criterion, loop: LureSystem, *, hurwitz: HurwitzLimit,
         raise
     except BaseException as exc:  # noqa: BLE001  (solver panics are BaseExceptions)
         what = "the solver crashed" if not isinstance(exc, Exception) else "internal error"
-        return _failed(crit.name, f"{what} ({_one_line(exc)}); nothing certified", t0, 0.0)
+        return _failed(crit.name, f"{what} ({one_line_message(exc)}); nothing certified", t0, 0.0)
 
 
 def _lift(crit: Criterion, r: CriterionResult, system: LureSystem, lower: float
@@ -297,7 +292,7 @@ def frequency_entry(res: CertifyResult, name: str) -> dict[str, Any] | None:
     except (KeyboardInterrupt, SystemExit):
         raise
     except (LurecertError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
-        return {"agrees": False, "reason": f"frequency check failed: {_one_line(exc)}"}
+        return {"agrees": False, "reason": f"frequency check failed: {one_line_message(exc)}"}
 
 
 def criterion_entry(res: CertifyResult, name: str, path: Path | None) -> dict[str, Any]:

@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lurecert import registry
-from lurecert.errors import VerificationError
+from lurecert.errors import VerificationError, one_line_message
 from lurecert.trusted.schema import (
     KNOWN_VERSIONS,
     CheckFailed,
@@ -175,19 +175,14 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
         return VerifyOutcome(False, criterion, k0, unit0, str(exc))
     except (OverflowError, ZeroDivisionError, MemoryError, RecursionError) as exc:
         # Not proven is the sound answer when the exact arithmetic cannot complete.
+        why = one_line_message(exc, empty="arithmetic failure")
         return VerifyOutcome(False, criterion, k0, unit0,
-                             f"the exact check could not complete ({_plain(exc)}); not verified")
+                             f"the exact check could not complete ({why}); not verified")
     if out.passed and sector is not None and (out.k != sector.k or out.lower != sector.lower):
         # a verifier must check the claim, not another one
         return VerifyOutcome(False, criterion, sector.k, sector.unit,
                              f"the {criterion} verifier checked another sector than the stored one")
     return out
-
-
-def _plain(exc: BaseException) -> str:
-    """An exception as words, without its class name."""
-    text = " ".join(str(exc).split())
-    return text or "arithmetic failure"
 
 
 def _check_case(doc: Mapping[str, Any], case: Case) -> None:

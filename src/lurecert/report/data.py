@@ -34,7 +34,7 @@ from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
 from lurecert.defaults import DEFAULT_EXAMPLES
-from lurecert.errors import LurecertError, StageError
+from lurecert.errors import LurecertError, StageError, one_line_message
 from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
 
@@ -337,11 +337,7 @@ def stage(name: str, progress: Progress | None = None) -> Iterator[None]:
 
 def _one_line(exc: BaseException) -> str:
     """The error's message as one line (no Python class names: it reaches the user)."""
-    if isinstance(exc, OSError) and exc.strerror:
-        where = f"{exc.filename}: " if exc.filename is not None else ""
-        return f"{where}{exc.strerror.lower()}"
-    msg = " ".join(str(exc).split())
-    return msg or "failed without a message"
+    return one_line_message(exc, empty="failed without a message")
 
 
 def _versions() -> tuple[tuple[str, str], ...]:
