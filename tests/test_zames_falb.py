@@ -472,3 +472,69 @@ def test_bad_options_are_clear_errors(kw, match):
     lure = tf_lure([1.0], [1.0, 3.0, 3.0, 1.0])
     with pytest.raises(ValueError, match=match):
         certify_zames_falb(lure, **kw)
+
+
+# ----------------------------------------------------------------------------
+# The unbounded sector when D = CB = 0 (KYP equality form)
+# ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def relative_degree_two():
+    """``1/((s+1)(s+2))`` in companion form, so ``CB = 0`` exactly. ``(1 + q s) G`` has
+    ``Re = (2 + (3q - 1) w^2) / |den|^2 >= 0`` for ``q >= 1/3`` (by hand): Popov proves
+    the unbounded sector, but ``Re[M G] -> 0`` as ``w -> inf`` for every multiplier, so
+    no strict Zames-Falb LMI exists at ``k = inf``."""
+    lure = LureSystem(A=np.array([[0.0, 1.0], [-2.0, -3.0]]), B=np.array([[0.0], [1.0]]),
+                      C=np.array([[1.0, 0.0]]), D=np.array([[0.0]]))
+    assert float((lure.C @ lure.B)[0, 0]) == 0.0
+    return lure, certify_zames_falb(lure, hurwitz=hurwitz_limit(lure))
+
+
+def test_zames_falb_is_unbounded_where_popov_is_by_the_equality_form(relative_degree_two):
+    _, res = relative_degree_two
+    assert res.certified and res.unbounded
+    doc = json.loads(res.certificate.to_json())
+    assert doc["lmi"]["form"] == "zames-falb-popov-equality"
+    assert len(doc["lyapunov"]["P"]) == 2  # over x only
+    assert verify_certificate(doc).passed
+
+
+def _nonzero_h(d: dict) -> None:
+    _set_list(d["zames_falb"], "causal", 0, Fraction(1, 10))
+    _set_exact(d["multiplier"], "h_l1", Fraction(1, 10))
+
+
+def _equality_P(d: dict) -> None:
+    Pq = d["lyapunov"]["P_exact"]
+    v = Fraction(Pq[0][1]) + Fraction(1, 1000)
+    for i, j in ((0, 1), (1, 0)):
+        Pq[i][j] = f"{v.numerator}/{v.denominator}"
+        d["lyapunov"]["P"][i][j] = float(v)
+
+
+def _finite_sector(d: dict) -> None:
+    d["sector"].update(upper=1000.0, upper_exact="1000", unbounded=False)
+
+
+@pytest.mark.parametrize(("tamper", "reason"), [
+    (_nonzero_h, "H = 0"),
+    (_equality_P, "PB = C' + q A'C'"),
+    (_finite_sector, "only the unbounded sector"),
+    (_negative_q, "q < 0"),
+])
+def test_tampered_equality_form_fails(relative_degree_two, tamper, reason):
+    _, res = relative_degree_two
+    bad = json.loads(res.certificate.to_json())
+    tamper(bad)
+    out = verify_certificate(bad)
+    assert not out.passed
+    assert reason in out.reason
+
+
+def test_equality_form_certificate_is_not_a_strict_one(relative_degree_two):
+    _, res = relative_degree_two
+    bad = json.loads(res.certificate.to_json())
+    bad["lmi"]["form"] = "zames-falb-kyp"
+    with pytest.raises(VerificationError, match="lyapunov.P"):
+        verify_certificate(bad)

@@ -44,7 +44,7 @@ from lurecert.trusted.kyp import ExactCheck, exact_popov_check
 Criterion = Literal["circle", "popov"]
 
 #: Relative back-offs below the SDP optimum tried in turn until exact verification passes.
-BACKOFFS = (2e-6, 1e-5, 3e-5, 8e-5, 2e-4, 2e-3, 2e-2, 2e-1)
+BACKOFFS = (2e-6, 1e-5, 2e-5, 3e-5, 5e-5, 8e-5, 2e-4, 2e-3, 2e-2, 2e-1)
 #: Margins of the optimisation phase, tried in turn. Zero first: that phase only locates
 #: the infimum of delta (a margin there biases large-k answers low); proofs come from the
 #: back-off phase.

@@ -83,6 +83,7 @@ from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 from lurecert.trusted.zames_falb import (
     CRITERION,
     FORM,
+    FORM_EQUALITY,
     ZamesFalbCheck,
     _obj,
     _Pieces,
@@ -569,12 +570,13 @@ def certify_zames_falb(
 
     def certify_exact(P: fmpq_mat, cq: list[fmpq], aq: list[fmpq], q: fmpq,
                       k_c: Fraction | None, *, status: str, backoff: float | None,
-                      bracket: tuple[float, float] | None) -> tuple[Certificate | None, str]:
+                      bracket: tuple[float, float] | None,
+                      form: str = FORM) -> tuple[Certificate | None, str]:
         pq = [exact.to_rational(p) for p in basis.poles]
         kq = None if k_c is None else fmpq(k_c.numerator, k_c.denominator)
         chk = exact_zames_falb_check(sysx.A, sysx.B, sysx.C, sysx.D, poles=pq,
                                      order=basis.order, causal=cq, anticausal=aq, q=q, k=kq,
-                                     P=P, odd=is_odd)
+                                     P=P, odd=is_odd, form=form)
         if not chk.passed:
             return None, f"exact check: {chk.reason}"
         c = [float(v) for v in cq]
@@ -605,7 +607,7 @@ def certify_zames_falb(
         }}
         cert = Certificate.build(
             criterion=CRITERION, lure=lure, P=P, multiplier={"q": q, "h_l1": chk.h_l1},
-            k=k_c, form=FORM, case=dict(case_info or {"name": lure.name}),
+            k=k_c, form=form, case=dict(case_info or {"name": lure.name}),
             solver=SolverInfo(**{**info, "status": status}),
             margin={"max_pivot_L": chk.max_pivot_L, "l1_margin": float(1 - chk.h_l1)},
             k_optimum=None if bracket is None else bracket[0], backoff=backoff,
@@ -635,6 +637,12 @@ def certify_zames_falb(
         k_c = seed_cert.k
         n = Px.nrows()
         zeros = [fmpq(0)] * nb
+        if doc["lmi"].get("form") == "equality":
+            # D = q CB = 0: no strict L exists at k = inf; the seed's equality form is the
+            # certificate (H = 0), checked again as a Zames-Falb one.
+            return certify_exact(Px, zeros, zeros, q, k_c,
+                                 status=str(doc["solver"]["status"]), backoff=0.0,
+                                 bracket=None, form=FORM_EQUALITY)
         why = "no filter weight made L negative definite"
         for e in range(4, 200, 12):
             eps = fmpq(1, 2**e)
@@ -893,6 +901,12 @@ def _frequency_entry(lure: LureSystem, result: CriterionResult) -> dict[str, Any
     m = result.multiplier
     if result.certificate is None:
         return {"agrees": False, "positive": None, "minimum": None, "critical_frequency": None}
+    if result.certificate.data["lmi"].get("form") == FORM_EQUALITY:
+        # H = 0 and Re[(1 + jwq) G(jw)] -> 0 at w = inf: no strict inequality to re-check;
+        # the Popov frequency route must find the unbounded sector as well.
+        from lurecert.frequency import frequency_check as popov_frequency_check
+
+        return popov_frequency_check(lure, "popov", result).to_json()
     fc = frequency_check(lure, basis=ZamesFalbBasis(poles=tuple(m["poles"]), order=m["order"]),
                          causal=m["causal"], anticausal=m["anticausal"], q=float(m["q"]),
                          k=None if result.unbounded else float(result.k_max or 0.0)).to_json()

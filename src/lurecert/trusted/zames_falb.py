@@ -20,6 +20,7 @@ from flint import fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.errors import VerificationError
+from lurecert.trusted.kyp import exact_popov_check
 from lurecert.trusted.schema import (
     CheckFailed,
     Sector,
@@ -37,6 +38,10 @@ from lurecert.trusted.sector import shift_exact
 CRITERION = "zames-falb"
 #: The ``lmi.form`` of Zames-Falb certificates.
 FORM = "zames-falb-kyp"
+#: The ``lmi.form`` of the unbounded sector with ``H = 0`` when ``D = q CB = 0``: the
+#: Popov KYP equality form on the loop (``P`` over ``x`` only, see
+#: :func:`exact_zames_falb_check`).
+FORM_EQUALITY = "zames-falb-popov-equality"
 
 
 def _zeros(shape: tuple[int, ...], like: np.ndarray) -> np.ndarray:
@@ -189,7 +194,7 @@ def _obj(m: fmpq_mat) -> np.ndarray:
 def exact_zames_falb_check(
     A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, *,
     poles: Sequence[fmpq], order: int, causal: Sequence[fmpq], anticausal: Sequence[fmpq],
-    q: fmpq, k: fmpq | None, P: fmpq_mat, odd: bool,
+    q: fmpq, k: fmpq | None, P: fmpq_mat, odd: bool, form: str = FORM,
 ) -> ZamesFalbCheck:
     """Check a Zames-Falb certificate exactly: exactly the theorem's hypotheses.
 
@@ -198,16 +203,42 @@ def exact_zames_falb_check(
     ``q >= 0`` and ``q = 0`` if ``D != 0``; ``k > 0``; ``A`` Hurwitz (Routh);
     ``-L`` positive definite (exact LDL^T). ``P`` need not be definite.
     ``k = None`` checks the unbounded sector (``delta = 0``).
+
+    ``form = FORM_EQUALITY`` is the unbounded sector when ``D = 0`` and ``q CB = 0``
+    exactly, where ``L`` has a zero ``(w, w)`` entry and cannot be negative definite
+    (``Re[M(jw) G(jw)] -> 0`` as ``w -> inf``, so the strict frequency inequality fails
+    however good the multiplier). Then ``H = 0`` (every ``c`` and ``a`` exactly zero),
+    ``P`` is ``n x n`` over ``x`` and the conditions are Popov's equality form
+    (:func:`lurecert.trusted.kyp.exact_popov_check`): ``P > 0``, ``PB = C' + q A'C'``,
+    ``A'P + PA < 0``. Its Lur'e-Postnikov function ``x'Px + 2 q int_0^y phi`` proves
+    every nonlinearity in the sector ``[0, inf)``, so in particular every one of slope
+    in ``[0, inf)`` with ``phi(0) = 0``: the Zames-Falb class with ``H = 0``.
     """
     zero = fmpq(0)
     n = A.nrows()
     nb = len(poles) * order
     N = n + 2 * nb
+    if form not in (FORM, FORM_EQUALITY):
+        return ZamesFalbCheck(False, f"unknown form {form!r}")
     if order < 1 or not poles:
         return ZamesFalbCheck(False, "the basis is empty")
     if len(causal) != nb or len(anticausal) != nb:
         return ZamesFalbCheck(False, f"expected {nb} causal and {nb} anticausal coefficients, "
                               f"got {len(causal)} and {len(anticausal)}")
+    if form == FORM_EQUALITY:
+        if k is not None:
+            return ZamesFalbCheck(False, "the equality form certifies only the unbounded "
+                                  "sector")
+        if any(v != zero for v in list(causal) + list(anticausal)):
+            return ZamesFalbCheck(False, "the equality form needs H = 0 (every causal and "
+                                  "anticausal coefficient zero)")
+        if P.nrows() != n or P.ncols() != n:
+            return ZamesFalbCheck(False, f"P is {P.nrows()}x{P.ncols()}, the equality form "
+                                  f"needs {n}x{n} (the loop's states)")
+        pc = exact_popov_check(A, B, C, D, P, q, None, "equality")
+        if not pc.passed:
+            return ZamesFalbCheck(False, pc.reason, zero)
+        return ZamesFalbCheck(True, "", zero, pc.max_pivot_M)
     if P.nrows() != N or P.ncols() != N:
         return ZamesFalbCheck(False, f"P is {P.nrows()}x{P.ncols()}, the augmented system "
                               f"has {N} states")
@@ -281,8 +312,10 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
         sysx = read_system(doc)
         loop = shift_exact(sysx.Aq, sysx.Bq, sysx.Cq, sysx.Dq, sector.lower)
         lmi = doc["lmi"]
-        if lmi.get("form") != FORM:
-            raise VerificationError(f"lmi.form={lmi.get('form')!r} must be {FORM!r}")
+        form = lmi.get("form")
+        if form not in (FORM, FORM_EQUALITY):
+            raise VerificationError(f"lmi.form={form!r} must be {FORM!r} or "
+                                    f"{FORM_EQUALITY!r}")
         zf = doc.get("zames_falb")
         if not isinstance(zf, Mapping):
             raise VerificationError("zames_falb is missing or not an object")
@@ -304,7 +337,7 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
         q = read_rational_parameter(doc, "multiplier", "q")
         h_stored = read_rational_parameter(doc, "multiplier", "h_l1")
         nb = len(poles) * order
-        P = read_lyapunov(doc, sysx.n_states + 2 * nb)
+        P = read_lyapunov(doc, sysx.n_states + (0 if form == FORM_EQUALITY else 2 * nb))
         width = sector.width
         k = None if width is None else fmpq(width.numerator, width.denominator)
         if min(poles) > 0:
@@ -321,7 +354,8 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
                                       "system of the loop and the poles")
         chk = exact_zames_falb_check(loop.A, loop.B, loop.C, loop.D, poles=poles,
                                      order=order, causal=causal, anticausal=anticausal,
-                                     q=fmpq(q.numerator, q.denominator), k=k, P=P, odd=odd)
+                                     q=fmpq(q.numerator, q.denominator), k=k, P=P, odd=odd,
+                                     form=form)
         if chk.passed and chk.h_l1 != fmpq(h_stored.numerator, h_stored.denominator):
             raise CheckFailed("multiplier.h_l1 is not sum |c| + sum |a|")
     except CheckFailed as exc:
