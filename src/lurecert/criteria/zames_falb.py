@@ -101,7 +101,7 @@ H_MARGIN = 1e-6
 #: A bisection point is feasible when the LMI margin ``t`` (scaled units) exceeds this.
 T_FEASIBLE = 1e-7
 #: Relative width of the final bisection bracket on ``k``.
-REL_TOL = 1e-4
+REL_TOL = 2e-5
 #: Factor-4 growth steps of ``k`` when the loop has no Hurwitz limit.
 MAX_GROWTH = 40
 #: Clarabel's gap and feasibility tolerances (1e-10 stalls on the larger bases).
@@ -716,7 +716,8 @@ def certify_zames_falb(
         k_c = round_down_sig(k_cap / (1.0 + backoff))
         if k_c <= 0 or (k_seed is not None and float(k_c) <= k_seed):
             break
-        sol = solve_at(float(k_c))
+        # an optimal_inaccurate answer is a candidate too: only the exact check proves
+        sol = solve_at(float(k_c), search=True)
         if sol is None:
             last_reason = (f"margin SDP at k={float(k_c):.7g}: not optimal, or the float "
                            "eigenvalues do not show the margin")
