@@ -110,6 +110,9 @@ def test_guarded_never_prints_class_names(capsys):
     assert err == "lurecert: error: --plot='x.gif' must end in .png, .pdf or .svg"
     code, err = boom(KeyError("A"))
     assert code == 1 and "internal error" in err and not INTERNALS.search(err)
+    # Ctrl-C: typer alone would exit 130 without a word
+    code, err = boom(KeyboardInterrupt())
+    assert code == 130 and err == "lurecert: error: interrupted"
     import numpy as np
 
     assert one_line(f"k = {np.float64(55.5)!r}") == "k = 55.5"

@@ -19,7 +19,14 @@ from typing import Any
 
 import typer
 
-from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, error_line
+from lurecert.cli._common import (
+    EXIT_ERROR,
+    EXIT_INTERRUPTED,
+    EXIT_NOT_CERTIFIED,
+    EXIT_OK,
+    EXIT_USAGE,
+    error_line,
+)
 
 app = typer.Typer(
     name="lurecert",
@@ -100,9 +107,10 @@ def main(argv: list[str] | None = None) -> None:
         code = exc.exit_code
     except (KeyboardInterrupt, click.Abort):
         error_line("interrupted")
-        code = EXIT_ERROR
+        code = EXIT_INTERRUPTED
     sys.stdout.flush()
     sys.exit(code)
 
 
-__all__ = ["EXIT_ERROR", "EXIT_NOT_CERTIFIED", "EXIT_OK", "EXIT_USAGE", "app", "main"]
+__all__ = ["EXIT_ERROR", "EXIT_INTERRUPTED", "EXIT_NOT_CERTIFIED", "EXIT_OK", "EXIT_USAGE", "app",
+           "main"]

@@ -18,6 +18,8 @@ EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
 EXIT_NOT_CERTIFIED = 3
+#: Interrupted (Ctrl-C): 128 + SIGINT, as shells report it.
+EXIT_INTERRUPTED = 130
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -77,6 +79,10 @@ def guarded(func: F) -> F:
             return func(*args, **kwargs)
         except (typer.Exit, typer.Abort, SystemExit, typer.TyperException):
             raise  # typer reports usage errors itself, with exit code 2
+        except KeyboardInterrupt:
+            # typer would turn it into a silent exit 130; say so (outputs are atomic, so
+            # nothing half-written is left behind)
+            fail("interrupted", EXIT_INTERRUPTED)
         except LurecertError as exc:
             fail(str(exc))
         except OSError as exc:
