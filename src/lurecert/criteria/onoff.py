@@ -48,8 +48,14 @@ size comes from the semigroup bound. ``V_+ > 0``, ``V_- > 0`` on their halves.
 Why that proves GAS: every crossing point has ``|y| >= rho > 0`` in the surface chart,
 so each flight of duration ``t`` lowers ``V`` by at least ``rho^2 min(eps_0 t, eps_1)``;
 ``V >= 0`` gives finitely many flights, or infinitely many with finite total time
-(Zeno), which continuous piecewise-affine systems do not have (Çamlibel, Pang & Shen,
-SIAM J. Control Optim. 45(5), 2006, for the conewise case; cited, not re-proven here).
+(Zeno), which this loop does not have. The preload makes it piecewise *affine*, but the
+lifted state ``(x~, z)`` with ``z' = 0``, ``z(0) = 1`` is conewise linear: on the two
+half-spaces ``Cc x~ + z >= 0`` (contact) and ``<= 0`` (free), polyhedral cones through
+the origin, the flows are the linear ``(A_c x~, 0)`` and ``(A_r x~ + k b_r z, 0)``, which
+agree on the common hyperplane ``Cc x~ = -z`` (``A_c x~ = A_r x~ - k b_r Cc x~``: the
+contact force is continuous). Conewise linear systems are non-Zeno, forward and backward (Çamlibel, Pang &
+Shen, "Conewise linear systems: non-Zenoness and observability", SIAM J. Control Optim.
+45(5), 2006; cited, not re-proven here), so switching times cannot accumulate.
 After the last crossing the loop stays in one mode: a free flight cannot last forever
 (the free equilibrium is virtual, inside the contact region), so it is in contact, where
 ``A_c`` is Hurwitz. Near the equilibrium it never leaves contact.
