@@ -132,14 +132,14 @@ def test_routh_hurwitz_agrees_with_eigenvalues(entries: list[int], shift: int):
     re = np.linalg.eigvals(A).real.max()
     if abs(re) < 1e-6:  # on the boundary floats cannot decide; covered below
         return
-    ok, _ = routh_hurwitz(exact.rational_matrix(A))
+    ok = routh_hurwitz(exact.rational_matrix(A))
     assert ok == (re < 0)
 
 
 def test_routh_rejects_imaginary_axis_and_accepts_hurwitz():
     osc = fmpq_mat([[0, 1], [-4, 0]])  # eigenvalues +-2j: not Hurwitz
-    assert routh_hurwitz(osc)[0] is False
-    assert routh_hurwitz(fmpq_mat([[-1, 5, 0], [0, -2, 1], [0, 0, -fmpq(1, 1000)]]))[0]
+    assert routh_hurwitz(osc) is False
+    assert routh_hurwitz(fmpq_mat([[-1, 5, 0], [0, -2, 1], [0, 0, -fmpq(1, 1000)]]))
 
 
 def test_default_basis_from_plant_poles():

@@ -20,6 +20,7 @@ from flint import fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.errors import VerificationError
+from lurecert.routh import routh_hurwitz_poly
 from lurecert.trusted.kyp import exact_popov_check
 from lurecert.trusted.schema import (
     CheckFailed,
@@ -159,31 +160,10 @@ class ZamesFalbCheck:
     max_pivot_L: float = math.nan
 
 
-def routh_hurwitz(A: fmpq_mat) -> tuple[bool, int | None]:
-    """Decide exactly whether the rational matrix ``A`` is Hurwitz (Routh array).
-
-    Returns
-    -------
-    (bool, int or None)
-        Whether it is Hurwitz, and the failing Routh row when it is not.
-    """
-    coeffs = [fmpq(c) for c in A.charpoly().coeffs()][::-1]  # highest power first, monic
-    n = len(coeffs) - 1
-    if n == 0:
-        return True, None
-    zero = fmpq(0)
-    rows = [coeffs[0::2], coeffs[1::2]]
-    width = len(rows[0])
-    rows = [r + [zero] * (width - len(r)) for r in rows]
-    for i in range(1, n + 1):
-        prev, cur = rows[i - 1], rows[i]
-        if cur[0] <= zero:
-            return False, i
-        if i == n:
-            break
-        nxt = [(cur[0] * prev[j + 1] - prev[0] * cur[j + 1]) / cur[0] for j in range(width - 1)]
-        rows.append(nxt + [zero])
-    return True, None
+def routh_hurwitz(A: fmpq_mat) -> bool:
+    """Whether the rational matrix ``A`` is Hurwitz, exactly (Routh array of its
+    characteristic polynomial, :func:`lurecert.routh.routh_hurwitz_poly`)."""
+    return routh_hurwitz_poly(A.charpoly())
 
 
 def _obj(m: fmpq_mat) -> np.ndarray:
@@ -262,9 +242,8 @@ def exact_zames_falb_check(
         return ZamesFalbCheck(False, "q != 0 with a feedthrough D != 0", h_l1)
     if k is not None and k <= zero:
         return ZamesFalbCheck(False, "k <= 0", h_l1)
-    hurwitz, row = routh_hurwitz(A)
-    if not hurwitz:
-        return ZamesFalbCheck(False, f"A is not Hurwitz (Routh row {row} is not positive)", h_l1)
+    if not routh_hurwitz(A):
+        return ZamesFalbCheck(False, "A is not Hurwitz (exact Routh array)", h_l1)
     Ao, Bo, Co, Do = _obj(A), _obj(B), _obj(C), _obj(D)
     Aa, Ba = augmented_system(Ao, Bo, Co, Do, list(poles), order)
     pieces = sigma_pieces(Ao, Bo, Co, Do, nb)
