@@ -70,14 +70,19 @@ def choose_scaling(lure: LureSystem) -> Scaling:
         t = np.array([_pow2(v) for v in t])
     except (ValueError, np.linalg.LinAlgError):
         t = np.ones(n)
-    # Normalise the loop gain so that |Gs| is O(1) at its peak.
+    return Scaling(t=frozen_array(t), omega=omega, g=_gain(lure, eig))
+
+
+def _gain(lure: LureSystem, eig: np.ndarray) -> float:
+    """A power of two making ``|g G|`` about 1 at its largest value probed at ``w = 0``
+    and at every eigenvalue's magnitude and imaginary part (the peaks of lightly damped
+    modes)."""
     probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
     with np.errstate(all="ignore"):
         mags = np.abs(lure.transfer(1j * probe))
     mags = mags[np.isfinite(mags)]
     peak = float(mags.max()) if mags.size else 1.0
-    g = _pow2(1.0 / peak) if peak > 0 else 1.0
-    return Scaling(t=frozen_array(t), omega=omega, g=g)
+    return _pow2(1.0 / peak) if peak > 0 else 1.0
 
 
 @dataclass(frozen=True)
@@ -140,10 +145,4 @@ def choose_conditioning(lure: LureSystem, *, canonical: bool = False) -> Conditi
     c = condition(lure, canonical=canonical)
     A = np.asarray(c.A)
     eig = np.linalg.eigvals(A) if A.size else np.zeros(0)
-    probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
-    with np.errstate(all="ignore"):
-        mags = np.abs(lure.transfer(1j * probe))
-    mags = mags[np.isfinite(mags)]
-    peak = float(mags.max()) if mags.size else 1.0
-    g = _pow2(1.0 / peak) if peak > 0 else 1.0
-    return Conditioning(conditioned=c, omega=c.omega, g=g)
+    return Conditioning(conditioned=c, omega=c.omega, g=_gain(lure, eig))
