@@ -373,7 +373,9 @@ def certify_criterion(
             probs.delta_param.value = delta_c
             st = _solve(probs.margin)
             why = f"margin SDP at k={float(k_c):.7g} returned status {st!r}"
-            if st == "optimal" and t2.value is not None and float(t2.value) > 0 and P2.value is not None:
+            # optimal_inaccurate is a candidate too: the exact check below is the proof
+            if (st in ("optimal", "optimal_inaccurate") and t2.value is not None
+                    and float(t2.value) > 0 and P2.value is not None):
                 q_s = None if q2 is None else max(0.0, float(q2.value))
                 Ps = sym_upper(np.asarray(P2.value))
                 # A float screen before the exact check: only a visible violation skips it (a
