@@ -101,7 +101,7 @@ H_MARGIN = 1e-6
 #: A bisection point is feasible when the LMI margin ``t`` (scaled units) exceeds this.
 T_FEASIBLE = 1e-7
 #: Relative width of the final bisection bracket on ``k``.
-REL_TOL = 2e-5
+REL_TOL = 1e-4
 #: Factor-4 growth steps of ``k`` when the loop has no Hurwitz limit.
 MAX_GROWTH = 40
 #: Clarabel's gap and feasibility tolerances (1e-10 stalls on the larger bases).
