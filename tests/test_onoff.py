@@ -158,3 +158,24 @@ def test_paper_certificate_gap_rejected() -> None:
     del doc["cover"]["free"]["cells"][3]
     out = verify_onoff(doc)
     assert not out.passed and "gap" in out.reason
+
+
+def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
+    """The cascade argument of :mod:`lurecert.criteria.onoff` says a passing certificate
+    also proves (1) the un-preloaded loop (``xc = 0``) GES and (2) the full 8-state loop
+    convergent from every ``xhat(0) != x(0)``. Simulated at the stiffness of the shipped
+    paper certificate (``notes/onoff_certificates``), from large observer errors."""
+    from pathlib import Path
+
+    from lurecert.simulate import simulate
+
+    note = (Path(__file__).resolve().parent.parent / "notes" / "onoff_certificates"
+            / "irb2000_joint1-1265.json")
+    k = float(Fraction(json.loads(note.read_text())["sector"]["upper_exact"]))
+    case = load_case(Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml")
+    rng = np.random.default_rng(20261217)
+    for location in (None, 0.0):  # the case's preload, and none (the homogeneous limit)
+        for _ in range(3):
+            x0 = rng.standard_normal(4) * np.array([0.05, 0.5, 0.05, 0.5])
+            res = simulate(case, stiffness=k, location=location, x0=x0, xhat0=-x0, t_end=30.0)
+            assert res.converged, (location, x0)

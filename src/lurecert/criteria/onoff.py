@@ -16,11 +16,44 @@ exactly from the stored design (a physical force path ``contact.input`` breaks i
 is rejected) and proves ``A - Kf C`` Hurwitz with a rational Lyapunov matrix.
 
 What is proven, precisely: global asymptotic stability of the in-contact equilibrium
-of the reduced loop (so of the full loop on ``xhat(0) = x(0)``), and local exponential
-stability of the full 8-state loop. For ``xhat(0) != x(0)`` the error decays
-exponentially and enters linearly; convergence of the full loop then follows from the
-cascade argument *for bounded trajectories* (Sontag, 1989). Boundedness of the driven
-trajectories (an ISS property of the reduced loop) is **not** part of this certificate.
+of the reduced loop, and of the full 8-state loop for every initial state, including
+``xhat(0) != x(0)``. The full loop needs the cascade argument below; it uses nothing
+the checker does not prove, plus two cited theorems.
+
+The cascade. Lift the preload to a state ``z' = 0``, ``z = 1``: the full loop
+``xi = (x, e, z)``, ``x' = A_r x - b_r k max(0, Cc x - xc z) + B L e``, ``e' = (A - Kf C) e``,
+is conewise linear, so positively homogeneous (``xi(t)`` a solution makes ``lambda xi(t)``
+one) and globally Lipschitz.
+
+1. *The certificate also proves the un-preloaded loop GES.* Its inequalities are quadratic
+   forms in the homogeneous surface coordinates ``eta`` (below), whose last entry is the
+   lifted ``z``: ``V_+ - s_+ sym(ell, e_n)/2 > 0`` and ``V_- + s_- sym(ell, e_n)/2 > 0`` as
+   whole matrices, and ``-Rhat(t) - (S-procedure terms) > 0`` on the whole landing
+   parametrisation, for every ``t`` (cells and tail). The S-procedure terms are products
+   of the start and end normal velocities and of ``eta_n``, all linear in ``eta`` and of
+   the stated signs on every flight. At ``eta_n = 0`` (the loop with ``xc = 0``,
+   ``x' = A_r x - b_r k max(0, Cc x)``, whose surface ``Cc x = 0`` holds the origin) the
+   same strict inequalities say: ``V_+``, ``V_-`` are positive definite, and each flight
+   of length ``t`` lowers ``V`` by at least ``eps min(t, t0) |y|^2`` (strict inequalities of
+   continuous matrix functions on ``[0, t_max]`` and on the compact tail enclosure are
+   uniform). With no Zeno behaviour (below), infinitely many flights have infinite total
+   time, so ``V`` at the crossings tends to 0; between crossings, and after a last
+   one, the state follows a Hurwitz linear mode (``A_r`` or ``A_c``, both proven). So the
+   un-preloaded loop is GAS, hence GES (it is homogeneous of degree one).
+2. *Every trajectory of the full loop is bounded.* If one were not, take record times
+   ``t_n`` with ``|xi(t_n)| = max_{s <= t_n} |xi(s)| = R_n -> inf`` and the rescaled
+   solutions ``zeta_n(s) = xi(t_n + s) / R_n``: ``|zeta_n| <= 1`` on ``[-t_n, 0]``,
+   ``|zeta_n(0)| = 1``, and their ``z`` and ``e`` parts tend to 0 uniformly (``e`` is bounded).
+   A limit along a subsequence (continuous dependence on compact time intervals) is a
+   solution of the un-preloaded reduced loop with ``|x(0)| = 1`` and ``|x(-T)| <= 1`` for
+   every ``T``, contradicting GES once ``K exp(-lambda T) < 1``.
+3. *Bounded trajectories converge.* ``e -> 0`` exponentially and the reduced loop with the
+   preload is GAS (the certificate), so every bounded trajectory of the full loop converges
+   to the equilibrium (Sontag, "A remark on the converging-input converging-state
+   property", IEEE TAC 48(2), 2003; cited).
+
+This closes the cascade for the *nominal* plant only: with a perturbed plant ``e`` is
+driven by the contact, and no reduction applies.
 
 Normalisation and surface
 -------------------------
