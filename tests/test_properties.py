@@ -102,7 +102,7 @@ def test_stiffness_beyond_the_sector_is_not_certified_and_not_a_failure(paper, p
 
 def test_perturbed_loops_are_recertified():
     case = load_case(UNCERTAIN)
-    res = run_campaign(case, examples=10, seed=5, criteria=("popov",))
+    res = run_campaign(case, examples=10, seed=5, criteria=("popov",), stiffness_bound="nominal")
     assert res.passed
     assert res.certifications >= 5  # a new perturbation, a new certificate
     kmax = {o.k_max for o in res.outcomes if o.k_max is not None}

@@ -7,10 +7,18 @@ The draws are **stratified** (:func:`plan_draws`): half of the stiffnesses are s
 over the whole range ``[0, k_max]`` (one per stratum), the other half over its top
 tenth, near the proven bound; the screen locations are stratified too (paired with
 the stiffnesses by a random permutation, a Latin hypercube), and every third draw
-starts with the contact output just at the screen, where contact switches. The
-range ends at the best bound **proven** for the nominal loop by the requested
-criteria; each draw's perturbed loop (true plant perturbed, controller and observer
-nominal) is re-certified with that criterion, through :mod:`lurecert.registry`.
+starts with the contact output just at the screen, where contact switches. Where
+the range ends depends on the stiffness bound (``stiffness_bound``):
+
+* ``"nominal"`` (the default without an ``[uncertainty]`` table): the best bound
+  **proven** for the nominal loop by the requested criteria; each draw's perturbed loop
+  (true plant perturbed, controller and observer nominal) is re-certified with that
+  criterion, through :mod:`lurecert.registry`;
+* ``"robust"`` (the default with an ``[uncertainty]`` table): the robust ``k_max``
+  proven once for **every** plant of the box (:func:`lurecert.robust.robust_case`); no
+  draw is re-certified: each draw is checked against the certificate of the sub-box that
+  holds its plant (its ``P(theta)``, ``q``).
+
 If ``k`` lies in the certified sector, two properties must hold:
 
 1. the simulation converges to the predicted equilibrium
@@ -58,7 +66,7 @@ from hypothesis import strategies as st
 from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
-from lurecert.defaults import DEFAULT_EXAMPLES
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, ROBUST_TOLERANCE
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import assemble, hurwitz_limit
@@ -129,7 +137,15 @@ class CampaignResult:
     examples : int
         Examples evaluated up to the first violation (all of them without one).
     criterion : str
-        The criterion that proved the nominal range and re-certified every draw.
+        The criterion that proved the range: with ``stiffness_bound == "nominal"`` it
+        proved the nominal range and re-certified every draw; with ``"robust"`` it is the
+        criterion of the robust certificate every draw is checked against.
+    stiffness_bound : {"nominal", "robust"}
+        Where the stiffness range came from (see the module docstring).
+    robust : dict or None
+        With ``"robust"``: the robust certificate checked (criterion, ``k_max`` as float
+        and exact rational, sub-boxes, whether it is a parameter-dependent ``P(theta)``,
+        search time).
     sampling : str
         How the draws were spread (one sentence, for reports).
     lyapunov_checked : bool
@@ -158,6 +174,8 @@ class CampaignResult:
     criterion: str = ""
     sampling: str = ""
     lyapunov_checked: bool = True
+    stiffness_bound: str = "nominal"
+    robust: dict[str, Any] | None = None
 
     @property
     def fraction_certified(self) -> float:
@@ -183,6 +201,8 @@ class CampaignResult:
             "location_range": list(self.location_range),
             "t_end": self.t_end,
             "nominal_k_max": self.nominal_k_max,
+            "stiffness_bound": self.stiffness_bound,
+            "robust": self.robust,
             "criterion": self.criterion,
             "sampling": self.sampling,
             "lyapunov_checked": self.lyapunov_checked,
@@ -376,6 +396,117 @@ def campaign_ranges(case: ImpedanceCase, certificate: Any, *,
                           x0_center=x0c, x0_radius=rad)
 
 
+#: Where a campaign's stiffness range comes from (see the module docstring).
+STIFFNESS_BOUNDS = ("nominal", "robust")
+
+
+def campaign_stiffness_bound(case: ImpedanceCase, stiffness_bound: str | None = None) -> str:
+    """``stiffness_bound`` validated, or its default: ``"robust"`` for a case with an
+    ``[uncertainty]`` table, ``"nominal"`` otherwise."""
+    if stiffness_bound is None:
+        return "nominal" if case.uncertainty.empty else "robust"
+    if stiffness_bound not in STIFFNESS_BOUNDS:
+        raise ValueError(f"stiffness_bound={stiffness_bound!r} must be one of "
+                         f"{', '.join(STIFFNESS_BOUNDS)}")
+    if stiffness_bound == "robust" and case.uncertainty.empty:
+        raise CaseError("uncertainty", "a robust stiffness bound needs an [uncertainty] table")
+    return stiffness_bound
+
+
+@dataclass(frozen=True)
+class _ExactBound:
+    """What :func:`campaign_ranges` reads of a certificate: its exact bound ``k``."""
+
+    k: Fraction
+
+
+def robust_criteria(criteria: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The criteria with a robust (vertex) form among ``criteria``; by default only the
+    strongest of them (each robust search costs a partition of the box)."""
+    from lurecert.robust import ROBUST_CRITERIA
+
+    if criteria is None:
+        best = max(ROBUST_CRITERIA, key=lambda n: registry.get_criterion(n).strength)
+        return (best,)
+    for n in criteria:
+        registry.get_criterion(n)  # a ValueError naming an unknown criterion
+    out = tuple(n for n in criteria if n in ROBUST_CRITERIA)
+    if not out:
+        raise CaseError("uncertainty", "none of the criteria " + ", ".join(criteria)
+                        + " has a robust form (" + ", ".join(ROBUST_CRITERIA) + " have)")
+    return out
+
+
+def campaign_robust(case: ImpedanceCase, *, criteria: Sequence[str] | None = None,
+                    max_sub_boxes: int = ROBUST_SUB_BOXES,
+                    tolerance: float = ROBUST_TOLERANCE) -> Any:
+    """The robust answers a campaign on an uncertain case checks draws against: robust
+    ``k_max`` of :func:`robust_criteria` (branch and bound with budget ``max_sub_boxes``,
+    or the parameter-dependent ``P(theta)`` when it proves more), computed once, without
+    ``box_scale``. Returns a :class:`lurecert.robust.RobustCaseResult`."""
+    from lurecert.robust import robust_case
+
+    return robust_case(case, criteria=robust_criteria(criteria), tolerance=tolerance,
+                       max_sub_boxes=max_sub_boxes, box_scale=False, compare=True,
+                       case_info={"name": case.name, "path": case.path,
+                                  "sha256": case.sha256})
+
+
+@dataclass(frozen=True)
+class RobustChoice:
+    """The robust certificate a campaign checks: the criterion with the largest proven
+    ``k_max`` of a :class:`lurecert.robust.RobustCaseResult`."""
+
+    criterion: str
+    model: Any
+    bound: Any
+    seconds: float
+
+    @property
+    def k_float(self) -> float:
+        """The largest float not above the exact ``k_max``."""
+        k = float(self.bound.k_max)
+        return math.nextafter(k, 0.0) if Fraction(k) > self.bound.k_max else k
+
+    @property
+    def parameter_dependent(self) -> bool:
+        return any(s.P_terms for s in self.bound.sub_boxes)
+
+    def to_json(self) -> dict[str, Any]:
+        k = self.bound.k_max
+        return {"criterion": self.criterion, "k_max": self.k_float,
+                "k_max_exact": f"{k.numerator}/{k.denominator}",
+                "sub_boxes": len(self.bound.sub_boxes),
+                "parameter_dependent": self.parameter_dependent,
+                "parameters": {p.name: float(p.half_range) for p in self.model.parameters},
+                "seconds": self.seconds}
+
+
+def robust_choice(robust: Any) -> RobustChoice:
+    """The proven criterion with the largest robust ``k_max`` (ties: the stronger one).
+
+    Raises
+    ------
+    CaseError
+        If no criterion proves anything on the box (with each one's reason).
+    """
+    best: tuple[Any, int, str] | None = None
+    reasons = []
+    for name, r in robust.results.items():
+        if r.k_max is None or r.bound is None or not r.bound.sub_boxes:
+            reasons.append(f"{name}: {r.reason or 'nothing proven'}")
+            continue
+        key = (r.k_max, registry.get_criterion(name).strength, name)
+        if best is None or key[:2] > best[:2]:
+            best = key
+    if best is None:
+        raise CaseError("uncertainty", "no robust certificate of the box ("
+                        + ("; ".join(reasons) or "no criterion") + "); nothing to check")
+    r = robust.results[best[2]]
+    return RobustChoice(criterion=best[2], model=robust.model, bound=r.bound,
+                        seconds=float(r.seconds))
+
+
 def run_campaign(
     case: ImpedanceCase,
     *,
@@ -389,6 +520,10 @@ def run_campaign(
     progress: Callable[[int, int], None] | None = None,
     criteria: Sequence[str] | None = None,
     proven: Mapping[str, CriterionResult] | None = None,
+    stiffness_bound: str | None = None,
+    robust: Any | None = None,
+    max_sub_boxes: int = ROBUST_SUB_BOXES,
+    robust_tolerance: float = ROBUST_TOLERANCE,
 ) -> CampaignResult:
     """Run a campaign of certificate-vs-simulation properties; shrink a violation.
 
@@ -419,6 +554,14 @@ def run_campaign(
         nominal bound sets the range and re-certifies every draw.
     proven : mapping of str to CriterionResult, optional
         Nominal results already computed for ``case`` (the report passes its own).
+    stiffness_bound : {"nominal", "robust"}, optional
+        Default ``"robust"`` for a case with an ``[uncertainty]`` table, else
+        ``"nominal"`` (see the module docstring).
+    robust : lurecert.robust.RobustCaseResult, optional
+        With ``"robust"``: robust answers already computed for ``case`` (the report
+        passes its own); default :func:`campaign_robust`.
+    max_sub_boxes, robust_tolerance
+        Budget and tolerance of :func:`campaign_robust` (when ``robust`` is not given).
 
     Returns
     -------
@@ -428,12 +571,23 @@ def run_campaign(
         raise CaseError("lure", "campaigns need an impedance-control case (a [contact] table)")
     if not (isinstance(examples, int) and not isinstance(examples, bool) and examples >= 1):
         raise ValueError(f"examples={examples!r} must be a positive integer")
+    bound_kind = campaign_stiffness_bound(case, stiffness_bound)
     t0 = time.perf_counter()
     design = design_controller(case)
-    crit_name, nominal = campaign_criterion(case, criteria, proven)
-    crit = registry.get_criterion(crit_name)
-    assert nominal.certificate is not None
-    rg = campaign_ranges(case, nominal.certificate, stiffness_range=stiffness_range,
+    rob: RobustChoice | None = None
+    if bound_kind == "robust":
+        if robust is None:
+            robust = campaign_robust(case, criteria=criteria, max_sub_boxes=max_sub_boxes,
+                                     tolerance=robust_tolerance)
+        rob = robust_choice(robust)
+        crit_name = rob.criterion
+        certificate: Any = _ExactBound(rob.bound.k_max)
+    else:
+        crit_name, nominal = campaign_criterion(case, criteria, proven)
+        crit = registry.get_criterion(crit_name)
+        assert nominal.certificate is not None
+        certificate = nominal.certificate
+    rg = campaign_ranges(case, certificate, stiffness_range=stiffness_range,
                          location_range=location_range, x0_radius=x0_radius)
     k_nom = rg.nominal_k_max
     (k_lo, k_hi), (x_lo, x_hi) = rg.stiffness, rg.location
@@ -468,18 +622,47 @@ def run_campaign(
         return certs[pert]
 
     checks_v = {"any": False}
+    plants: dict[tuple[tuple[str, float], ...], Any] = {}
+
+    def robust_for(draw: Draw) -> tuple[Any, float, np.ndarray, float] | None:
+        """The plant and the robust certificate (k, P(theta), q) of the draw's sub-box."""
+        assert rob is not None
+        b = rob.bound
+        if Fraction(draw.stiffness) > b.k_max:
+            return None
+        pert = dict(draw.perturbation)
+        r = [float(pert.get(name, 0.0)) for name in rob.model.names]
+        sub = next((s for s in b.sub_boxes if s.contains(r)), None)
+        if sub is None:
+            return None  # outside the proven box (a perturbation the box does not cover)
+        if draw.perturbation not in plants:
+            plants[draw.perturbation] = (perturbed_plant(case, pert) if draw.perturbation
+                                         else case.plant)
+        P = sub.lyapunov_at(rob.model.theta(r))
+        return plants[draw.perturbation], float(b.k_max), P, float(Fraction(str(sub.q)))
 
     def evaluate(draw: Draw) -> Outcome:
-        res, plant = certify_for(draw.perturbation)
-        if res is None or res.certificate is None:
-            return Outcome(draw=draw, certified=False, k_max=None)
-        cert = res.certificate
-        kmax = None if cert.k is None else float(cert.k)
-        if cert.k is not None and Fraction(draw.stiffness) > cert.k:
-            return Outcome(draw=draw, certified=False, k_max=kmax)
+        if rob is not None:
+            got = robust_for(draw)
+            if got is None:
+                return Outcome(draw=draw, certified=False, k_max=rob.k_float)
+            plant, _, P_r, q_r = got
+            kmax: float | None = rob.k_float
+        else:
+            res, plant = certify_for(draw.perturbation)
+            if res is None or res.certificate is None:
+                return Outcome(draw=draw, certified=False, k_max=None)
+            cert = res.certificate
+            kmax = None if cert.k is None else float(cert.k)
+            if cert.k is not None and Fraction(draw.stiffness) > cert.k:
+                return Outcome(draw=draw, certified=False, k_max=kmax)
         loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
                             design=design)
         T = max(T_base, decay_horizon(loop.lure, draw.stiffness))
+        if not math.isfinite(T):
+            # an unstable in-contact loop (only a wrong certificate gets here): simulate the
+            # base horizon, whose tail then fails the convergence property
+            T = T_base
         state["T"] = max(state["T"], T)
         sim = simulate(case, stiffness=draw.stiffness, location=draw.location,
                        x0=list(draw.x0), xhat0=None if draw.xhat0 is None else list(draw.xhat0),
@@ -490,12 +673,15 @@ def run_campaign(
             problems.append(f"certified (k_max={kmax}) but the simulation did not converge "
                             f"(max tail deviation {sim.max_tail_deviation:.3g} > "
                             f"{tail_tolerance:g})")
-        P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
+        if rob is not None:
+            P, q = P_r, q_r
+        else:
+            P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
+            q = float(cert.data["multiplier"].get("q", 0.0))
         inc: float | None = None
         if P.shape == (2 * n, 2 * n):
             # a function of the loop's state alone: Lur'e-Postnikov (q >= 0) or quadratic
             checks_v["any"] = True
-            q = float(cert.data["multiplier"].get("q", 0.0))
             V = lyapunov_values(loop, sim, P, q)
             v0 = float(V[0])
             inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
@@ -530,6 +716,7 @@ def run_campaign(
         seconds=time.perf_counter() - t0, certifications=len(certs), nominal_k_max=k_nom,
         outcomes=tuple(outcomes), criterion=crit_name, sampling=SAMPLING,
         lyapunov_checked=checks_v["any"] or not outcomes,
+        stiffness_bound=bound_kind, robust=None if rob is None else rob.to_json(),
     )
 
 
@@ -596,5 +783,7 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
     return best.get("cx", first)
 
 
-__all__ = ["CampaignResult", "Draw", "Outcome", "campaign_criterion", "lyapunov_values", "plan_draws",
-           "replay", "run_campaign"]
+__all__ = ["STIFFNESS_BOUNDS", "CampaignResult", "Draw", "Outcome", "RobustChoice",
+           "campaign_criterion", "campaign_robust", "campaign_stiffness_bound",
+           "lyapunov_values", "plan_draws", "replay", "robust_choice", "robust_criteria",
+           "run_campaign"]

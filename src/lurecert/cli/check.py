@@ -12,7 +12,7 @@ import typer
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
-from lurecert.defaults import DEFAULT_EXAMPLES, TAIL_TOLERANCE
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, TAIL_TOLERANCE
 from lurecert.errors import CaseError
 
 if TYPE_CHECKING:
@@ -64,12 +64,18 @@ def check_cmd(
                                        "local Dask cluster of N processes (numpy-seeded draws)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the examples on an existing "
                                          "Dask scheduler (tcp://host:port)."),
+    bound: str | None = typer.Option(
+        None, "--bound", help="Where the stiffness range ends: robust (the k_max proven once "
+        "for every plant of the [uncertainty] box; the default with that table) or nominal "
+        "(the nominal bound, every perturbed draw re-certified)."),
+    max_sub_boxes: int = typer.Option(ROBUST_SUB_BOXES, "--max-sub-boxes", min=1,
+                                      help="Sub-box budget of the robust search (--bound robust)."),
 ) -> None:
     """Check certificates against simulations; exit 3 if a property is violated."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from lurecert.properties import run_campaign
+    from lurecert.properties import STIFFNESS_BOUNDS, campaign_robust, campaign_stiffness_bound, run_campaign
 
     if workers is not None and scheduler is not None:
         fail("give either --workers or --scheduler, not both", EXIT_USAGE)
@@ -82,10 +88,21 @@ def check_cmd(
     lr = _range(location_range, "--location-range")
     if not (math.isfinite(tail_tolerance) and tail_tolerance > 0):
         fail(f"--tail-tolerance={tail_tolerance!r} must be > 0", EXIT_USAGE)
+    if bound is not None and bound not in STIFFNESS_BOUNDS:
+        fail(f"--bound={bound!r} must be one of {', '.join(STIFFNESS_BOUNDS)}", EXIT_USAGE)
     c = load_case(case)
     if not isinstance(c, ImpedanceCase):
         raise CaseError("lure", "check needs an impedance-control case (a [contact] table)")
+    kind = campaign_stiffness_bound(c, bound)
+    if parallel and kind == "robust":
+        fail("--workers and --scheduler run the re-certifying campaign only: add --bound nominal "
+             "(the robust campaign runs serially)", EXIT_USAGE)
     err = Console(stderr=True)
+    robust = None
+    if kind == "robust":
+        err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
+                  f"{max_sub_boxes}) ...", markup=False)
+        robust = campaign_robust(c, max_sub_boxes=max_sub_boxes)
     with Progress(TextColumn("checking"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task("examples", total=examples)
@@ -99,7 +116,8 @@ def check_cmd(
         else:
             res = run_campaign(c, examples=examples, seed=seed, stiffness_range=sr,
                                location_range=lr, tail_tolerance=tail_tolerance,
-                               progress=lambda done, total: bar.update(task, completed=done))
+                               progress=lambda done, total: bar.update(task, completed=done),
+                               stiffness_bound=kind, robust=robust)
     doc = res.to_json()
     if res.counterexample is not None:
         doc["counterexample"]["replay"] = replay_command(case, res, tail_tolerance)
@@ -114,9 +132,20 @@ def check_cmd(
         if res.criterion:
             from lurecert import registry
 
-            con.print(f"range up to the best proven bound; every draw re-certified with "
-                      f"{registry.get_criterion(res.criterion).title}; draws {res.sampling}",
-                      markup=False)
+            title = registry.get_criterion(res.criterion).title
+            rb = res.robust
+            if rb is not None:
+                how = ("one parameter-dependent P(theta)" if rb["parameter_dependent"]
+                       else f"{rb['sub_boxes']} sub-box(es)")
+                box = ", ".join(f"{n} +-{100 * h:.3g} %" for n, h in rb["parameters"].items())
+                con.print(f"range up to the ROBUST k_max {rb['k_max']:.7g} ({title}, {how}, "
+                          f"proven once for every plant of the box {box} in "
+                          f"{rb['seconds']:.1f} s); no draw re-certified: each draw is checked "
+                          f"against the certificate of the sub-box holding its plant; draws "
+                          f"{res.sampling}", markup=False)
+            else:
+                con.print(f"range up to the best proven bound; every draw re-certified "
+                          f"with {title}; draws {res.sampling}", markup=False)
         con.print(f"examples run: {res.examples}  certified: {res.certified} "
                   f"({100 * res.fraction_certified:.1f} %)  re-certifications: "
                   f"{res.certifications}  ({res.examples / max(res.seconds, 1e-9):.1f} "
