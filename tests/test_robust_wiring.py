@@ -121,3 +121,69 @@ def test_cli_check_robust_json(small_case_path):
     bad = CliRunner().invoke(app, ["check", str(small_case_path), "--bound", "box"])
     assert bad.exit_code == 2 and "--bound" in bad.output
     assert "Traceback" not in bad.output
+
+
+# ----------------------------------------------------------------------------
+# The report's robust section
+# ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_report(small_case):
+    """The report data of the small uncertain case (falsify left out: not under test)."""
+    from lurecert.report import data as rdata
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rdata, "_falsify", lambda *a, **k: None)
+        return rdata.build_report(small_case, criteria=("popov",), examples=3,
+                                  robust=rdata.RobustOptions(max_sub_boxes=4, rhos=(0.5,)))
+
+
+def test_report_robust_section_has_proven_numbers(small_case, small_report):
+    from lurecert.report import format as fmt
+    from lurecert.report.figures import report_figures
+    from lurecert.report.html import render_html
+    from lurecert.report.pdf import render_pdf
+    from lurecert.trusted.robust import verify_robust
+
+    rs = small_report.robust
+    assert rs is not None and rs.best == "popov"
+    r = rs.result.results["popov"]
+    k = r.k_max
+    # independently re-verified from the document, and sound against per-plant bounds
+    out = verify_robust(json.loads(json.dumps(r.document)))
+    assert out.passed and out.k == k
+    assert float(k) <= min(_per_plant_popov(small_case, v) for v in (-HALF, HALF)) * (1 + 1e-6)
+    assert rs.tradeoff is not None and rs.tradeoff.rho == (0.5, 1.0)
+    assert rs.tradeoff.k_max[1] == float(k)
+    # a smaller box proves at least as much (the same criterion, nested boxes)
+    assert rs.tradeoff.k_max[0] is None or rs.tradeoff.k_max[0] >= float(k) * (1 - 1e-9)
+    w = rs.result.worst
+    assert w.popov is not None and float(k) <= w.popov * (1 + 1e-6) <= w.hurwitz_limit
+    # the campaign ran up to the robust bound, without re-certification
+    c = small_report.campaign
+    assert c.stiffness_bound == "robust" and c.certifications == 0 and c.passed
+    figs = report_figures(small_report)
+    keys = {f.key for f in figs}
+    assert {"robust-tradeoff", "robust-partition"} <= keys
+    page = render_html(small_report, figs)
+    assert 'id="robust"' in page and fmt.k_value(float(k)) in page
+    assert fmt.k_value(w.popov) in page
+    assert render_pdf(small_report, figs)[:4] == b"%PDF"
+    # a document the trusted checker rejects shows "none", never its k_max
+    bad = dataclasses.replace(small_report, robust=dataclasses.replace(
+        rs, verified={"popov": (False, "tampered")}))
+    from lurecert.report.view import report_view
+
+    sec = next(s for s in report_view(bad, figs)["sections"] if s["id"] == "robust")
+    row = sec["table"]["rows"][0]
+    assert row[1] == "none" and "RE-VERIFICATION FAILED: tampered" in row[-1]
+    assert bad.robust.best is None
+
+
+def test_report_has_no_robust_section_without_uncertainty():
+    from lurecert.report import data as rdata
+
+    case = load_case(ROOT / "cases" / "third_order.toml")
+    d = rdata.build_report(case, criteria=("circle",), examples=0)
+    assert d.robust is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -11,8 +12,8 @@ from lurecert import registry
 from lurecert._util import parse_choices
 from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, fail, guarded
-from lurecert.defaults import DEFAULT_EXAMPLES
+from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_RHOS, ROBUST_SUB_BOXES
 from lurecert.errors import LurecertError, StageError
 
 
@@ -51,6 +52,16 @@ def report(
     sweep: Path | None = typer.Option(
         None, "--sweep", help="A sweep's DIR/<name>.jsonl (lurecert sweep): adds its map.",
         dir_okay=False),
+    robust: bool = typer.Option(True, "--robust/--no-robust",
+                                help="The robust section of a case with an [uncertainty] table."),
+    robust_sub_boxes: int = typer.Option(ROBUST_SUB_BOXES, "--robust-sub-boxes", min=1,
+                                         help="Sub-box budget of each robust search."),
+    robust_rho: str = typer.Option(",".join(f"{r:g}" for r in ROBUST_RHOS), "--robust-rho",
+                                   help="Comma-separated box scales of the robust trade-off "
+                                   "curve besides rho = 1 (empty: none)."),
+    robust_box_scale: bool = typer.Option(True, "--robust-box-scale/--no-robust-box-scale",
+                                          help="Search the robust box scale at the case's "
+                                          "stiffness."),
 ) -> None:
     """Write a self-contained HTML page and a typeset PDF about CASE; print their paths.
 
@@ -58,6 +69,7 @@ def report(
     """
     import time
 
+    from lurecert.report.data import RobustOptions
     from lurecert.report.writer import write_report
 
     t0 = time.perf_counter()
@@ -65,6 +77,19 @@ def report(
     def progress(stage: str, seconds: float) -> None:
         print(f"report: {stage:<22} {seconds:6.1f} s", file=sys.stderr, flush=True)
 
+    rhos: list[float] = []
+    for part in (p.strip() for p in robust_rho.split(",")):
+        if not part:
+            continue
+        try:
+            v = float(part)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            fail(f"--robust-rho: {part!r} must be a number > 0", EXIT_USAGE)
+        rhos.append(v)
+    ropts = RobustOptions(enabled=robust, max_sub_boxes=robust_sub_boxes, rhos=tuple(rhos),
+                          box_scale=robust_box_scale)
     if sweep is not None and not sweep.is_file():
         fail(f"--sweep {sweep}: no such file", EXIT_ERROR)
     try:
@@ -76,7 +101,7 @@ def report(
     res = write_report(c, out=out, formats=formats,  # type: ignore[arg-type]
                        criteria=criterion,  # type: ignore[arg-type]
                        examples=examples, certificate_dir=certificates, progress=progress,
-                       sweep=sweep)
+                       sweep=sweep, robust=ropts)
     print(f"report: {'total':<22} {time.perf_counter() - t0:6.1f} s", file=sys.stderr,
           flush=True)
     for p in (*res.reports, *res.certificates):

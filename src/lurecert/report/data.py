@@ -33,7 +33,7 @@ from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
-from lurecert.defaults import DEFAULT_EXAMPLES
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_RHOS, ROBUST_SUB_BOXES, ROBUST_TOLERANCE
 from lurecert.errors import LurecertError, StageError, one_line_message
 from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
@@ -271,6 +271,86 @@ class FalsifySection:
 
 
 @dataclass(frozen=True)
+class RobustOptions:
+    """How much of the robust analysis a report of an uncertain case runs.
+
+    Attributes
+    ----------
+    enabled : bool
+        Run the robust section at all (only cases with an ``[uncertainty]`` table have one).
+    criteria : tuple of str or None
+        Criteria with a robust form to run (default: the strongest one,
+        :func:`lurecert.properties.robust_criteria`).
+    max_sub_boxes : int
+        Sub-box budget of each search (``k_max``, ``box_scale``, each trade-off point).
+    tolerance : float
+        Relative tolerance of ``k_max`` against the per-plant bound, and of ``box_scale``.
+    rhos : tuple of float
+        Box scales of the trade-off curve besides ``rho = 1`` (the table's ``k_max``).
+    box_scale : bool
+        Search the largest box scale at the case's stiffness.
+    """
+
+    enabled: bool = True
+    criteria: tuple[str, ...] | None = None
+    max_sub_boxes: int = ROBUST_SUB_BOXES
+    tolerance: float = ROBUST_TOLERANCE
+    rhos: tuple[float, ...] = ROBUST_RHOS
+    box_scale: bool = True
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_sub_boxes, int) and self.max_sub_boxes >= 1):
+            raise ValueError(f"max_sub_boxes={self.max_sub_boxes!r} must be a positive integer")
+        if not (isinstance(self.tolerance, int | float) and 0 < self.tolerance < 1):
+            raise ValueError(f"tolerance={self.tolerance!r} must be in (0, 1)")
+        for r in self.rhos:
+            if not (isinstance(r, int | float) and math.isfinite(r) and r > 0):
+                raise ValueError(f"rhos: {r!r} must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class RobustSection:
+    """Robust answers for every plant of the ``[uncertainty]`` box (:mod:`lurecert.robust`).
+
+    Attributes
+    ----------
+    result : lurecert.robust.RobustCaseResult
+        ``k_max``, ``box_scale``, common-certificate and ``P(theta)`` values per criterion,
+        and the worst plant found.
+    verified : dict of str to (bool, str)
+        Each criterion's certificate document re-checked by the trusted verifier
+        (:mod:`lurecert.trusted.robust`): nothing rejected there is shown as proven.
+    tradeoff : lurecert.robust.Tradeoff or None
+        Robust ``k_max`` of the best criterion against the box scale ``rho``.
+    partition_axes : (int, int)
+        The two parameters the partition picture shows (those split most often).
+    options : RobustOptions
+    seconds : float
+    """
+
+    result: Any
+    verified: dict[str, tuple[bool, str]]
+    tradeoff: Any | None
+    partition_axes: tuple[int, int]
+    options: RobustOptions
+    seconds: float
+
+    def proven(self, name: str) -> bool:
+        """Whether ``name``'s ``k_max`` is proven and its document passed re-verification."""
+        r = self.result.results[name]
+        return r.k_max is not None and self.verified.get(name, (False, ""))[0]
+
+    @property
+    def best(self) -> str | None:
+        """The criterion with the largest proven robust ``k_max`` (ties: the stronger)."""
+        names = [n for n in self.result.results if self.proven(n)]
+        if not names:
+            return None
+        return max(names, key=lambda n: (self.result.results[n].k_max,
+                                         registry.get_criterion(n).strength))
+
+
+@dataclass(frozen=True)
 class ReportData:
     """Everything one report shows, computed in one run.
 
@@ -297,6 +377,7 @@ class ReportData:
     falsify: FalsifySection | None = None
     falsified: float | None = None
     examples: int = DEFAULT_EXAMPLES
+    robust: RobustSection | None = None
 
     @property
     def kind(self) -> str:
@@ -520,6 +601,7 @@ def build_report(
     created: _dt.datetime | None = None,
     progress: Progress | None = None,
     sweep: str | Path | None = None,
+    robust: RobustOptions | None = None,
 ) -> ReportData:
     """Compute everything a report shows.
 
@@ -540,6 +622,10 @@ def build_report(
         Report time (default: now in UTC, or ``SOURCE_DATE_EPOCH``).
     progress : callable, optional
         ``progress(stage, seconds)`` after each stage (``"certify"``, ``"verify"``, ...).
+    robust : RobustOptions, optional
+        The robust section of a case with an ``[uncertainty]`` table (default options:
+        small budgets, see :class:`RobustOptions`). Its ``k_max`` also sets the campaign's
+        stiffness range (no per-draw re-certification).
 
     Returns
     -------
@@ -563,6 +649,9 @@ def build_report(
     cdir = Path(certificate_dir) if certificate_dir is not None else None
     if created is not None and created.tzinfo is None:
         raise ValueError("created must be timezone-aware")
+    ropts = robust if robust is not None else RobustOptions()
+    if not isinstance(ropts, RobustOptions):
+        raise ValueError(f"robust={robust!r} must be a RobustOptions")
 
     with stage("certify", progress):
         res = certify_case(case, names)
@@ -600,7 +689,8 @@ def build_report(
     # Optional stages: each runs only when its module exists (other issues add them).
     frequency = _frequency_section(res, progress)
     simulations = _simulations(case, best_certified(rows), progress)
-    campaign = _campaign(case, res, rows, examples, progress)
+    robust_sec = _robust_section(case, ropts, progress)
+    campaign = _campaign(case, res, rows, examples, progress, robust_sec)
     sections = _criterion_sections(res, rows, progress)
     if sweep is not None:
         sections = (*sections, _sweep_section(Path(sweep), lure.unit))
@@ -633,6 +723,7 @@ def build_report(
         falsify=falsify,
         falsified=falsified,
         examples=examples,
+        robust=robust_sec,
     )
 
 
@@ -730,17 +821,81 @@ def _proven(res: CertifyResult, rows: Sequence[CriterionRow]) -> dict[str, Any]:
 
 
 def _campaign(case: Case, res: CertifyResult, rows: Sequence[CriterionRow], examples: int,
-              progress: Progress | None = None) -> Any | None:
+              progress: Progress | None = None, robust: RobustSection | None = None,
+              ) -> Any | None:
     """The property campaign of :mod:`lurecert.properties` up to the best proven bound
-    (impedance cases with a bounded certificate; ``examples = 0`` turns it off)."""
+    (impedance cases with a bounded certificate; ``examples = 0`` turns it off). With a
+    robust section that proves a ``k_max``, up to that robust bound, each draw checked
+    against its sub-box's certificate; otherwise up to the nominal bound, re-certified."""
     props = _optional("properties")
     best = best_certified(rows)
     if (props is None or examples == 0 or not isinstance(case, ImpedanceCase)
             or not 0 < best < math.inf):
         return None
     with stage("campaign", progress):
+        if robust is not None and robust.best is not None:
+            only = dataclasses.replace(
+                robust.result, results={robust.best: robust.result.results[robust.best]})
+            return props.run_campaign(case, examples=examples, stiffness_bound="robust",
+                                      robust=only)
         return props.run_campaign(case, examples=examples, criteria=tuple(res.results),
-                                  proven=_proven(res, rows))
+                                  proven=_proven(res, rows), stiffness_bound="nominal")
+
+
+def _robust_section(case: Case, opts: RobustOptions, progress: Progress | None = None,
+                    ) -> RobustSection | None:
+    """Robust ``k_max``, ``box_scale``, worst plant and trade-off of an uncertain case."""
+    if (not opts.enabled or not isinstance(case, ImpedanceCase) or case.uncertainty.empty
+            or _optional("robust") is None):
+        return None
+    from lurecert import robust as rb
+    from lurecert.properties import robust_criteria
+
+    with stage("robust", progress):
+        t0 = time.perf_counter()
+        result = rb.robust_case(case, criteria=robust_criteria(opts.criteria),
+                                tolerance=opts.tolerance, max_sub_boxes=opts.max_sub_boxes,
+                                box_scale=opts.box_scale, compare=True,
+                                case_info={"name": case.name, "path": case.path,
+                                           "sha256": case.sha256})
+        verified: dict[str, tuple[bool, str]] = {}
+        for name, r in result.results.items():
+            if r.document is None:
+                continue
+            doc = json.loads(json.dumps(r.document, allow_nan=False))  # what a file holds
+            out = registry.get_verifier(str(doc["criterion"]))(doc)
+            verified[name] = (bool(out.passed), "" if out.passed else str(out.reason))
+        sec = RobustSection(result=result, verified=verified, tradeoff=None,
+                            partition_axes=(0, 1), options=opts, seconds=0.0)
+        best = sec.best
+        tradeoff = None
+        if best is not None:
+            model = result.model
+            cap = min(float(rb.MAX_RELATIVE_CHANGE / p.half_range) for p in model.parameters)
+            rhos = sorted({float(r) for r in opts.rhos if float(r) != 1.0 and float(r) < cap})
+            tr = rb.robust_tradeoff(model, rhos, criterion=best, tolerance=opts.tolerance,
+                                    max_sub_boxes=opts.max_sub_boxes) if rhos else None
+            k1 = float(result.results[best].k_max)
+            u1 = result.results[best].bound.plant_bound
+            pts = sorted([*(zip(tr.rho, tr.k_max, tr.plant_bound, strict=True) if tr else ()),
+                          (1.0, k1, u1)])
+            tradeoff = rb.Tradeoff(best, tuple(p[0] for p in pts), tuple(p[1] for p in pts),
+                                   tuple(p[2] for p in pts))
+        axes = _partition_axes(result, best)
+    return dataclasses.replace(sec, tradeoff=tradeoff, partition_axes=axes,
+                               seconds=time.perf_counter() - t0)
+
+
+def _partition_axes(result: Any, best: str | None) -> tuple[int, int]:
+    """The two parameters cut most often by the best criterion's partition."""
+    p = result.model.n_parameters
+    if best is None or p < 2:
+        return (0, min(1, p - 1))
+    subs = result.results[best].bound.sub_boxes
+    cuts = [len({s.lo[i] for s in subs} | {s.hi[i] for s in subs}) for i in range(p)]
+    order = sorted(range(p), key=lambda i: (-cuts[i], i))
+    i, j = sorted(order[:2])
+    return (i, j)
 
 
 def _sweep_section(path: Path, unit: str) -> ReportSection:

@@ -235,8 +235,10 @@ def campaign_figure(campaign: object, unit: str, *, gear_ratio: float | None = N
         if math.isfinite(k_nom):
             for a in (ax, ax_h):
                 a.axvline(k_nom, color=PROVEN, ls="--", lw=1)
+            robust = getattr(campaign, "stiffness_bound", "nominal") == "robust"
             ax.plot([], [], color=PROVEN, ls="--", lw=1,
-                    label=f"proven bound{(' (' + title + ')') if title else ''} "
+                    label=f"{'robust ' if robust else ''}proven bound"
+                          f"{(' (' + title + ')') if title else ''} "
                           f"k = {fmt.k_value(k_nom)}")
         u = f" [{unit}]" if unit else ""
         ax.set_xlabel(f"stiffness k{u}")
@@ -286,6 +288,63 @@ def falsify_figure(fs: FalsifySection, unit: str, *, periods: int = 5) -> Figure
     return fig
 
 
+def robust_figures(data: ReportData) -> list[SvgFigure]:
+    """The robust section's trade-off curve and sub-box partition (via
+    :func:`lurecert.robust.robust_tradeoff_plot` and :func:`lurecert.robust.partition_plot`)."""
+    rs = data.robust
+    if rs is None or rs.best is None:
+        return []
+    from lurecert.robust import partition_plot, robust_tradeoff_plot
+
+    out: list[SvgFigure] = []
+    res = rs.result
+    best = rs.best
+    title = registry.get_criterion(best).title
+    unit = data.loop.unit
+    u = f" {unit}" if unit else ""
+    if rs.tradeoff is not None:
+        with mpl.rc_context(_RC):
+            fig = Figure(figsize=(6.0, 3.4))
+            FigureCanvasSVG(fig)
+            robust_tradeoff_plot(rs.tradeoff, stiffness=res.stiffness, unit=unit,
+                                 ax=fig.add_subplot())
+        missing = [fmt.num(r) for r, k in zip(rs.tradeoff.rho, rs.tradeoff.k_max, strict=True)
+                   if k is None]
+        cap = (f"Robust {title} k_max (proven for every plant of rho × the box) against "
+               "the box scale rho, with the smallest per-plant SDP optimum seen (not a proof; "
+               "what the criterion could prove at best) and the case's stiffness. At rho = 1 "
+               "the table's value; elsewhere a branch and bound with a budget of "
+               f"{rs.options.max_sub_boxes} sub-boxes.")
+        if missing:
+            cap += f" Nothing proven within the budget at rho = {', '.join(missing)}."
+        out.append(SvgFigure("robust-tradeoff", cap, svg_text(fig, "robust-tradeoff"),
+                             section="robust"))
+    subs = res.results[best].bound.sub_boxes
+    i, j = rs.partition_axes
+    names = res.model.names
+    with mpl.rc_context(_RC):
+        fig = Figure(figsize=(5.2, 4.0))
+        FigureCanvasSVG(fig)
+        partition_plot(subs, names=names, axes=(i, j), ax=fig.add_subplot())
+    if len(names) == 1:
+        shown = f"the relative change of {names[0]} (one parameter)"
+    else:
+        shown = f"the relative changes of {names[i]} and {names[j]}"
+        if len(names) > 2:
+            shown += (" (projection of the partition of the "
+                      f"{len(names)}-parameter box; the parameters cut most often)")
+    if any(s.P_terms for s in subs):
+        how = ("one sub-box: a single parameter-dependent P(theta) proves more than the "
+               "partition within its budget")
+    else:
+        how = f"{len(subs)} sub-boxes, each with its own (P, q) verified at its own vertices"
+    cap = (f"Sub-boxes of the robust {title} certificate over {shown}: {how}; colour: each "
+           f"sub-box's proven k{u}.")
+    out.append(SvgFigure("robust-partition", cap, svg_text(fig, "robust-partition"),
+                         section="robust"))
+    return out
+
+
 def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     """All figures of a report, in the order they appear."""
     out: list[SvgFigure] = []
@@ -298,6 +357,7 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     out.append(SvgFigure("sandwich", caption, svg_text(sandwich_figure(sw), "sandwich")))
     unit = f" {data.loop.unit}" if data.loop.unit else ""
     out.extend(section_figures(data))
+    out.extend(robust_figures(data))
     fs = data.falsify
     if fs is not None and fs.replay is not None:
         r = fs.result

@@ -11,6 +11,7 @@ apply, and both templates leave those sections out.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -124,12 +125,17 @@ def _campaign_summary(data: ReportData, c: Any, unit: str) -> list[list[str]]:
                    f"x0 = [{', '.join(fmt.num(v) for v in d.x0)}]")
     rows = [
         ["examples", f"{c.examples} (seed {c.seed})"],
-        ["stiffness range", f"[{fmt.num(lo, 7)}, {fmt.num(hi, 7)}]{unit}: up to the best "
-                            f"bound proven for the nominal loop ({title})"],
+        ["stiffness range", f"[{fmt.num(lo, 7)}, {fmt.num(hi, 7)}]{unit}: " + (
+            f"up to the ROBUST k_max proven once for every plant of the uncertainty box "
+            f"({title})" if getattr(c, "stiffness_bound", "nominal") == "robust" else
+            f"up to the best bound proven for the nominal loop ({title})")],
         ["screen location range", f"[{fmt.num(xl)}, {fmt.num(xh)}]{pu}"],
         ["sampling", c.sampling or "uniform"],
-        ["certified draws", f"{c.certified} of {c.examples}, each re-certified with {title} "
-                            f"({c.certifications} certification(s) of distinct loops)"],
+        ["certified draws", f"{c.certified} of {c.examples}, " + (
+            f"none re-certified: each checked against the robust {title} certificate of the "
+            "sub-box holding its plant" if getattr(c, "stiffness_bound", "nominal") == "robust"
+            else f"each re-certified with {title} ({c.certifications} certification(s) of "
+            "distinct loops)")],
         ["properties", verdict],
         ["largest step increase of V", "\u2013" if not incs else
          f"{fmt.num(max(incs), 2)} \u00d7 V(0)"],
@@ -171,6 +177,99 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
         rows.append(["CONTRADICTION", f"falsified k {fmt.num(r.falsified_k, 7)} is below the "
                                       f"certified {fmt.num(best, 7)}: report this as a bug"])
     return rows
+
+
+def _pct(parameters: dict[str, float]) -> str:
+    return ", ".join(f"{n} {100 * v:+.3g} %" for n, v in parameters.items())
+
+
+def _robust_table(data: ReportData, unit: str) -> dict[str, Any]:
+    """One row per criterion; a value is shown only when exactly proven (and, for the
+    certificate's own claims, re-verified from its document)."""
+    rs = data.robust
+    assert rs is not None
+    res = rs.result
+    u = f" [{unit}]" if unit else ""
+    header = ["criterion", f"robust k_max{u}", f"box_scale at k = {fmt.num(res.stiffness)}",
+              "sub-boxes", f"common P, q{u}", f"P(theta){u}", f"per-plant SDP optimum{u}",
+              "time", "status"]
+    rows = []
+    for name, r in res.results.items():
+        title = registry.get_criterion(name).title
+        ok, why = rs.verified.get(name, (False, ""))
+        b, bs, pd = r.bound, r.box_scale, r.parameter_dependent
+        if r.k_max is not None and ok:
+            k = fmt.k_value(float(r.k_max))
+            subs = (f"{len(b.sub_boxes)} (one P(theta))" if any(s.P_terms for s in b.sub_boxes)
+                    else str(len(b.sub_boxes)))
+        else:
+            k = "none"
+            subs = "\u2013"
+        if bs is None:
+            scale = "not searched"
+        elif bs.rho is not None and ok:
+            scale = (("\u2265 " if bs.capped else "") + fmt.num(float(bs.rho), 4)
+                     + (" (search cap)" if bs.capped else ""))
+        else:
+            scale = "none"
+        if bs is not None and bs.reason and not bs.capped:
+            scale += f"; not proven at {bs.reason.removeprefix('at ')}"
+        if r.k_max is None:
+            status = f"none: {r.reason or 'nothing proven'}"
+        elif not ok:
+            status = f"none: RE-VERIFICATION FAILED: {why}"
+        else:
+            status = ("verified exactly over \u211a (vertex LMIs, sub-box cover), re-checked "
+                      "from the certificate document")
+            if r.reason:
+                status += f"; {r.reason}"
+        common = b.common_k if b is not None else None
+        rows.append([
+            title, k, scale, subs,
+            "none" if b is None or common is None else fmt.k_value(float(common)),
+            "not run" if pd is None else ("none" if pd.k is None else fmt.k_value(float(pd.k))),
+            "\u2013" if b is None or not math.isfinite(b.plant_bound) else fmt.num(b.plant_bound, 7),
+            fmt.seconds(r.seconds), status,
+        ])
+    return {"header": header, "rows": rows}
+
+
+def _robust_summary(data: ReportData, unit: str) -> list[list[str]]:
+    rs = data.robust
+    assert rs is not None
+    res, o = rs.result, rs.options
+    w = res.worst
+    out = [
+        ["box", ", ".join(f"{p.name} \u00b1{100 * float(p.half_range):.3g} %"
+                          for p in res.model.parameters)
+         + " (relative; controller and observer designed on the nominal model)"],
+        ["stiffness on the whole box", (f"{fmt.num(res.stiffness)}{unit}: CERTIFIED for every "
+                                        "plant of the box" if any(
+                                            rs.proven(n) and res.results[n].k_max
+                                            >= Fraction(res.stiffness) for n in res.results)
+                                        else f"{fmt.num(res.stiffness)}{unit}: NOT CERTIFIED "
+                                        "for every plant of the box")],
+        ["worst plant found", f"{_pct(w.parameters)}: own "
+         f"{registry.get_criterion(w.criterion).title} bound "
+         + ("none" if w.popov is None else f"{fmt.k_value(w.popov)}{unit} (exactly verified)")
+         + f", SDP optimum {fmt.num(w.popov_optimum, 7)}{unit}, Hurwitz limit "
+         f"{fmt.num(w.hurwitz_limit, 7)}{unit}"],
+        ["smallest Hurwitz limit found", f"{fmt.num(w.min_hurwitz, 7)}{unit} at "
+                                         f"{_pct(w.min_hurwitz_parameters)}"],
+        ["search", f"sub-box budget {o.max_sub_boxes} per search, tolerance "
+                   f"{fmt.num(100 * o.tolerance, 3)} % against the smallest per-plant bound; "
+                   f"{w.evaluations} plants searched for the worst; {fmt.seconds(rs.seconds)} "
+                   "in all (lurecert robust runs larger budgets)"],
+    ]
+    best = rs.best
+    if best is not None:
+        r = res.results[best]
+        wk = w.popov
+        if wk is not None and r.k_max is not None:
+            out.append(["left on the table", f"robust {fmt.k_value(float(r.k_max))}{unit} is "
+                        f"{fmt.num(float(r.k_max) / wk, 4)} of the worst plant's own bound "
+                        f"{fmt.k_value(wk)}{unit}"])
+    return out
 
 
 def assuming(assumptions: str) -> str:
@@ -367,7 +466,16 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
             "figures": ["campaign"] if "campaign" in view["figures"] else [],
             "summary": _campaign_summary(data, data.campaign, view["unit_suffix"]),
         })
-    order = [sec.key for sec in data.sections] + ["simulations", "falsify", "campaign"]
+    if data.robust is not None:
+        view["sections"].append({
+            "id": "robust", "title": "Robust certificates (uncertainty box)",
+            "figures": [k for k in ("robust-tradeoff", "robust-partition")
+                        if k in view["figures"]],
+            "summary": _robust_summary(data, view["unit_suffix"]),
+            "table": _robust_table(data, unit),
+        })
+    order = [sec.key for sec in data.sections] + ["robust", "simulations", "falsify",
+                                                  "campaign"]
     view["sections"].sort(key=lambda sec: order.index(sec["id"]))
     if data.plant is not None:
         p = data.plant

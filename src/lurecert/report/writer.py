@@ -18,7 +18,14 @@ from pathlib import Path
 from lurecert._util import parse_choices
 from lurecert.case import Case
 from lurecert.errors import StageError
-from lurecert.report.data import DEFAULT_EXAMPLES, Progress, ReportData, build_report, stage
+from lurecert.report.data import (
+    DEFAULT_EXAMPLES,
+    Progress,
+    ReportData,
+    RobustOptions,
+    build_report,
+    stage,
+)
 from lurecert.report.figures import report_figures
 
 FORMATS = ("html", "pdf")
@@ -114,6 +121,7 @@ def write_report(
     certificate_dir: str | Path | None = None,
     progress: Progress | None = None,
     sweep: str | Path | None = None,
+    robust: RobustOptions | None = None,
 ) -> ReportFiles:
     """Compute, render and write the report of ``case`` as ``out/<name>.<format>``.
 
@@ -131,6 +139,8 @@ def write_report(
         Also write the verified certificates there (``<name>-<criterion>.json``).
     progress : callable, optional
         ``progress(stage, seconds)`` after each stage (certify, verify, ..., pdf, write).
+    robust : RobustOptions, optional
+        The robust section of a case with an ``[uncertainty]`` table.
 
     Returns
     -------
@@ -144,7 +154,7 @@ def write_report(
     fmts = parse_formats(formats)
     outdir = Path(out)
     data = build_report(case, criteria=criteria, examples=examples, sweep=sweep,
-                        certificate_dir=certificate_dir, progress=progress)
+                        certificate_dir=certificate_dir, progress=progress, robust=robust)
     rendered = render(data, fmts, progress=progress)
     files = [(outdir / f"{case.name}.{f}", rendered[f]) for f in fmts]
     cert_paths: list[Path] = []

@@ -139,6 +139,17 @@ which says that the Popov curve $("Re" G, thin omega "Im" G)$ lies to the right 
 
 #for s in d.sections [
   = #s.title
+  #if s.at("table", default: none) != none {
+    set text(size: 7.5pt)
+    table(
+      columns: s.table.header.len(), inset: (x: 3pt, y: 2.5pt),
+      table.hline(stroke: 0.8pt),
+      ..s.table.header.map(h => [*#h*]),
+      table.hline(stroke: 0.5pt),
+      ..s.table.rows.flatten().map(v => [#v]),
+      table.hline(stroke: 0.8pt),
+    )
+  }
   #for f in s.figures [#fig(f)]
   #if s.summary.len() > 0 {
     table(columns: (auto, 1fr), inset: (x: 4pt, y: 2.5pt), ..s.summary.map(p => ([#p.at(0)], [#p.at(1)])).flatten())
