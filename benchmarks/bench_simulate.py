@@ -102,7 +102,9 @@ def main() -> None:
     print(f"ratio solve_ivp / exact: {t_ivp / t_exact:.1f}x")
 
     for path in (CASE, UNCERTAIN):
-        res = run_campaign(load_case(path), examples=args.examples, seed=args.seed)
+        # the re-certifying campaign (the uncertain case's default is the robust bound)
+        res = run_campaign(load_case(path), examples=args.examples, seed=args.seed,
+                           stiffness_bound="nominal")
         print(f"campaign {path.name}: {res.examples} examples in {res.seconds:.2f} s = "
               f"{res.examples / res.seconds:.1f} examples/s ({res.certifications} "
               f"certifications, {len(res.violations)} violations)")

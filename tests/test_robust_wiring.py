@@ -111,7 +111,7 @@ def test_nominal_case_campaign_is_unchanged():
 
 def test_cli_check_robust_json(small_case_path):
     run = CliRunner().invoke(app, ["check", str(small_case_path), "-n", "4", "--seed", "1",
-                                   "--max-sub-boxes", "4", "--json"])
+                                   "--max-sub-boxes", "2", "--json"])
     assert run.exit_code == 0, run.output
     doc = json.loads(run.stdout)
     assert doc["stiffness_bound"] == "robust" and doc["certifications"] == 0
@@ -187,3 +187,10 @@ def test_report_has_no_robust_section_without_uncertainty():
     case = load_case(ROOT / "cases" / "third_order.toml")
     d = rdata.build_report(case, criteria=("circle",), examples=0)
     assert d.robust is None
+
+
+def test_report_cli_rejects_a_bad_rho(tmp_path):
+    run = CliRunner().invoke(app, ["report", str(ROOT / "cases" / "third_order.toml"),
+                                   "--out", str(tmp_path), "--robust-rho", "0.5,x"])
+    assert run.exit_code == 2 and "--robust-rho" in run.output
+    assert not list(tmp_path.iterdir())

@@ -9,11 +9,21 @@ DEFAULT_EXAMPLES = 100
 TAIL_TOLERANCE = 1e-3
 #: Relative resolution of the falsification bisection.
 DEFAULT_RTOL = 1e-3
-#: Sub-box budget of the robust searches of ``lurecert check`` and ``lurecert report`` on a
-#: case with an ``[uncertainty]`` table (small: a six-parameter box has 64 vertices per
-#: sub-box; ``lurecert robust`` has its own, larger default).
+#: Largest sub-box budget of the robust searches of ``lurecert check`` and ``lurecert
+#: report`` on a case with an ``[uncertainty]`` table (``lurecert robust`` has its own,
+#: larger default). By default the budget shrinks with the number of parameters ``p``
+#: (:func:`robust_sub_boxes`): a sub-box costs ``2^p`` vertex LMIs.
 ROBUST_SUB_BOXES = 8
+#: Default ``box_scale`` search of those commands only up to this many parameters (each
+#: attempt partitions the whole box; on six parameters that takes many minutes).
+ROBUST_BOX_SCALE_PARAMETERS = 3
 #: Relative tolerance of those searches against the smallest per-plant bound.
 ROBUST_TOLERANCE = 0.05
 #: Box scales of the report's trade-off curve besides ``rho = 1`` (which the table gives).
 ROBUST_RHOS = (0.5,)
+
+
+def robust_sub_boxes(parameters: int) -> int:
+    """The default sub-box budget for a box of ``parameters`` parameters: ``ROBUST_SUB_BOXES``
+    up to four parameters, then halved per parameter (a vertex budget of 128), at least 2."""
+    return max(2, min(ROBUST_SUB_BOXES, 128 // 2 ** max(parameters, 0)))

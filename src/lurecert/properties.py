@@ -66,7 +66,7 @@ from hypothesis import strategies as st
 from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
-from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, ROBUST_TOLERANCE
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_TOLERANCE, robust_sub_boxes
 from lurecert.design import design_controller
 from lurecert.errors import CaseError
 from lurecert.lure import assemble, hurwitz_limit
@@ -420,6 +420,11 @@ class _ExactBound:
     k: Fraction
 
 
+def uncertain_parameters(case: ImpedanceCase) -> int:
+    """How many parameters of the ``[uncertainty]`` table have a non-zero half-range."""
+    return sum(1 for v in dict(parameter_ranges(case.uncertainty)).values() if v > 0)
+
+
 def robust_criteria(criteria: Sequence[str] | None = None) -> tuple[str, ...]:
     """The criteria with a robust (vertex) form among ``criteria``; by default only the
     strongest of them (each robust search costs a partition of the box)."""
@@ -438,13 +443,17 @@ def robust_criteria(criteria: Sequence[str] | None = None) -> tuple[str, ...]:
 
 
 def campaign_robust(case: ImpedanceCase, *, criteria: Sequence[str] | None = None,
-                    max_sub_boxes: int = ROBUST_SUB_BOXES,
+                    max_sub_boxes: int | None = None,
                     tolerance: float = ROBUST_TOLERANCE) -> Any:
     """The robust answers a campaign on an uncertain case checks draws against: robust
     ``k_max`` of :func:`robust_criteria` (branch and bound with budget ``max_sub_boxes``,
     or the parameter-dependent ``P(theta)`` when it proves more), computed once, without
-    ``box_scale``. Returns a :class:`lurecert.robust.RobustCaseResult`."""
+    ``box_scale``. The default budget is :func:`lurecert.defaults.robust_sub_boxes` of the
+    number of parameters. Returns a :class:`lurecert.robust.RobustCaseResult`."""
     from lurecert.robust import robust_case
+
+    if max_sub_boxes is None:
+        max_sub_boxes = robust_sub_boxes(uncertain_parameters(case))
 
     return robust_case(case, criteria=robust_criteria(criteria), tolerance=tolerance,
                        max_sub_boxes=max_sub_boxes, box_scale=False, compare=True,
@@ -522,7 +531,7 @@ def run_campaign(
     proven: Mapping[str, CriterionResult] | None = None,
     stiffness_bound: str | None = None,
     robust: Any | None = None,
-    max_sub_boxes: int = ROBUST_SUB_BOXES,
+    max_sub_boxes: int | None = None,
     robust_tolerance: float = ROBUST_TOLERANCE,
 ) -> CampaignResult:
     """Run a campaign of certificate-vs-simulation properties; shrink a violation.

@@ -68,8 +68,9 @@ def check_cmd(
         None, "--bound", help="Where the stiffness range ends: robust (the k_max proven once "
         "for every plant of the [uncertainty] box; the default with that table) or nominal "
         "(the nominal bound, every perturbed draw re-certified)."),
-    max_sub_boxes: int = typer.Option(ROBUST_SUB_BOXES, "--max-sub-boxes", min=1,
-                                      help="Sub-box budget of the robust search (--bound robust)."),
+    max_sub_boxes: int | None = typer.Option(
+        None, "--max-sub-boxes", min=1, help=f"Sub-box budget of the robust search (--bound "
+        f"robust; default {ROBUST_SUB_BOXES}, halved per parameter beyond four, at least 2)."),
 ) -> None:
     """Check certificates against simulations; exit 3 if a property is violated."""
     from rich.console import Console
@@ -100,9 +101,14 @@ def check_cmd(
     err = Console(stderr=True)
     robust = None
     if kind == "robust":
+        from lurecert.defaults import robust_sub_boxes
+        from lurecert.properties import uncertain_parameters
+
+        budget = (max_sub_boxes if max_sub_boxes is not None
+                  else robust_sub_boxes(uncertain_parameters(c)))
         err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
-                  f"{max_sub_boxes}) ...", markup=False)
-        robust = campaign_robust(c, max_sub_boxes=max_sub_boxes)
+                  f"{budget}) ...", markup=False)
+        robust = campaign_robust(c, max_sub_boxes=budget)
     with Progress(TextColumn("checking"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task("examples", total=examples)

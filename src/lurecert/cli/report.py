@@ -13,7 +13,7 @@ from lurecert._util import parse_choices
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded
-from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_RHOS, ROBUST_SUB_BOXES
+from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_BOX_SCALE_PARAMETERS, ROBUST_RHOS, ROBUST_SUB_BOXES
 from lurecert.errors import LurecertError, StageError
 
 
@@ -54,14 +54,15 @@ def report(
         dir_okay=False),
     robust: bool = typer.Option(True, "--robust/--no-robust",
                                 help="The robust section of a case with an [uncertainty] table."),
-    robust_sub_boxes: int = typer.Option(ROBUST_SUB_BOXES, "--robust-sub-boxes", min=1,
-                                         help="Sub-box budget of each robust search."),
+    robust_sub_boxes: int | None = typer.Option(
+        None, "--robust-sub-boxes", min=1, help=f"Sub-box budget of each robust search "
+        f"(default {ROBUST_SUB_BOXES}, halved per parameter beyond four, at least 2)."),
     robust_rho: str = typer.Option(",".join(f"{r:g}" for r in ROBUST_RHOS), "--robust-rho",
                                    help="Comma-separated box scales of the robust trade-off "
                                    "curve besides rho = 1 (empty: none)."),
-    robust_box_scale: bool = typer.Option(True, "--robust-box-scale/--no-robust-box-scale",
-                                          help="Search the robust box scale at the case's "
-                                          "stiffness."),
+    robust_box_scale: bool | None = typer.Option(
+        None, "--robust-box-scale/--no-robust-box-scale", help="Search the robust box scale "
+        f"at the case's stiffness (default: up to {ROBUST_BOX_SCALE_PARAMETERS} parameters)."),
 ) -> None:
     """Write a self-contained HTML page and a typeset PDF about CASE; print their paths.
 

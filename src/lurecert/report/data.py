@@ -33,7 +33,13 @@ from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
-from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_RHOS, ROBUST_SUB_BOXES, ROBUST_TOLERANCE
+from lurecert.defaults import (
+    DEFAULT_EXAMPLES,
+    ROBUST_BOX_SCALE_PARAMETERS,
+    ROBUST_RHOS,
+    ROBUST_TOLERANCE,
+    robust_sub_boxes,
+)
 from lurecert.errors import LurecertError, StageError, one_line_message
 from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
@@ -281,25 +287,28 @@ class RobustOptions:
     criteria : tuple of str or None
         Criteria with a robust form to run (default: the strongest one,
         :func:`lurecert.properties.robust_criteria`).
-    max_sub_boxes : int
-        Sub-box budget of each search (``k_max``, ``box_scale``, each trade-off point).
+    max_sub_boxes : int or None
+        Sub-box budget of each search (``k_max``, ``box_scale``, each trade-off point);
+        default :func:`lurecert.defaults.robust_sub_boxes` of the number of parameters.
     tolerance : float
         Relative tolerance of ``k_max`` against the per-plant bound, and of ``box_scale``.
     rhos : tuple of float
         Box scales of the trade-off curve besides ``rho = 1`` (the table's ``k_max``).
-    box_scale : bool
-        Search the largest box scale at the case's stiffness.
+    box_scale : bool or None
+        Search the largest box scale at the case's stiffness; by default only up to
+        ``ROBUST_BOX_SCALE_PARAMETERS`` parameters (each attempt partitions the box).
     """
 
     enabled: bool = True
     criteria: tuple[str, ...] | None = None
-    max_sub_boxes: int = ROBUST_SUB_BOXES
+    max_sub_boxes: int | None = None
     tolerance: float = ROBUST_TOLERANCE
     rhos: tuple[float, ...] = ROBUST_RHOS
-    box_scale: bool = True
+    box_scale: bool | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.max_sub_boxes, int) and self.max_sub_boxes >= 1):
+        if self.max_sub_boxes is not None and not (isinstance(self.max_sub_boxes, int)
+                                                   and self.max_sub_boxes >= 1):
             raise ValueError(f"max_sub_boxes={self.max_sub_boxes!r} must be a positive integer")
         if not (isinstance(self.tolerance, int | float) and 0 < self.tolerance < 1):
             raise ValueError(f"tolerance={self.tolerance!r} must be in (0, 1)")
@@ -849,10 +858,17 @@ def _robust_section(case: Case, opts: RobustOptions, progress: Progress | None =
             or _optional("robust") is None):
         return None
     from lurecert import robust as rb
-    from lurecert.properties import robust_criteria
+    from lurecert.properties import robust_criteria, uncertain_parameters
 
     with stage("robust", progress):
         t0 = time.perf_counter()
+        p = uncertain_parameters(case)
+        opts = dataclasses.replace(
+            opts, max_sub_boxes=(opts.max_sub_boxes if opts.max_sub_boxes is not None
+                                 else robust_sub_boxes(p)),
+            box_scale=(opts.box_scale if opts.box_scale is not None
+                       else p <= ROBUST_BOX_SCALE_PARAMETERS))
+        assert opts.max_sub_boxes is not None
         result = rb.robust_case(case, criteria=robust_criteria(opts.criteria),
                                 tolerance=opts.tolerance, max_sub_boxes=opts.max_sub_boxes,
                                 box_scale=opts.box_scale, compare=True,

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lurecert import registry
+from lurecert.defaults import ROBUST_BOX_SCALE_PARAMETERS
 from lurecert.report import format as fmt
 from lurecert.report.data import CriterionRow, ReportData, best_certified
 from lurecert.report.figures import SvgFigure
@@ -206,7 +207,10 @@ def _robust_table(data: ReportData, unit: str) -> dict[str, Any]:
             k = "none"
             subs = "\u2013"
         if bs is None:
-            scale = "not searched"
+            scale = (f"not searched (more than {ROBUST_BOX_SCALE_PARAMETERS} parameters; "
+                     "lurecert robust searches it)" if rs.options.box_scale is False
+                     and len(res.model.parameters) > ROBUST_BOX_SCALE_PARAMETERS
+                     else "not searched")
         elif bs.rho is not None and ok:
             scale = (("\u2265 " if bs.capped else "") + fmt.num(float(bs.rho), 4)
                      + (" (search cap)" if bs.capped else ""))
