@@ -194,3 +194,25 @@ def test_report_cli_rejects_a_bad_rho(tmp_path):
                                    "--out", str(tmp_path), "--robust-rho", "0.5,x"])
     assert run.exit_code == 2 and "--robust-rho" in run.output
     assert not list(tmp_path.iterdir())
+
+
+def test_falsify_on_a_perturbed_plant(small_case):
+    """falsify(plant=...) searches the given true plant with the nominal design: its
+    counterexample replays on that plant (an independent simulate call), and lies above
+    the plant's own Hurwitz-limit-free Popov bound."""
+    from lurecert.falsify import falsify
+    from lurecert.simulate import simulate
+
+    plant = perturbed_plant(small_case, {"J2": HALF})
+    fr = falsify(small_case, plant=plant, proven={}, stiffness_range=(1300.0, 1500.0),
+                 scan_points=2, prove=False, rtol=0.2)
+    assert fr.falsified_k is not None and fr.confirmed
+    cx = fr.counterexample
+    sim = simulate(small_case, stiffness=fr.falsified_k, location=cx.location, x0=list(cx.x0),
+                   xhat0=None if cx.xhat0 is None else list(cx.xhat0), plant=plant,
+                   t_end=fr.t_end)
+    assert not sim.converged
+    assert fr.falsified_k > _per_plant_popov(small_case, HALF)
+    nominal_lure = impedance_lure(small_case.plant, small_case.plant,
+                                  design_controller(small_case), small_case.contact)
+    assert fr.hurwitz_limit != pytest.approx(hurwitz_limit(nominal_lure).k, rel=1e-9)

@@ -59,7 +59,7 @@ from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_RTOL
 from lurecert.design import design_controller
 from lurecert.errors import CaseError, one_line_message
-from lurecert.lure import assemble
+from lurecert.lure import assemble, hurwitz_limit, impedance_lure
 from lurecert.simulate import DEFAULT_T_END, SimulationResult, contact_equilibrium, simulate
 
 #: A falsifying trajectory's late peak deviation is at least (1 - this) times the earlier one.
@@ -233,6 +233,7 @@ def falsify(
     progress: Callable[[str], None] | None = None,
     proven: Mapping[str, CriterionResult] | None = None,
     prove: bool = True,
+    plant: Any | None = None,
 ) -> FalsifyResult:
     """Search for the smallest stiffness with a non-converging trajectory.
 
@@ -259,6 +260,10 @@ def falsify(
         Try to prove the found bouncing cycle as a periodic orbit (interval arithmetic).
     progress : callable, optional
         Called with a short message after each tested stiffness.
+    plant : lurecert.plant.Plant, optional
+        A true plant other than the case's (e.g. the worst plant of an uncertainty box,
+        :func:`lurecert.uncertainty.perturbed_plant`); controller and observer stay
+        designed on the case's model, as in campaigns. ``proven`` then refers to that loop.
     """
     if not isinstance(case, ImpedanceCase):
         raise CaseError("lure", "falsify needs an impedance-control case (a [contact] table)")
@@ -267,16 +272,21 @@ def falsify(
     if scan_points < 2:
         raise ValueError(f"scan_points={scan_points!r} must be >= 2")
     t0 = time.perf_counter()
-    asm = assemble(case)
     design = design_controller(case)
-    kh, wh = asm.hurwitz.k, asm.hurwitz.frequency
+    if plant is None:
+        asm = assemble(case)
+        lure, hurwitz = asm.lure, asm.hurwitz
+    else:
+        lure = impedance_lure(plant, case.plant, design, case.contact, name=case.name)
+        hurwitz = hurwitz_limit(lure)
+    kh, wh = hurwitz.k, hurwitz.frequency
     # The sandwich's lower end is the best proven sector, so use the tightest criteria.
     k_cert: float | None = None
     cert_name: str | None = None
     if proven is None:
         crits = [c for c in registry.criteria().values()
                  if c.applies_to_contact and c.runs_by_default]
-        proven = {c.name: c.run(asm.lure, hurwitz=asm.hurwitz) for c in crits}
+        proven = {c.name: c.run(lure, hurwitz=hurwitz) for c in crits}
     for name, r in proven.items():
         if not registry.get_criterion(name).applies_to_contact:
             continue
@@ -301,7 +311,7 @@ def falsify(
         out = list(base)
         if scenarios is None:
             xc = case.contact.location
-            eq = contact_equilibrium(asm.lure, k, xc)
+            eq = contact_equilibrium(lure, k, xc)
             x = np.array(eq.z[:n])
             x[np.argmax(np.abs(np.asarray(case.contact.output)))] += 0.5 * abs(xc)
             out.append(Scenario(xc, tuple(float(v) for v in x), "equilibrium, pushed in"))
@@ -311,7 +321,7 @@ def falsify(
         counter["sims"] += 1
         return simulate(case, stiffness=k, location=sc.location, x0=list(sc.x0),
                         xhat0=None if sc.xhat0 is None else list(sc.xhat0), design=design,
-                        t_end=horizon)
+                        t_end=horizon, plant=plant)
 
     def test(k: float) -> tuple[Scenario, SimulationResult] | None:
         for sc in scenarios_for(k):
@@ -370,7 +380,7 @@ def falsify(
         confirmed = is_falsifying(run(found[0], found[1], 4 * T))
     lin: bool | None = None
     if found is not None:
-        M = asm.lure.closed_loop_matrix(found[0])
+        M = lure.closed_loop_matrix(found[0])
         lin = bool(np.max(np.linalg.eigvals(M).real) >= 0)
     orbit, why = None, ""
     if found is not None and prove and not lin:
@@ -380,7 +390,8 @@ def falsify(
 
         say(f"proving the periodic orbit at k = {found[0]:.7g}")
         try:
-            orbit = prove_periodic_orbit(case, stiffness=found[0], location=found[1].location,
+            orbit = prove_periodic_orbit(case if plant is None else lure, stiffness=found[0],
+                                         location=found[1].location,
                                          start=np.asarray(found[2].z[-1]))
             why = "" if orbit.proven else orbit.reason
         except OrbitError as exc:

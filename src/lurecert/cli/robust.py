@@ -46,6 +46,9 @@ def robust_cmd(
                                       help="Sub-box budget of each search."),
     no_box_scale: bool = typer.Option(False, "--no-box-scale",
                                       help="Skip the box_scale search."),
+    falsify_worst: bool = typer.Option(False, "--falsify", help="Also search the worst plant "
+                                       "found for its smallest destabilising stiffness "
+                                       "(lurecert falsify on that plant; nominal design)."),
 ) -> None:
     """Prove a contact-stiffness sector for every plant of CASE's uncertainty box.
 
@@ -77,6 +80,13 @@ def robust_cmd(
             atomic_write_text(p, json.dumps(r.document, indent=1, allow_nan=False) + "\n")
             paths[name] = str(p)
     doc = res.to_json(paths)
+    fals = None
+    if falsify_worst:
+        from lurecert.falsify import falsify
+        from lurecert.uncertainty import perturbed_plant
+
+        fals = falsify(c, plant=perturbed_plant(c, dict(res.worst.parameters)))
+        doc["worst_plant"]["falsify"] = fals.to_json()
     if as_json:
         print_json(doc)
     else:
@@ -107,6 +117,24 @@ def robust_cmd(
                                                    for n, v in w["parameters"].items())
                   + f"; its Popov bound {_fmt(w['popov'])}, Hurwitz limit "
                   f"{_fmt(w['hurwitz_limit'])}; smallest Hurwitz limit {_fmt(w['min_hurwitz'])}")
+        if fals is not None:
+            unit_s = f" {unit}" if unit else ""
+            if fals.falsified_k is None:
+                con.print("worst plant: falsify found no destabilising stiffness in "
+                          f"[{_fmt(fals.stiffness_range[0])}, {_fmt(fals.stiffness_range[1])}]"
+                          f"{unit_s}", markup=False)
+            else:
+                from lurecert import registry
+
+                by = (registry.get_criterion(fals.certified_by).title if fals.certified_by
+                      else "no criterion")
+                what = ("a periodic orbit, PROVEN in interval arithmetic" if fals.proven
+                        else "a simulated counterexample" + (
+                            "" if fals.confirmed else " (NOT confirmed over a longer horizon)"))
+                con.print(f"worst plant: not absolutely stable at k = {_fmt(fals.falsified_k)}"
+                          f"{unit_s} ({what}); its own best bound {_fmt(fals.certified_k_max)}"
+                          f"{unit_s} ({by}): the robust k_max is below both",
+                          markup=False)
         for name, p in paths.items():
             if p:
                 con.print(f"{name}: certificate {p}")
