@@ -20,7 +20,7 @@ ROBUST_BOX_SCALE_PARAMETERS = 3
 #: Relative tolerance of those searches against the smallest per-plant bound.
 ROBUST_TOLERANCE = 0.05
 #: Box scales of the report's trade-off curve besides ``rho = 1`` (which the table gives).
-ROBUST_RHOS = (0.5,)
+ROBUST_RHOS = (0.25, 0.5)
 
 
 def robust_sub_boxes(parameters: int) -> int:
