@@ -504,6 +504,9 @@ class SubBoxCertificate:
     k_optimum: float | None = None
     #: ``(i, P_i)``: a parameter-dependent ``P(theta) = P + sum theta_i P_i`` (empty: constant)
     P_terms: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
+    #: ``(i, W_i)``: slacks of the relaxed multi-convexity condition (see
+    #: :func:`lurecert.trusted.robust.sub_box_failure`; empty: exact multi-convexity)
+    slacks: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
 
     def lyapunov_at(self, theta: Sequence[float]) -> np.ndarray:
         """``P(theta)`` as floats (the plant's own Lyapunov matrix of this certificate)."""
@@ -529,6 +532,7 @@ class _Engine:
         nom = model.nominal
         _, _, self.Cs, self.Ds = model.scaling.apply(nom)
         self._problems: dict[int, _VertexProblems] = {}
+        self._affine: dict[tuple[int, ...], _AffineProblems] = {}
         self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
         self._plant: dict[tuple[float, ...], float] = {}
         self._plant_P: dict[tuple[float, ...], np.ndarray] = {}
@@ -649,6 +653,82 @@ class _Engine:
                 return cert
         return None
 
+    def affine_problems(self, affine: tuple[int, ...]) -> _AffineProblems:
+        if affine not in self._affine:
+            self._affine[affine] = _AffineProblems(
+                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cs, self.Ds,
+                use_q=self.use_q)
+        return self._affine[affine]
+
+    def certify_affine(self, box: Box, *, k_fixed: Fraction | None = None,
+                       affine: Sequence[int] | None = None,
+                       backoffs: Sequence[float] = (1e-3, 1e-2, 5e-2),
+                       ) -> SubBoxCertificate | None:
+        """The best exactly verified certificate of one sub-box with ``P`` affine in the
+        parameters ``affine`` (default all) and relaxed multi-convexity."""
+        p = self.model.n_parameters
+        aff = tuple(sorted(set(range(p) if affine is None else affine)))
+        rs = corners(box)
+        pr = self.affine_problems(aff)
+        pr.set([self.scaled([float(v) for v in r]) for r in rs])
+        g = self.model.scaling.g
+        k_opt: float | None = None
+        if k_fixed is None:
+            st = self._solve(pr.min_delta)
+            if st not in LOCATOR_STATUSES or pr.delta.value is None:
+                return None
+            k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
+            if not (math.isfinite(k_opt) and k_opt > 0):
+                return None
+            tries = [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
+        else:
+            tries = [Fraction(k_fixed)]
+        for k_c in tries:
+            if k_c <= 0:
+                continue
+            pr.dpar.value = g / float(k_c)
+            st = self._solve(pr.margin)
+            if (st not in LOCATOR_STATUSES or pr.t.value is None or pr.P0.value is None
+                    or float(pr.t.value) <= 0):
+                continue
+            cert = self._affine_exact_check(box, rs, pr, k_c, k_opt)
+            if cert is not None:
+                return cert
+        return None
+
+    def _affine_exact_check(self, box: Box, rs: list[tuple[Fraction, ...]],
+                            pr: _AffineProblems, k_c: Fraction, k_opt: float | None,
+                            ) -> SubBoxCertificate | None:
+        """Round the solution, map it to ``theta`` and original coordinates exactly
+        (``P_i^theta = P_i^s / h_i``, ``P0^theta = P0^s - sum c_i P_i^s / h_i``,
+        ``W_i^theta = W_i^s / h_i^2``) and check it with the trusted checker."""
+        sc = self.model.scaling
+        params = self.model.parameters
+        th_lo = [cr.theta_of(v, m.mapping) for v, m in zip(box[0], params, strict=True)]
+        th_hi = [cr.theta_of(v, m.mapping) for v, m in zip(box[1], params, strict=True)]
+        P0 = _exact_lyapunov(np.asarray(pr.P0.value), sc)
+        Pterms, slacks = [], []
+        for i in pr.affine:
+            h = (th_hi[i] - th_lo[i]) / 2
+            c = (th_hi[i] + th_lo[i]) / 2
+            Pis = _exact_lyapunov(np.asarray(pr.Pi[i].value), sc)
+            Pth = Pis * cr.fq(1 / h)
+            P0 = P0 - Pth * cr.fq(c)
+            Pterms.append((i, Pth))
+            slacks.append((i, _slack_to_original(np.asarray(pr.W[i].value), sc)
+                           * cr.fq(1 / (h * h))))
+        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)
+        kq = cr.fq(k_c)
+        systems = {r: self.exact_vertex(r) for r in rs}
+        why = cr.sub_box_failure(systems, self.model.C, self.model.D, box[0], box[1],
+                                 [m.mapping for m in params], P0, Pterms, slacks, q, kq,
+                                 circle=self.criterion == "circle")
+        if why:
+            return None
+        return SubBoxCertificate(lo=box[0], hi=box[1], k=k_c, P=P0, q=q,
+                                 vertices=tuple((r, *systems[r]) for r in rs), k_optimum=k_opt,
+                                 P_terms=tuple(Pterms), slacks=tuple(slacks))
+
     def _exact_check(self, box: Box, rs: list[tuple[Fraction, ...]], Ps: np.ndarray,
                      q_s: float | None, k_c: Fraction, k_opt: float | None,
                      ) -> SubBoxCertificate | None:
@@ -665,6 +745,83 @@ class _Engine:
             verts.append((r, A, B))
         return SubBoxCertificate(lo=box[0], hi=box[1], k=k_c, P=P, q=q, vertices=tuple(verts),
                                  k_optimum=k_opt)
+
+
+class _AffineProblems:
+    """The SDPs of one sub-box with a parameter-dependent ``P(s) = P0 + sum s_i P_i`` in
+    the sub-box's normalised coordinates ``s_i in [-1, 1]`` (``theta_i = c_i + h_i s_i``),
+    relaxed multi-convexity with slacks ``W_i``:
+
+        M(v) + sum_i W_i < 0 at the vertices (s_i = +-1, so (s_i - 0)^2 = 1),
+        N_i + W_i >= 0 at the vertices of the other coordinates, W_i >= 0, P(v) > 0,
+
+    with ``N_i = [[dA_i'P_i + P_i dA_i, P_i dB_i], [dB_i'P_i, 0]]`` and ``dA_i`` half the
+    difference of the vertex matrices along ``s_i`` (the ``s_i`` coefficient). The
+    vertex matrices are DPP parameters (``dA_i`` are differences of them), so one
+    compilation serves every sub-box of one dimension. ``affine`` lists the parameters
+    that ``P`` depends on (the others get neither ``P_i`` nor ``W_i``)."""
+
+    def __init__(self, n: int, p: int, affine: Sequence[int], C: np.ndarray, D: np.ndarray, *,
+                 use_q: bool) -> None:
+        self.signs = list(product((-1, 1), repeat=p))  # the order of corners()
+        nv = len(self.signs)
+        index = {sg: v for v, sg in enumerate(self.signs)}
+        self.affine = tuple(affine)
+        self.A = [cp.Parameter((n, n)) for _ in range(nv)]
+        self.B = [cp.Parameter((n, 1)) for _ in range(nv)]
+        eye_n, eye_m = np.eye(n), np.eye(n + 1)
+        self.P0 = cp.Variable((n, n), symmetric=True)
+        self.Pi = {i: cp.Variable((n, n), symmetric=True) for i in self.affine}
+        self.W = {i: cp.Variable((n + 1, n + 1), symmetric=True) for i in self.affine}
+        self.q = cp.Variable(nonneg=True) if use_q else None
+        self.delta = cp.Variable(nonneg=True)
+        self.dpar = cp.Parameter(nonneg=True)
+        self.t = cp.Variable()
+        # (i, lower vertex, upper vertex) along s_i
+        self.pairs = [(i, v, index[sg[:i] + (1,) + sg[i + 1:]])
+                      for i in self.affine for v, sg in enumerate(self.signs) if sg[i] == -1]
+
+        def constraints(dl: Any, margin: Any) -> list[Any]:
+            cons = []
+            wsum = sum(self.W.values()) if self.W else 0.0
+            for v, sg in enumerate(self.signs):
+                Pv = self.P0 + sum(sg[i] * self.Pi[i] for i in self.affine)
+                cons.append(Pv >> margin * eye_n)
+                M = _popov_expr(self.A[v], self.B[v], C, D, Pv, self.q, dl)
+                cons.append(M + wsum << -margin * eye_m)
+            for i in self.affine:
+                cons.append(self.W[i] >> margin * eye_m)
+            for i, lo, hi in self.pairs:
+                dA = 0.5 * (self.A[hi] - self.A[lo])
+                dB = 0.5 * (self.B[hi] - self.B[lo])
+                Pi = self.Pi[i]
+                tl = dA.T @ Pi + Pi @ dA
+                tr = Pi @ dB
+                N = cp.bmat([[tl, tr], [tr.T, np.zeros((1, 1))]])
+                cons.append(0.5 * (N + N.T) + self.W[i] >> margin * eye_m)
+            return cons
+
+        self.min_delta = cp.Problem(cp.Minimize(self.delta), constraints(self.delta, 0.0))
+        self.margin = cp.Problem(cp.Maximize(self.t), [self.t <= 1.0]
+                                 + constraints(self.dpar, self.t))
+
+    def set(self, verts: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+        for (A, B), pa, pb in zip(verts, self.A, self.B, strict=True):
+            pa.value, pb.value = A, B
+
+
+def _slack_to_original(Ws: np.ndarray, sc: Scaling) -> fmpq_mat:
+    """A scaled KYP-space matrix to original coordinates, exactly: the scaled KYP matrix
+    is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)``, so ``W = S' W_s S / g``
+    (powers of two only: exact in floating point)."""
+    n = len(sc.t)
+    d = np.concatenate([sc.g / np.asarray(sc.t), [1.0]])
+    W = sym_upper(Ws) * d[:, None] * d[None, :] / sc.g
+    R = exact.rational_matrix(W)
+    if not exact.is_symmetric(R):
+        R = exact.symmetrize(R)
+    assert R.nrows() == n + 1
+    return R
 
 
 SPLIT_RULES = ("sensitivity", "lyapunov", "widest")
@@ -1442,6 +1599,8 @@ def _sub_box_doc(s: SubBoxCertificate) -> dict[str, Any]:
                       "B": exact.matrix_strs(B)} for r, A, B in s.vertices],
         **({"P_terms": [{"parameter": i, "P_exact": exact.matrix_strs(Pi)}
                         for i, Pi in s.P_terms]} if s.P_terms else {}),
+        **({"convexity_slack": [{"parameter": i, "W_exact": exact.matrix_strs(W)}
+                                for i, W in s.slacks]} if s.slacks else {}),
     }
 
 

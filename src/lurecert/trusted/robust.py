@@ -172,16 +172,96 @@ def positive_semidefinite(S: fmpq_mat) -> bool:
 
 
 def convexity_failure(Ah: fmpq_mat, Bh: fmpq_mat, Al: fmpq_mat, Bl: fmpq_mat, dtheta: fmpq,
-                      Pi: fmpq_mat) -> str:
-    """``""`` if the ``theta_i^2`` coefficient ``[[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]``
-    of the KYP matrix is PSD, with ``dA = (Ah - Al)/dtheta`` (same for ``dB``)."""
+                      Pi: fmpq_mat, W: fmpq_mat | None = None) -> str:
+    """``""`` if the ``theta_i^2`` coefficient ``N = [[dA'P_i + P_i dA, P_i dB], [dB'P_i, 0]]``
+    of the KYP matrix (plus the slack ``W`` if given) is PSD, with ``dA = (Ah - Al)/dtheta``
+    (same for ``dB``)."""
     dA, dB = (Ah - Al) / dtheta, (Bh - Bl) / dtheta
     tl = dA.transpose() * Pi + Pi * dA
     tr = Pi * dB
     n = tl.nrows()
     N = fmpq_mat([[tl[a, b] for b in range(n)] + [tr[a, 0]] for a in range(n)]
                  + [[tr[b, 0] for b in range(n)] + [fmpq(0)]])
+    if W is not None:
+        N = N + W
     return "" if positive_semidefinite(N) else "the theta^2 coefficient is not PSD"
+
+
+def sub_box_failure(systems: Mapping[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]],
+                    C: fmpq_mat, D: fmpq_mat, lo: Sequence[Fraction], hi: Sequence[Fraction],
+                    maps: Sequence[str], P: fmpq_mat,
+                    pterms: Sequence[tuple[int, fmpq_mat]],
+                    slacks: Sequence[tuple[int, fmpq_mat]], q: fmpq, k: fmpq, *,
+                    circle: bool, names: Sequence[str] | None = None) -> str:
+    """``""`` if the certificate of one sub-box holds exactly, else ``": why"`` (or
+    ``", where: why"``). ``systems`` maps each of the ``2^p`` corners ``r`` to the exact
+    vertex system (the caller checks it against the parametrisation).
+
+    ``P(theta) = P + sum theta_i P_i`` (``pterms``; constant when empty). With slacks
+    ``W_i`` (``slacks``; Gahinet-Apkarian-Chilali multi-convexity relaxed by a tangent
+    bound), the function ``F(theta) = M(theta) + sum_i (theta_i - c_i)^2 W_i``
+    (``c_i`` the mid-point of the sub-box in ``theta_i``) is checked instead of ``M``:
+    ``W_i >= 0`` gives ``F >= M``; ``F``'s ``theta_i^2`` coefficient is ``N_i + W_i``,
+    multi-affine in the other coordinates, so ``N_i + W_i >= 0`` at the vertices of the
+    other coordinates makes ``F`` convex along every coordinate, and ``F < 0`` at the
+    vertices, where ``(theta_i - c_i)^2 = h_i^2`` (``h_i`` the half-width), gives
+    ``M <= F < 0`` on the sub-box.
+    """
+    p = len(lo)
+    names = tuple(names) if names is not None else tuple(str(i) for i in range(p))
+    for idx, _ in list(pterms) + list(slacks):
+        if not (isinstance(idx, int) and 0 <= idx < p):
+            return f": parameter index {idx!r} must be in 0..{p - 1}"
+    try:
+        th_lo = [theta_of(Fraction(lo[i]), maps[i]) for i in range(p)]
+        th_hi = [theta_of(Fraction(hi[i]), maps[i]) for i in range(p)]
+    except _Failed as exc:
+        return f": {exc}"
+    corners = set(product(*[(lo[i], hi[i]) for i in range(p)]))
+    if set(systems) != corners:
+        return f": the vertices are not exactly the sub-box's 2^{p} corners"
+    # F(v) - M(v) = sum_i h_i^2 W_i at every vertex.
+    extra = None
+    for i, W in slacks:
+        if W != W.transpose():
+            return f": convexity_slack for parameter {names[i]} is not symmetric"
+        if not positive_semidefinite(W):
+            return f": convexity_slack for parameter {names[i]} is not PSD"
+        h = fq((th_hi[i] - th_lo[i]) / 2)
+        extra = W * (h * h) if extra is None else extra + W * (h * h)
+    for r, (Av, Bv) in systems.items():
+        theta = [th_lo[i] if r[i] == lo[i] else th_hi[i] for i in range(p)]
+        Pv = P
+        for i, Pi in pterms:
+            Pv = Pv + Pi * fq(theta[i])
+        where_v = f", vertex r = [{', '.join(str(x) for x in r)}]"
+        why = lyapunov_failure(Pv, q, k, circle=circle)
+        if why:
+            return f"{where_v}: {why}"
+        if extra is None:
+            why = vertex_lmi_failure(Av, Bv, C, D, Pv, q, k)
+        else:
+            negF = (kyp_matrix(Av, Bv, C, D, Pv, q, k) + extra) * fmpq(-1)
+            piv = positive_definite(negF)
+            why = "" if piv is None else (f"the KYP matrix plus the convexity slack is not "
+                                          f"negative definite (pivot {piv})")
+        if why:
+            return f"{where_v}: {why}"
+    # Multi-convexity: with P depending on theta_i, M is quadratic in theta_i; its
+    # theta_i^2 coefficient (plus W_i) must be PSD at every vertex of the other coordinates.
+    slack = dict(slacks)
+    for i, Pi in pterms:
+        if Pi != Pi.transpose():
+            return f": P_terms for parameter {names[i]} is not symmetric"
+        dth = fq(th_hi[i] - th_lo[i])
+        for r in systems:
+            if r[i] != lo[i]:
+                continue
+            rh = tuple(r[:i]) + (hi[i],) + tuple(r[i + 1:])
+            why = convexity_failure(*systems[rh], *systems[r], dth, Pi, slack.get(i))
+            if why:
+                return f", parameter {names[i]}: {why}"
+    return ""
 
 
 def theta_of(r: Fraction, mapping: str) -> Fraction:
@@ -442,7 +522,17 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             vs.append((tuple(_rational_vector(_get(v, "r", vp), f"{vp}.r", p)),
                        _rational_matrix(_get(v, "A", vp), f"{vp}.A", n, n),
                        _rational_matrix(_get(v, "B", vp), f"{vp}.B", n, 1)))
-        parsed.append((lo, hi, kj, q, P, vs, tuple(pterms)))
+        slacks: list[tuple[int, fmpq_mat]] = []
+        raw_w = sb.get("convexity_slack", []) if isinstance(sb, Mapping) else []
+        for w_i, wt in enumerate(_list(raw_w, f"{sp}.convexity_slack", lo=0, hi=p)):
+            wp = f"{sp}.convexity_slack[{w_i}]"
+            idx = _get(wt, "parameter", wp)
+            if (not isinstance(idx, int) or isinstance(idx, bool) or not 0 <= idx < p
+                    or any(idx == j for j, _ in slacks)):
+                raise _bad(f"{wp}.parameter", idx, f"a new parameter index in 0..{p - 1}")
+            slacks.append((idx, _rational_matrix(_get(wt, "W_exact", wp), f"{wp}.W_exact",
+                                                 n + 1, n + 1)))
+        parsed.append((lo, hi, kj, q, P, vs, tuple(pterms), tuple(slacks)))
 
     def fail(reason: str) -> ProofOutcome:
         return ProofOutcome(claim, k, rho, len(parsed), False, reason)
@@ -457,7 +547,7 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
     reason = cover_failure(box_lo, box_hi, [(sb[0], sb[1]) for sb in parsed])
     if reason:
         return fail(reason)
-    for j, (lo, hi, kj, q, P, vs, pterms) in enumerate(parsed):
+    for j, (lo, hi, kj, q, P, vs, pterms, slacks) in enumerate(parsed):
         where = f"sub-box {j}"
         if kj < k:
             return fail(f"{where}: its bound {kj} is below the claimed k {k}")
@@ -466,7 +556,6 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             return fail(f"{where}: the vertices are not exactly the sub-box's 2^{p} corners")
         kjq, qq = fq(kj), fq(q)
         systems: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
-        thetas: dict[tuple[Fraction, ...], list[Fraction]] = {}
         for r, Av, Bv in vs:
             try:
                 theta = [theta_of(r[i], model.maps[i]) for i in range(p)]
@@ -476,32 +565,11 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             if Ae != Av or Be != Bv:
                 return fail(f"{where}: the vertex system at r = "
                             f"[{', '.join(str(x) for x in r)}] differs from the parametrisation")
-            systems[r], thetas[r] = (Av, Bv), theta
-        for r, (Av, Bv) in systems.items():
-            # P(theta) = P0 + sum theta_i P_i (a constant P when there are no P_terms)
-            Pv = P
-            for i, Pi in pterms:
-                Pv = Pv + Pi * fq(thetas[r][i])
-            where_v = f"{where}, vertex r = [{', '.join(str(x) for x in r)}]"
-            why = lyapunov_failure(Pv, qq, kjq, circle=circle)
-            if why:
-                return fail(f"{where_v}: {why}")
-            why = vertex_lmi_failure(Av, Bv, model.C, model.D, Pv, qq, kjq)
-            if why:
-                return fail(f"{where_v}: {why}")
-        # Multi-convexity: with P depending on theta_i, M is quadratic in theta_i; its
-        # theta_i^2 coefficient must be PSD at every vertex of the other coordinates.
-        for i, Pi in pterms:
-            if Pi != Pi.transpose():
-                return fail(f"{where}: P_terms for parameter {i} is not symmetric")
-            for r in systems:
-                if r[i] != lo[i]:
-                    continue
-                rh = r[:i] + (hi[i],) + r[i + 1:]
-                dth = fq(thetas[rh][i] - thetas[r][i])
-                why = convexity_failure(*systems[rh], *systems[r], dth, Pi)
-                if why:
-                    return fail(f"{where}, parameter {model.names[i]}: {why}")
+            systems[r] = (Av, Bv)
+        why = sub_box_failure(systems, model.C, model.D, lo, hi, model.maps, P, pterms, slacks,
+                              qq, kjq, circle=circle, names=model.names)
+        if why:
+            return fail(f"{where}{why}")
     return ProofOutcome(claim, k, rho, len(parsed), True, "")
 
 
