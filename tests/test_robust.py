@@ -363,3 +363,116 @@ def test_parameter_dependent_certificate_verifies_and_tampering_fails(j2_small):
     d3 = copy.deepcopy(doc)
     del d3["proofs"][0]["sub_boxes"][0]["P_terms"]  # a constant P0 alone does not hold
     assert not verify_robust(d3).passed
+
+
+# ----------------------------------------------------------------------------
+# Hybrid: branch and bound with an affine P(theta) per sub-box (relaxed multi-convexity)
+# ----------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def small_affine() -> tuple[R.MultiAffineLoop, R.RobustBound]:
+    m = small_model()
+    return m, R.robust_k_max(m, criterion="popov", tolerance=0.02, max_sub_boxes=12,
+                             lyapunov="affine")
+
+
+def _affine_kyp_lambda(m: R.MultiAffineLoop, sb: R.SubBoxCertificate, r) -> float:
+    """lambda_max of the KYP matrix with the sub-box's own P(theta) at a plant (floats,
+    straight from the definition: no vertex or convexity argument)."""
+    A, B = m.matrices(r)
+    P = sb.lyapunov_at(m.theta(r))
+    q = float(R.cr.to_fraction(sb.q))
+    C, D = R._to_float(m.C), R._to_float(m.D)
+    return float(np.linalg.eigvalsh(popov_matrix_value(A, B, C, D, P, q, 1 / float(sb.k))).max())
+
+
+def test_affine_sub_boxes_hold_on_a_dense_grid(small_affine):
+    """Every affine sub-box certificate keeps P(theta) > 0 and M(theta) < 0 on a dense
+    15 x 15 grid of its sub-box, interior points included (where the vertex argument
+    needs the convexity slack), and the sub-boxes cover the box."""
+    m, res = small_affine
+    assert res.k_max is not None
+    assert any(sb.P_terms and sb.slacks for sb in res.sub_boxes)
+    for sb in res.sub_boxes:
+        for a in np.linspace(float(sb.lo[0]), float(sb.hi[0]), 15):
+            for b in np.linspace(float(sb.lo[1]), float(sb.hi[1]), 15):
+                assert _affine_kyp_lambda(m, sb, [a, b]) < 0
+                assert np.linalg.eigvalsh(sb.lyapunov_at(m.theta([a, b]))).min() > 0
+
+
+def test_affine_small_sandwich_and_fewer_sub_boxes(small, small_affine):
+    """The hybrid is sound (<= every sampled per-plant bound, independent
+    certify_criterion) and within 3 % of the smallest, with fewer sub-boxes than the
+    constant-P branch and bound needs for its tolerance."""
+    m, res = small_affine
+    per_plant = [certify_criterion(m.lure_at([a, b]), "popov").k_max
+                 for a in np.linspace(-0.5, 0.5, 5) for b in np.linspace(-1 / 3, 1 / 3, 5)]
+    k = float(res.k_max)
+    assert 0.97 * min(per_plant) <= k <= min(per_plant) * (1 + 1e-5)
+    assert len(res.sub_boxes) <= len(small[1].sub_boxes)
+
+
+def test_affine_certificate_verifies_and_tampering_fails(small_affine):
+    """The trusted checker accepts the hybrid's file and rejects it without the
+    convexity slack, with a slack that is not PSD, with a slack so large that the vertex
+    condition fails, and malformed slack entries."""
+    m, res = small_affine
+    doc = json.loads(json.dumps(R.certificate_document(m, "popov", bound=res, box_proof=None)))
+    out = verify_robust(doc)
+    assert out.passed, out.reason
+    assert out.k == res.k_max
+    subs = doc["proofs"][0]["sub_boxes"]
+    j = next(i for i, s in enumerate(subs) if "convexity_slack" in s)
+
+    def verdict(edit):
+        d = copy.deepcopy(doc)
+        edit(d["proofs"][0]["sub_boxes"][j])
+        return verify_robust(d)
+
+    def drop(s):
+        del s["convexity_slack"]
+
+    o = verdict(drop)
+    assert not o.passed and "theta^2" in o.reason, o.reason
+
+    def negate(s):
+        W = s["convexity_slack"][0]["W_exact"]
+        s["convexity_slack"][0]["W_exact"] = [[str(-Fraction(x)) for x in row] for row in W]
+
+    o = verdict(negate)
+    assert not o.passed and "not PSD" in o.reason, o.reason
+
+    def inflate(s):
+        W = s["convexity_slack"][0]["W_exact"]
+        s["convexity_slack"][0]["W_exact"] = [[str(Fraction(x) * 10 ** 6) for x in row]
+                                              for row in W]
+
+    o = verdict(inflate)
+    assert not o.passed and "convexity slack" in o.reason, o.reason
+
+    for edit, match in (
+        (lambda s: s["convexity_slack"][0].update(parameter=7), "parameter"),
+        (lambda s: s["convexity_slack"][0].update(W_exact=[["1"]]), "W_exact"),
+        (lambda s: s["convexity_slack"].append(copy.deepcopy(s["convexity_slack"][0])),
+         "parameter"),
+    ):
+        d = copy.deepcopy(doc)
+        edit(d["proofs"][0]["sub_boxes"][j])
+        with pytest.raises(VerificationError, match=match):
+            verify_robust(d)
+
+
+def test_affine_paper_j2_one_box_beats_constant(j2_small):
+    """J2 +-4 % of the paper loop: one affine sub-box proves at least 0.97 x the
+    smallest per-plant bound the constant-P search saw, more than the common certificate,
+    and the file verifies."""
+    m, res = j2_small
+    aff = R.robust_k_max(m, tolerance=0.03, max_sub_boxes=2, lyapunov="affine")
+    assert aff.k_max is not None and len(aff.sub_boxes) <= 2
+    assert 0.97 * res.plant_bound <= float(aff.k_max) <= res.plant_bound * (1 + 1e-5)
+    assert res.common_k is not None and aff.k_max > res.common_k
+    doc = json.loads(json.dumps(R.certificate_document(m, "popov", bound=aff, box_proof=None)))
+    assert verify_robust(doc).passed
+    with pytest.raises(ValueError, match="lyapunov"):
+        R.robust_k_max(m, lyapunov="quadratic")

@@ -99,9 +99,16 @@ MAX_RELATIVE_CHANGE = Fraction(9, 10)
 #: Clarabel settings of the sub-box SDPs (one attempt each).
 SOLVER_SETTINGS: dict[str, float | int] = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9,
                                             "tol_feas": 1e-9, "max_iter": 200}
+#: Clarabel settings of the affine-P sub-box SDPs: a looser tolerance (fewer iterations;
+#: the exact check alone proves) and no chordal decomposition (the 9x9 blocks are dense).
+AFFINE_SOLVER_SETTINGS: dict[str, float | int | bool] = {
+    "tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8, "max_iter": 200,
+    "chordal_decomposition_enable": False}
 #: Solver statuses whose solution is used: to locate an optimum, or as a candidate that the
 #: exact check then proves or rejects (a status never proves anything).
 LOCATOR_STATUSES = ("optimal", "optimal_inaccurate")
+#: Lyapunov matrix of a sub-box: one constant ``P``, or ``P(theta)`` affine in the parameters.
+LYAPUNOV_FORMS = ("constant", "affine")
 
 Box = tuple[tuple[Fraction, ...], tuple[Fraction, ...]]
 
@@ -575,14 +582,14 @@ class _Engine:
         self.plant_bound(key)
         return self._plant_P.get(key)
 
-    def _solve(self, prob: cp.Problem) -> str:
+    def _solve(self, prob: cp.Problem, settings: Mapping[str, Any] | None = None) -> str:
         """One Clarabel solve, no retry (a retry recompiles the problem, which costs more
         than the solve; a failed sub-box is split instead)."""
         self.sdp_solves += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             try:
-                prob.solve(solver=cp.CLARABEL, **SOLVER_SETTINGS)
+                prob.solve(solver=cp.CLARABEL, **(settings or SOLVER_SETTINGS))
             except cp.error.SolverError:
                 return "solver_error"
         return str(prob.status)
@@ -653,6 +660,15 @@ class _Engine:
                 return cert
         return None
 
+    def certify_with(self, box: Box, *, k_fixed: Fraction | None = None,
+                     lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                     ) -> SubBoxCertificate | None:
+        """:meth:`certify` (``lyapunov="constant"``) or :meth:`certify_affine`
+        (``"affine"``)."""
+        if lyapunov == "affine":
+            return self.certify_affine(box, k_fixed=k_fixed, affine=affine)
+        return self.certify(box, k_fixed=k_fixed)
+
     def affine_problems(self, affine: tuple[int, ...]) -> _AffineProblems:
         if affine not in self._affine:
             self._affine[affine] = _AffineProblems(
@@ -674,7 +690,7 @@ class _Engine:
         g = self.model.scaling.g
         k_opt: float | None = None
         if k_fixed is None:
-            st = self._solve(pr.min_delta)
+            st = self._solve(pr.min_delta, AFFINE_SOLVER_SETTINGS)
             if st not in LOCATOR_STATUSES or pr.delta.value is None:
                 return None
             k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
@@ -687,7 +703,7 @@ class _Engine:
             if k_c <= 0:
                 continue
             pr.dpar.value = g / float(k_c)
-            st = self._solve(pr.margin)
+            st = self._solve(pr.margin, AFFINE_SOLVER_SETTINGS)
             if (st not in LOCATOR_STATUSES or pr.t.value is None or pr.P0.value is None
                     or float(pr.t.value) <= 0):
                 continue
@@ -935,6 +951,16 @@ def _check_options(tolerance: float, max_sub_boxes: int) -> None:
         raise ValueError(f"max_sub_boxes={max_sub_boxes!r} must be a positive integer")
 
 
+def _check_lyapunov(model: MultiAffineLoop, lyapunov: str, affine: Sequence[int] | None,
+                    ) -> None:
+    if lyapunov not in LYAPUNOV_FORMS:
+        raise ValueError(f"lyapunov={lyapunov!r} must be one of {', '.join(LYAPUNOV_FORMS)}")
+    if affine is not None:
+        p = model.n_parameters
+        if not all(isinstance(i, int) and 0 <= i < p for i in affine):
+            raise ValueError(f"affine={list(affine)!r} must list parameter indices in 0..{p - 1}")
+
+
 def _check_rho(model: MultiAffineLoop, rho: Fraction) -> None:
     if not rho > 0:
         raise ValueError(f"rho={rho!r} must be > 0")
@@ -948,7 +974,8 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
                  tolerance: float = DEFAULT_TOLERANCE,
                  max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES, rho: Fraction | int = 1,
                  plant_bound: float | None = None, engine: _Engine | None = None,
-                 split: str = "sensitivity",
+                 split: str = "sensitivity", lyapunov: str = "constant",
+                 affine: Sequence[int] | None = None,
                  progress: Callable[[SearchStep], None] | None = None) -> RobustBound:
     """Largest sector proven for every plant of ``rho x`` the box, by branch and bound.
 
@@ -964,8 +991,12 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     rho : Fraction
     plant_bound : float, optional
         A per-plant bound found elsewhere (e.g. by :func:`worst_plant`).
-    split : {"sensitivity", "widest"}
+    split : {"sensitivity", "lyapunov", "widest"}
         Which coordinate of the worst sub-box is halved.
+    lyapunov : {"constant", "affine"}
+        One constant ``(P, q)`` per sub-box, or ``P(theta)`` affine in the parameters
+        ``affine`` (default all) with relaxed multi-convexity on each sub-box.
+    affine : sequence of int, optional
     progress : callable, optional
         Called with each :class:`SearchStep`.
 
@@ -974,6 +1005,7 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     RobustBound
     """
     _check_options(tolerance, max_sub_boxes)
+    _check_lyapunov(model, lyapunov, affine)
     rho = Fraction(rho)
     _check_rho(model, rho)
     t0 = time.perf_counter()
@@ -991,17 +1023,18 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     def push(box: Box) -> None:
         nonlocal counter, U
         U = min(U, bound_at(box))
-        cert = eng.certify(box)
+        cert = eng.certify_with(box, lyapunov=lyapunov, affine=affine)
         key = 0.0 if cert is None else float(cert.k)
         heapq.heappush(heap, (key, counter, box, cert))
         counter += 1
 
     push(full)
-    common = heap[0][3]
+    common = heap[0][3] if lyapunov == "constant" else None
     if common is None:
         # The optimum SDP of a wide box often fails; the common certificate's value is
         # then found by bisection (it is reported, not used by the search).
-        common = eng.certify_bisect(full, k_hi=U if math.isfinite(U) else 1e6)
+        common = eng.certify_bisect(full, k_hi=U if math.isfinite(U) else 1e6) \
+            if lyapunov == "constant" else None
     steps = []
     reason = ""
     converged = False
@@ -1076,12 +1109,14 @@ class BoxScale:
 
 def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
                  rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                 engine: _Engine | None = None, split: str = "sensitivity") -> BoxProof | None:
+                 engine: _Engine | None = None, split: str = "sensitivity",
+                 lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                 ) -> BoxProof | None:
     """Prove the sector ``[0, k]`` on ``rho x`` the box by splitting until every sub-box
     has a certificate; ``None`` when impossible (some vertex plant's own bound is below
     ``k``) or over budget (see :func:`box_attempt` for which)."""
     return box_attempt(model, k, criterion=criterion, rho=rho, max_sub_boxes=max_sub_boxes,
-                       engine=engine, split=split).proof
+                       engine=engine, split=split, lyapunov=lyapunov, affine=affine).proof
 
 
 @dataclass(frozen=True)
@@ -1094,10 +1129,15 @@ class BoxAttempt:
 
 def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
                 rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                engine: _Engine | None = None, split: str = "sensitivity") -> BoxAttempt:
-    """:func:`prove_on_box` with the reason of a failure."""
+                engine: _Engine | None = None, split: str = "sensitivity",
+                lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                progress: Callable[[Box, SubBoxCertificate | None], None] | None = None,
+                ) -> BoxAttempt:
+    """:func:`prove_on_box` with the reason of a failure (``progress`` is called with each
+    sub-box tried and its certificate or ``None``)."""
     rho = Fraction(rho)
     _check_rho(model, rho)
+    _check_lyapunov(model, lyapunov, affine)
     eng = engine if engine is not None else _Engine(model, criterion)
     full = model.box(rho)
     todo: list[Box] = [full]
@@ -1109,7 +1149,9 @@ def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov"
             if pb < float(k):
                 return BoxAttempt(None, f"the plant at r = {[round(float(v), 6) for v in r]} "
                                   f"has its own {criterion} optimum {pb:.6g} < {float(k):g}")
-        cert = eng.certify(box, k_fixed=Fraction(k))
+        cert = eng.certify_with(box, k_fixed=Fraction(k), lyapunov=lyapunov, affine=affine)
+        if progress is not None:
+            progress(box, cert)
         if cert is not None:
             done.append(cert)
             continue
