@@ -12,6 +12,13 @@ Baseline, measured in the same run: one per-plant Popov certificate
 * ``--part cases``: the figures of notes/robust.md for the two shipped uncertain cases
   (worst plant, dense independent per-plant sample, robust k_max, common certificate,
   P(theta), box_scale at the case's stiffness). Slow (minutes).
+* ``--part hybrid``: constant ``P`` per sub-box against the hybrid (an affine
+  ``P(theta)`` per sub-box, relaxed multi-convexity) at the same tolerance and budget,
+  on J2 +-20 % alone and on ``cases/irb2000_j2k12.toml``; ratios to the worst plant's
+  own SDP optimum (``worst_plant``) and to the baseline.
+* ``--part goal --goal K``: prove ``[0, K]`` on the whole six-parameter box of
+  ``cases/irb2000_uncertain.toml`` with the hybrid (goal-directed splitting), verify the
+  partition with the trusted checker. Slow (tens of minutes on 2 shared cores).
 
     python benchmarks/bench_robust.py [--part params,tolerance] [--budget N]
 """
@@ -168,12 +175,60 @@ def part_cases(budget: int, tolerance: float) -> None:
         print(json.dumps(out), flush=True)
 
 
+def part_hybrid(base: float, budget: int, tolerance: float) -> None:
+    print(f"baseline: one per-plant Popov certificate {base * 1e3:.1f} ms")
+    print("box  lyapunov  k_max  k_max/worst-plant  sub-boxes  seconds (x base)")
+    models = (("J2 +-20 %", R.multi_affine_loop(load_case(UNCERTAIN), parameters=["J2"],
+                                                half_ranges={"J2": 0.2})),
+              ("J2k12", R.multi_affine_loop(load_case(J2K12))))
+    for label, model in models:
+        eng = R._Engine(model, "popov")
+        w = R.worst_plant(model, engine=eng)
+        for lyap in ("constant", "affine"):
+            res = R.robust_k_max(model, tolerance=tolerance, max_sub_boxes=budget,
+                                 plant_bound=w.popov_optimum, engine=eng, lyapunov=lyap,
+                                 split="widest")
+            k = None if res.k_max is None else float(res.k_max)
+            ratio = "-" if k is None else f"{k / w.popov_optimum:.4f}"
+            print(f"{label}  {lyap}  {k}  {ratio}  {len(res.sub_boxes)}  "
+                  f"{res.seconds:.1f} ({res.seconds / base:.0f}x)", flush=True)
+
+
+def part_goal(goal: float, budget: int) -> None:
+    model = R.multi_affine_loop(load_case(UNCERTAIN))
+    t0 = time.perf_counter()
+    count = [0, 0]
+
+    def progress(box: R.Box, cert: R.SubBoxCertificate | None) -> None:
+        count[0] += 1
+        count[1] += cert is not None
+        widths = ",".join(f"{float(b - a):.3g}" for a, b in zip(*box, strict=True))
+        print(f"  {time.perf_counter() - t0:7.1f} s  tried {count[0]}  proven {count[1]}  "
+              f"widths {widths}  {'ok' if cert else 'split'}", flush=True)
+
+    att = R.box_attempt(model, Fraction(goal), lyapunov="affine", max_sub_boxes=budget,
+                        progress=progress)
+    secs = time.perf_counter() - t0
+    out: dict[str, object] = {"goal": goal, "proven": att.proof is not None,
+                              "reason": att.reason, "seconds": secs, "tried": count[0]}
+    if att.proof is not None:
+        doc = json.loads(json.dumps(R.certificate_document(model, "popov", bound=None,
+                                                           box_proof=att.proof)))
+        t1 = time.perf_counter()
+        ver = verify_robust(doc)
+        out.update(sub_boxes=len(att.proof.sub_boxes), verify_passed=ver.passed,
+                   verify_seconds=time.perf_counter() - t1,
+                   certificate_bytes=len(json.dumps(doc)))
+    print(json.dumps(out), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--part", default="params,tolerance")
     ap.add_argument("--budget", type=int, default=16)
     ap.add_argument("--max-p", type=int, default=6)
     ap.add_argument("--tolerance", type=float, default=0.03)
+    ap.add_argument("--goal", type=float, default=146.5)
     args = ap.parse_args()
     parts = args.part.split(",")
     base = baseline_seconds()
@@ -183,6 +238,10 @@ def main() -> None:
         part_tolerance(base, max(args.budget, 128))
     if "cases" in parts:
         part_cases(args.budget, args.tolerance)
+    if "hybrid" in parts:
+        part_hybrid(base, args.budget, args.tolerance)
+    if "goal" in parts:
+        part_goal(args.goal, args.budget)
 
 
 if __name__ == "__main__":
