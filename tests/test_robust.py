@@ -303,6 +303,14 @@ def test_cli_robust_json(tmp_path):
     assert verify_robust(cert).passed
     bad = CliRunner().invoke(app, ["robust", str(case), "--tolerance", "2"])
     assert bad.exit_code == 2
+    aff = CliRunner().invoke(app, ["robust", str(case), "--json", "--tolerance", "0.03",
+                                   "--no-box-scale", "--lyapunov", "affine"])
+    assert aff.exit_code == 0, aff.output
+    a = json.loads(aff.stdout)["criteria"]["popov"]
+    assert a["status"] == "verified" and a["sub_boxes"] <= pop["sub_boxes"]
+    assert a["k_max"] >= 0.97 * pop["k_max"]
+    bad = CliRunner().invoke(app, ["robust", str(case), "--lyapunov", "cubic"])
+    assert bad.exit_code == 2 and "--lyapunov" in bad.output
 
 
 def test_plots_return_handles(small):

@@ -1164,11 +1164,14 @@ def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov"
 def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: str = "popov",
                      tolerance: float = DEFAULT_TOLERANCE,
                      max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                     rho_max: Fraction | None = None, engine: _Engine | None = None) -> BoxScale:
+                     rho_max: Fraction | None = None, engine: _Engine | None = None,
+                     lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                     ) -> BoxScale:
     """Largest ``rho`` (to relative ``tolerance``) with ``[0, k]`` proven on ``rho x`` the box.
 
     The search doubles ``rho`` from 1 while proven (up to ``rho_max``, by default
     where some relative change reaches ``MAX_RELATIVE_CHANGE``), then bisects.
+    ``lyapunov``, ``affine`` as for :func:`robust_k_max`.
     """
     _check_options(tolerance, max_sub_boxes)
     kq = Fraction(k)
@@ -1184,7 +1187,8 @@ def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: 
 
     def attempt(rho: Fraction) -> BoxProof | None:
         res = box_attempt(model, kq, criterion=criterion, rho=rho,
-                          max_sub_boxes=max_sub_boxes, engine=eng)
+                          max_sub_boxes=max_sub_boxes, engine=eng, lyapunov=lyapunov,
+                          affine=affine)
         why[rho] = res.reason
         return res.proof
 
@@ -1863,7 +1867,8 @@ def _finite(x: float) -> float | None:
 def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
                 tolerance: float = DEFAULT_TOLERANCE, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
                 box_scale: bool = True, compare: bool = True,
-                case_info: Mapping[str, str] | None = None) -> RobustCaseResult:
+                case_info: Mapping[str, str] | None = None,
+                lyapunov: str = "constant") -> RobustCaseResult:
     """Robust ``k_max``, ``box_scale`` and certificates of every criterion, and the worst plant.
 
     Parameters
@@ -1882,6 +1887,9 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
         Also compute the parameter-dependent ``P(theta)`` bound; when it proves more than
         the partition, ``k_max`` and the certificate come from it (one sub-box with
         ``P_terms``).
+    lyapunov : {"constant", "affine"}
+        The Lyapunov matrix of each sub-box of the branch and bound and the box-scale
+        search (:func:`robust_k_max`).
     """
     _check_options(tolerance, max_sub_boxes)
     for c in criteria:
@@ -1903,11 +1911,13 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
         eng = engines[name]
         pb = worst.popov_optimum if name == "popov" else None
         bound = robust_k_max(model, criterion=name, tolerance=tolerance,
-                             max_sub_boxes=max_sub_boxes, plant_bound=pb, engine=eng)
+                             max_sub_boxes=max_sub_boxes, plant_bound=pb, engine=eng,
+                             lyapunov=lyapunov)
         bs = None
         if box_scale and stiffness > 0:
             bs = robust_box_scale(model, Fraction(stiffness), criterion=name,
-                                  tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng)
+                                  tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng,
+                                  lyapunov=lyapunov)
         pd = parameter_dependent_bound(model, criterion=name) if compare else None
         if (pd is not None and pd.certificate is not None and pd.k is not None
                 and (bound.k_max is None or pd.k > bound.k_max)):

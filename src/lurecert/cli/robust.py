@@ -46,6 +46,9 @@ def robust_cmd(
                                       help="Sub-box budget of each search."),
     no_box_scale: bool = typer.Option(False, "--no-box-scale",
                                       help="Skip the box_scale search."),
+    lyapunov: str = typer.Option("constant", "--lyapunov",
+                                 help="Lyapunov matrix per sub-box: constant, or affine "
+                                      "(P(theta), fewer but costlier sub-boxes)."),
 ) -> None:
     """Prove a contact-stiffness sector for every plant of CASE's uncertainty box.
 
@@ -55,6 +58,8 @@ def robust_cmd(
     """
     if not (math.isfinite(tolerance) and 0 < tolerance < 1):
         fail(f"--tolerance={tolerance!r} must be in (0, 1)", EXIT_USAGE)
+    if lyapunov not in ("constant", "affine"):
+        fail(f"--lyapunov={lyapunov!r} must be constant or affine", EXIT_USAGE)
     from lurecert._util import atomic_write_text
     from lurecert.case import ImpedanceCase, load_case
     from lurecert.errors import CaseError
@@ -67,7 +72,7 @@ def robust_cmd(
         raise CaseError("uncertainty", "robust needs an [uncertainty] table")
     crit = criterion if isinstance(criterion, tuple) else _criteria_option(criterion)
     res = robust_case(c, criteria=crit, tolerance=tolerance, max_sub_boxes=max_sub_boxes,
-                      box_scale=not no_box_scale,
+                      box_scale=not no_box_scale, lyapunov=lyapunov,
                       case_info={"name": c.name, "path": c.path, "sha256": c.sha256})
     paths: dict[str, str | None] = {}
     for name, r in res.results.items():
