@@ -91,10 +91,11 @@ def test_vertex_argument_against_dense_sampling(small):
         assert grid <= at_vertices + 1e-12 * abs(at_vertices)
 
 
-def test_small_sandwich(small):
-    """Robust k_max is within 3 % of (and never above) the smallest per-plant Popov bound
-    of a dense independent sample, and below every sampled Hurwitz limit."""
-    m, res = small
+@pytest.fixture(scope="module")
+def small_dense() -> tuple[list[float], list[float]]:
+    """Per-plant Popov bounds and Hurwitz limits of the small system on a 5 x 5 grid
+    (one certify_criterion per plant: independent of the vertex argument)."""
+    m = small_model()
     per_plant, hurwitz = [], []
     for a in np.linspace(-0.5, 0.5, 5):
         for b in np.linspace(-1 / 3, 1 / 3, 5):
@@ -103,6 +104,14 @@ def test_small_sandwich(small):
             assert r.certificate is not None
             per_plant.append(r.k_max)
             hurwitz.append(hurwitz_limit(lure).k)
+    return per_plant, hurwitz
+
+
+def test_small_sandwich(small, small_dense):
+    """Robust k_max is within 3 % of (and never above) the smallest per-plant Popov bound
+    of a dense independent sample, and below every sampled Hurwitz limit."""
+    m, res = small
+    per_plant, hurwitz = small_dense
     k = float(res.k_max)
     # the Hurwitz limit here is 3 theta2 + 3 - theta1 theta2, smallest 4 at (3/2, 2/3)
     assert min(hurwitz) == pytest.approx(4.0, rel=1e-6)
@@ -409,13 +418,12 @@ def test_affine_sub_boxes_hold_on_a_dense_grid(small_affine):
                 assert np.linalg.eigvalsh(sb.lyapunov_at(m.theta([a, b]))).min() > 0
 
 
-def test_affine_small_sandwich_and_fewer_sub_boxes(small, small_affine):
+def test_affine_small_sandwich_and_fewer_sub_boxes(small, small_affine, small_dense):
     """The hybrid is sound (<= every sampled per-plant bound, independent
     certify_criterion) and within 3 % of the smallest, with fewer sub-boxes than the
     constant-P branch and bound needs for its tolerance."""
     m, res = small_affine
-    per_plant = [certify_criterion(m.lure_at([a, b]), "popov").k_max
-                 for a in np.linspace(-0.5, 0.5, 5) for b in np.linspace(-1 / 3, 1 / 3, 5)]
+    per_plant, _ = small_dense
     k = float(res.k_max)
     assert 0.97 * min(per_plant) <= k <= min(per_plant) * (1 + 1e-5)
     assert len(res.sub_boxes) <= len(small[1].sub_boxes)
