@@ -479,7 +479,7 @@ def test_affine_certificate_verifies_and_tampering_fails(small_affine):
             verify_robust(d)
 
 
-def test_affine_paper_j2_one_box_beats_constant(j2_small):
+def test_affine_paper_j2_one_box_beats_constant(paper_case, j2_small):
     """J2 +-4 % of the paper loop: one affine sub-box proves at least 0.97 x the
     smallest per-plant bound the constant-P search saw, more than the common certificate,
     and the file verifies."""
@@ -490,5 +490,10 @@ def test_affine_paper_j2_one_box_beats_constant(j2_small):
     assert res.common_k is not None and aff.k_max > res.common_k
     doc = json.loads(json.dumps(R.certificate_document(m, "popov", bound=aff, box_proof=None)))
     assert verify_robust(doc).passed
+    # lurecert check's robust path: V of the plant's own P(theta) decreases along a draw
+    out = R.check_draw(paper_case, m, aff, perturbation={"J2": 0.013},
+                       stiffness=float(aff.k_max) * 0.95, location=-0.05,
+                       x0=[-0.1, 0, -0.1, 0], t_end=2.0)
+    assert out.passed, out.violation
     with pytest.raises(ValueError, match="lyapunov"):
         R.robust_k_max(m, lyapunov="quadratic")
