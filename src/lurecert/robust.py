@@ -99,9 +99,16 @@ MAX_RELATIVE_CHANGE = Fraction(9, 10)
 #: Clarabel settings of the sub-box SDPs (one attempt each).
 SOLVER_SETTINGS: dict[str, float | int] = {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9,
                                             "tol_feas": 1e-9, "max_iter": 200}
+#: Clarabel settings of the affine-P sub-box SDPs: a looser tolerance (fewer iterations;
+#: the exact check alone proves) and no chordal decomposition (the 9x9 blocks are dense).
+AFFINE_SOLVER_SETTINGS: dict[str, float | int | bool] = {
+    "tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8, "max_iter": 200,
+    "chordal_decomposition_enable": False}
 #: Solver statuses whose solution is used: to locate an optimum, or as a candidate that the
 #: exact check then proves or rejects (a status never proves anything).
 LOCATOR_STATUSES = ("optimal", "optimal_inaccurate")
+#: Lyapunov matrix of a sub-box: one constant ``P``, or ``P(theta)`` affine in the parameters.
+LYAPUNOV_FORMS = ("constant", "affine")
 
 Box = tuple[tuple[Fraction, ...], tuple[Fraction, ...]]
 
@@ -504,6 +511,9 @@ class SubBoxCertificate:
     k_optimum: float | None = None
     #: ``(i, P_i)``: a parameter-dependent ``P(theta) = P + sum theta_i P_i`` (empty: constant)
     P_terms: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
+    #: ``(i, W_i)``: slacks of the relaxed multi-convexity condition (see
+    #: :func:`lurecert.trusted.robust.sub_box_failure`; empty: exact multi-convexity)
+    slacks: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
 
     def lyapunov_at(self, theta: Sequence[float]) -> np.ndarray:
         """``P(theta)`` as floats (the plant's own Lyapunov matrix of this certificate)."""
@@ -529,6 +539,7 @@ class _Engine:
         nom = model.nominal
         _, _, self.Cs, self.Ds = model.scaling.apply(nom)
         self._problems: dict[int, _VertexProblems] = {}
+        self._affine: dict[tuple[int, ...], _AffineProblems] = {}
         self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
         self._plant: dict[tuple[float, ...], float] = {}
         self._plant_P: dict[tuple[float, ...], np.ndarray] = {}
@@ -571,14 +582,14 @@ class _Engine:
         self.plant_bound(key)
         return self._plant_P.get(key)
 
-    def _solve(self, prob: cp.Problem) -> str:
+    def _solve(self, prob: cp.Problem, settings: Mapping[str, Any] | None = None) -> str:
         """One Clarabel solve, no retry (a retry recompiles the problem, which costs more
         than the solve; a failed sub-box is split instead)."""
         self.sdp_solves += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             try:
-                prob.solve(solver=cp.CLARABEL, **SOLVER_SETTINGS)
+                prob.solve(solver=cp.CLARABEL, **(settings or SOLVER_SETTINGS))
             except cp.error.SolverError:
                 return "solver_error"
         return str(prob.status)
@@ -649,6 +660,91 @@ class _Engine:
                 return cert
         return None
 
+    def certify_with(self, box: Box, *, k_fixed: Fraction | None = None,
+                     lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                     ) -> SubBoxCertificate | None:
+        """:meth:`certify` (``lyapunov="constant"``) or :meth:`certify_affine`
+        (``"affine"``)."""
+        if lyapunov == "affine":
+            return self.certify_affine(box, k_fixed=k_fixed, affine=affine)
+        return self.certify(box, k_fixed=k_fixed)
+
+    def affine_problems(self, affine: tuple[int, ...]) -> _AffineProblems:
+        if affine not in self._affine:
+            self._affine[affine] = _AffineProblems(
+                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cs, self.Ds,
+                use_q=self.use_q)
+        return self._affine[affine]
+
+    def certify_affine(self, box: Box, *, k_fixed: Fraction | None = None,
+                       affine: Sequence[int] | None = None,
+                       backoffs: Sequence[float] = (1e-3, 1e-2, 5e-2),
+                       ) -> SubBoxCertificate | None:
+        """The best exactly verified certificate of one sub-box with ``P`` affine in the
+        parameters ``affine`` (default all) and relaxed multi-convexity."""
+        p = self.model.n_parameters
+        aff = tuple(sorted(set(range(p) if affine is None else affine)))
+        rs = corners(box)
+        pr = self.affine_problems(aff)
+        pr.set([self.scaled([float(v) for v in r]) for r in rs])
+        g = self.model.scaling.g
+        k_opt: float | None = None
+        if k_fixed is None:
+            st = self._solve(pr.min_delta, AFFINE_SOLVER_SETTINGS)
+            if st not in LOCATOR_STATUSES or pr.delta.value is None:
+                return None
+            k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
+            if not (math.isfinite(k_opt) and k_opt > 0):
+                return None
+            tries = [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
+        else:
+            tries = [Fraction(k_fixed)]
+        for k_c in tries:
+            if k_c <= 0:
+                continue
+            pr.dpar.value = g / float(k_c)
+            st = self._solve(pr.margin, AFFINE_SOLVER_SETTINGS)
+            if (st not in LOCATOR_STATUSES or pr.t.value is None or pr.P0.value is None
+                    or float(pr.t.value) <= 0):
+                continue
+            cert = self._affine_exact_check(box, rs, pr, k_c, k_opt)
+            if cert is not None:
+                return cert
+        return None
+
+    def _affine_exact_check(self, box: Box, rs: list[tuple[Fraction, ...]],
+                            pr: _AffineProblems, k_c: Fraction, k_opt: float | None,
+                            ) -> SubBoxCertificate | None:
+        """Round the solution, map it to ``theta`` and original coordinates exactly
+        (``P_i^theta = P_i^s / h_i``, ``P0^theta = P0^s - sum c_i P_i^s / h_i``,
+        ``W_i^theta = W_i^s / h_i^2``) and check it with the trusted checker."""
+        sc = self.model.scaling
+        params = self.model.parameters
+        th_lo = [cr.theta_of(v, m.mapping) for v, m in zip(box[0], params, strict=True)]
+        th_hi = [cr.theta_of(v, m.mapping) for v, m in zip(box[1], params, strict=True)]
+        P0 = _exact_lyapunov(np.asarray(pr.P0.value), sc)
+        Pterms, slacks = [], []
+        for i in pr.affine:
+            h = (th_hi[i] - th_lo[i]) / 2
+            c = (th_hi[i] + th_lo[i]) / 2
+            Pis = _exact_lyapunov(np.asarray(pr.Pi[i].value), sc)
+            Pth = Pis * cr.fq(1 / h)
+            P0 = P0 - Pth * cr.fq(c)
+            Pterms.append((i, Pth))
+            slacks.append((i, _slack_to_original(np.asarray(pr.W[i].value), sc)
+                           * cr.fq(1 / (h * h))))
+        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)
+        kq = cr.fq(k_c)
+        systems = {r: self.exact_vertex(r) for r in rs}
+        why = cr.sub_box_failure(systems, self.model.C, self.model.D, box[0], box[1],
+                                 [m.mapping for m in params], P0, Pterms, slacks, q, kq,
+                                 circle=self.criterion == "circle")
+        if why:
+            return None
+        return SubBoxCertificate(lo=box[0], hi=box[1], k=k_c, P=P0, q=q,
+                                 vertices=tuple((r, *systems[r]) for r in rs), k_optimum=k_opt,
+                                 P_terms=tuple(Pterms), slacks=tuple(slacks))
+
     def _exact_check(self, box: Box, rs: list[tuple[Fraction, ...]], Ps: np.ndarray,
                      q_s: float | None, k_c: Fraction, k_opt: float | None,
                      ) -> SubBoxCertificate | None:
@@ -665,6 +761,83 @@ class _Engine:
             verts.append((r, A, B))
         return SubBoxCertificate(lo=box[0], hi=box[1], k=k_c, P=P, q=q, vertices=tuple(verts),
                                  k_optimum=k_opt)
+
+
+class _AffineProblems:
+    """The SDPs of one sub-box with a parameter-dependent ``P(s) = P0 + sum s_i P_i`` in
+    the sub-box's normalised coordinates ``s_i in [-1, 1]`` (``theta_i = c_i + h_i s_i``),
+    relaxed multi-convexity with slacks ``W_i``:
+
+        M(v) + sum_i W_i < 0 at the vertices (s_i = +-1, so (s_i - 0)^2 = 1),
+        N_i + W_i >= 0 at the vertices of the other coordinates, W_i >= 0, P(v) > 0,
+
+    with ``N_i = [[dA_i'P_i + P_i dA_i, P_i dB_i], [dB_i'P_i, 0]]`` and ``dA_i`` half the
+    difference of the vertex matrices along ``s_i`` (the ``s_i`` coefficient). The
+    vertex matrices are DPP parameters (``dA_i`` are differences of them), so one
+    compilation serves every sub-box of one dimension. ``affine`` lists the parameters
+    that ``P`` depends on (the others get neither ``P_i`` nor ``W_i``)."""
+
+    def __init__(self, n: int, p: int, affine: Sequence[int], C: np.ndarray, D: np.ndarray, *,
+                 use_q: bool) -> None:
+        self.signs = list(product((-1, 1), repeat=p))  # the order of corners()
+        nv = len(self.signs)
+        index = {sg: v for v, sg in enumerate(self.signs)}
+        self.affine = tuple(affine)
+        self.A = [cp.Parameter((n, n)) for _ in range(nv)]
+        self.B = [cp.Parameter((n, 1)) for _ in range(nv)]
+        eye_n, eye_m = np.eye(n), np.eye(n + 1)
+        self.P0 = cp.Variable((n, n), symmetric=True)
+        self.Pi = {i: cp.Variable((n, n), symmetric=True) for i in self.affine}
+        self.W = {i: cp.Variable((n + 1, n + 1), symmetric=True) for i in self.affine}
+        self.q = cp.Variable(nonneg=True) if use_q else None
+        self.delta = cp.Variable(nonneg=True)
+        self.dpar = cp.Parameter(nonneg=True)
+        self.t = cp.Variable()
+        # (i, lower vertex, upper vertex) along s_i
+        self.pairs = [(i, v, index[sg[:i] + (1,) + sg[i + 1:]])
+                      for i in self.affine for v, sg in enumerate(self.signs) if sg[i] == -1]
+
+        def constraints(dl: Any, margin: Any) -> list[Any]:
+            cons = []
+            wsum = sum(self.W.values()) if self.W else 0.0
+            for v, sg in enumerate(self.signs):
+                Pv = self.P0 + sum(sg[i] * self.Pi[i] for i in self.affine)
+                cons.append(Pv >> margin * eye_n)
+                M = _popov_expr(self.A[v], self.B[v], C, D, Pv, self.q, dl)
+                cons.append(M + wsum << -margin * eye_m)
+            for i in self.affine:
+                cons.append(self.W[i] >> margin * eye_m)
+            for i, lo, hi in self.pairs:
+                dA = 0.5 * (self.A[hi] - self.A[lo])
+                dB = 0.5 * (self.B[hi] - self.B[lo])
+                Pi = self.Pi[i]
+                tl = dA.T @ Pi + Pi @ dA
+                tr = Pi @ dB
+                N = cp.bmat([[tl, tr], [tr.T, np.zeros((1, 1))]])
+                cons.append(0.5 * (N + N.T) + self.W[i] >> margin * eye_m)
+            return cons
+
+        self.min_delta = cp.Problem(cp.Minimize(self.delta), constraints(self.delta, 0.0))
+        self.margin = cp.Problem(cp.Maximize(self.t), [self.t <= 1.0]
+                                 + constraints(self.dpar, self.t))
+
+    def set(self, verts: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+        for (A, B), pa, pb in zip(verts, self.A, self.B, strict=True):
+            pa.value, pb.value = A, B
+
+
+def _slack_to_original(Ws: np.ndarray, sc: Scaling) -> fmpq_mat:
+    """A scaled KYP-space matrix to original coordinates, exactly: the scaled KYP matrix
+    is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)``, so ``W = S' W_s S / g``
+    (powers of two only: exact in floating point)."""
+    n = len(sc.t)
+    d = np.concatenate([sc.g / np.asarray(sc.t), [1.0]])
+    W = sym_upper(Ws) * d[:, None] * d[None, :] / sc.g
+    R = exact.rational_matrix(W)
+    if not exact.is_symmetric(R):
+        R = exact.symmetrize(R)
+    assert R.nrows() == n + 1
+    return R
 
 
 SPLIT_RULES = ("sensitivity", "lyapunov", "widest")
@@ -778,6 +951,16 @@ def _check_options(tolerance: float, max_sub_boxes: int) -> None:
         raise ValueError(f"max_sub_boxes={max_sub_boxes!r} must be a positive integer")
 
 
+def _check_lyapunov(model: MultiAffineLoop, lyapunov: str, affine: Sequence[int] | None,
+                    ) -> None:
+    if lyapunov not in LYAPUNOV_FORMS:
+        raise ValueError(f"lyapunov={lyapunov!r} must be one of {', '.join(LYAPUNOV_FORMS)}")
+    if affine is not None:
+        p = model.n_parameters
+        if not all(isinstance(i, int) and 0 <= i < p for i in affine):
+            raise ValueError(f"affine={list(affine)!r} must list parameter indices in 0..{p - 1}")
+
+
 def _check_rho(model: MultiAffineLoop, rho: Fraction) -> None:
     if not rho > 0:
         raise ValueError(f"rho={rho!r} must be > 0")
@@ -791,7 +974,8 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
                  tolerance: float = DEFAULT_TOLERANCE,
                  max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES, rho: Fraction | int = 1,
                  plant_bound: float | None = None, engine: _Engine | None = None,
-                 split: str = "sensitivity",
+                 split: str = "sensitivity", lyapunov: str = "constant",
+                 affine: Sequence[int] | None = None,
                  progress: Callable[[SearchStep], None] | None = None) -> RobustBound:
     """Largest sector proven for every plant of ``rho x`` the box, by branch and bound.
 
@@ -807,8 +991,12 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     rho : Fraction
     plant_bound : float, optional
         A per-plant bound found elsewhere (e.g. by :func:`worst_plant`).
-    split : {"sensitivity", "widest"}
+    split : {"sensitivity", "lyapunov", "widest"}
         Which coordinate of the worst sub-box is halved.
+    lyapunov : {"constant", "affine"}
+        One constant ``(P, q)`` per sub-box, or ``P(theta)`` affine in the parameters
+        ``affine`` (default all) with relaxed multi-convexity on each sub-box.
+    affine : sequence of int, optional
     progress : callable, optional
         Called with each :class:`SearchStep`.
 
@@ -817,6 +1005,7 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     RobustBound
     """
     _check_options(tolerance, max_sub_boxes)
+    _check_lyapunov(model, lyapunov, affine)
     rho = Fraction(rho)
     _check_rho(model, rho)
     t0 = time.perf_counter()
@@ -834,17 +1023,18 @@ def robust_k_max(model: MultiAffineLoop, *, criterion: str = "popov",
     def push(box: Box) -> None:
         nonlocal counter, U
         U = min(U, bound_at(box))
-        cert = eng.certify(box)
+        cert = eng.certify_with(box, lyapunov=lyapunov, affine=affine)
         key = 0.0 if cert is None else float(cert.k)
         heapq.heappush(heap, (key, counter, box, cert))
         counter += 1
 
     push(full)
-    common = heap[0][3]
+    common = heap[0][3] if lyapunov == "constant" else None
     if common is None:
         # The optimum SDP of a wide box often fails; the common certificate's value is
         # then found by bisection (it is reported, not used by the search).
-        common = eng.certify_bisect(full, k_hi=U if math.isfinite(U) else 1e6)
+        common = eng.certify_bisect(full, k_hi=U if math.isfinite(U) else 1e6) \
+            if lyapunov == "constant" else None
     steps = []
     reason = ""
     converged = False
@@ -919,12 +1109,14 @@ class BoxScale:
 
 def prove_on_box(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
                  rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                 engine: _Engine | None = None, split: str = "sensitivity") -> BoxProof | None:
+                 engine: _Engine | None = None, split: str = "sensitivity",
+                 lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                 ) -> BoxProof | None:
     """Prove the sector ``[0, k]`` on ``rho x`` the box by splitting until every sub-box
     has a certificate; ``None`` when impossible (some vertex plant's own bound is below
     ``k``) or over budget (see :func:`box_attempt` for which)."""
     return box_attempt(model, k, criterion=criterion, rho=rho, max_sub_boxes=max_sub_boxes,
-                       engine=engine, split=split).proof
+                       engine=engine, split=split, lyapunov=lyapunov, affine=affine).proof
 
 
 @dataclass(frozen=True)
@@ -937,10 +1129,15 @@ class BoxAttempt:
 
 def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov",
                 rho: Fraction | int = 1, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                engine: _Engine | None = None, split: str = "sensitivity") -> BoxAttempt:
-    """:func:`prove_on_box` with the reason of a failure."""
+                engine: _Engine | None = None, split: str = "sensitivity",
+                lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                progress: Callable[[Box, SubBoxCertificate | None], None] | None = None,
+                ) -> BoxAttempt:
+    """:func:`prove_on_box` with the reason of a failure (``progress`` is called with each
+    sub-box tried and its certificate or ``None``)."""
     rho = Fraction(rho)
     _check_rho(model, rho)
+    _check_lyapunov(model, lyapunov, affine)
     eng = engine if engine is not None else _Engine(model, criterion)
     full = model.box(rho)
     todo: list[Box] = [full]
@@ -952,7 +1149,9 @@ def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov"
             if pb < float(k):
                 return BoxAttempt(None, f"the plant at r = {[round(float(v), 6) for v in r]} "
                                   f"has its own {criterion} optimum {pb:.6g} < {float(k):g}")
-        cert = eng.certify(box, k_fixed=Fraction(k))
+        cert = eng.certify_with(box, k_fixed=Fraction(k), lyapunov=lyapunov, affine=affine)
+        if progress is not None:
+            progress(box, cert)
         if cert is not None:
             done.append(cert)
             continue
@@ -965,11 +1164,14 @@ def box_attempt(model: MultiAffineLoop, k: Fraction, *, criterion: str = "popov"
 def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: str = "popov",
                      tolerance: float = DEFAULT_TOLERANCE,
                      max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
-                     rho_max: Fraction | None = None, engine: _Engine | None = None) -> BoxScale:
+                     rho_max: Fraction | None = None, engine: _Engine | None = None,
+                     lyapunov: str = "constant", affine: Sequence[int] | None = None,
+                     ) -> BoxScale:
     """Largest ``rho`` (to relative ``tolerance``) with ``[0, k]`` proven on ``rho x`` the box.
 
     The search doubles ``rho`` from 1 while proven (up to ``rho_max``, by default
     where some relative change reaches ``MAX_RELATIVE_CHANGE``), then bisects.
+    ``lyapunov``, ``affine`` as for :func:`robust_k_max`.
     """
     _check_options(tolerance, max_sub_boxes)
     kq = Fraction(k)
@@ -985,7 +1187,8 @@ def robust_box_scale(model: MultiAffineLoop, k: float | Fraction, *, criterion: 
 
     def attempt(rho: Fraction) -> BoxProof | None:
         res = box_attempt(model, kq, criterion=criterion, rho=rho,
-                          max_sub_boxes=max_sub_boxes, engine=eng)
+                          max_sub_boxes=max_sub_boxes, engine=eng, lyapunov=lyapunov,
+                          affine=affine)
         why[rho] = res.reason
         return res.proof
 
@@ -1442,6 +1645,8 @@ def _sub_box_doc(s: SubBoxCertificate) -> dict[str, Any]:
                       "B": exact.matrix_strs(B)} for r, A, B in s.vertices],
         **({"P_terms": [{"parameter": i, "P_exact": exact.matrix_strs(Pi)}
                         for i, Pi in s.P_terms]} if s.P_terms else {}),
+        **({"convexity_slack": [{"parameter": i, "W_exact": exact.matrix_strs(W)}
+                                for i, W in s.slacks]} if s.slacks else {}),
     }
 
 
@@ -1662,7 +1867,8 @@ def _finite(x: float) -> float | None:
 def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
                 tolerance: float = DEFAULT_TOLERANCE, max_sub_boxes: int = DEFAULT_MAX_SUB_BOXES,
                 box_scale: bool = True, compare: bool = True,
-                case_info: Mapping[str, str] | None = None) -> RobustCaseResult:
+                case_info: Mapping[str, str] | None = None,
+                lyapunov: str = "constant") -> RobustCaseResult:
     """Robust ``k_max``, ``box_scale`` and certificates of every criterion, and the worst plant.
 
     Parameters
@@ -1681,6 +1887,9 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
         Also compute the parameter-dependent ``P(theta)`` bound; when it proves more than
         the partition, ``k_max`` and the certificate come from it (one sub-box with
         ``P_terms``).
+    lyapunov : {"constant", "affine"}
+        The Lyapunov matrix of each sub-box of the branch and bound and the box-scale
+        search (:func:`robust_k_max`).
     """
     _check_options(tolerance, max_sub_boxes)
     for c in criteria:
@@ -1702,11 +1911,13 @@ def robust_case(case: ImpedanceCase, *, criteria: Sequence[str] = ("popov",),
         eng = engines[name]
         pb = worst.popov_optimum if name == "popov" else None
         bound = robust_k_max(model, criterion=name, tolerance=tolerance,
-                             max_sub_boxes=max_sub_boxes, plant_bound=pb, engine=eng)
+                             max_sub_boxes=max_sub_boxes, plant_bound=pb, engine=eng,
+                             lyapunov=lyapunov)
         bs = None
         if box_scale and stiffness > 0:
             bs = robust_box_scale(model, Fraction(stiffness), criterion=name,
-                                  tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng)
+                                  tolerance=tolerance, max_sub_boxes=max_sub_boxes, engine=eng,
+                                  lyapunov=lyapunov)
         pd = parameter_dependent_bound(model, criterion=name) if compare else None
         if (pd is not None and pd.certificate is not None and pd.k is not None
                 and (bound.k_max is None or pd.k > bound.k_max)):
