@@ -194,7 +194,7 @@ def part_hybrid(base: float, budget: int, tolerance: float) -> None:
                   f"{res.seconds:.1f} ({res.seconds / base:.0f}x)", flush=True)
 
 
-def part_goal(goal: float, budget: int) -> None:
+def part_goal(goal: float, budget: int, save: str | None = None) -> None:
     model = R.multi_affine_loop(load_case(UNCERTAIN))
     t0 = time.perf_counter()
     count = [0, 0]
@@ -219,6 +219,9 @@ def part_goal(goal: float, budget: int) -> None:
         out.update(sub_boxes=len(att.proof.sub_boxes), verify_passed=ver.passed,
                    verify_seconds=time.perf_counter() - t1,
                    certificate_bytes=len(json.dumps(doc)))
+        if save and ver.passed:
+            Path(save).write_text(json.dumps(doc, indent=1) + "\n")
+            out["saved"] = save
     print(json.dumps(out), flush=True)
 
 
@@ -229,6 +232,8 @@ def main() -> None:
     ap.add_argument("--max-p", type=int, default=6)
     ap.add_argument("--tolerance", type=float, default=0.03)
     ap.add_argument("--goal", type=float, default=146.5)
+    ap.add_argument("--save", default=None, help="with --part goal: write the verified "
+                    "certificate to this file")
     args = ap.parse_args()
     parts = args.part.split(",")
     base = baseline_seconds()
@@ -241,7 +246,7 @@ def main() -> None:
     if "hybrid" in parts:
         part_hybrid(base, args.budget, args.tolerance)
     if "goal" in parts:
-        part_goal(args.goal, args.budget)
+        part_goal(args.goal, args.budget, args.save)
 
 
 if __name__ == "__main__":
