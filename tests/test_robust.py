@@ -353,6 +353,11 @@ def test_box_scale_on_the_small_system():
                                                        box_proof=bs.proof)))
     out = verify_robust(doc)
     assert out.passed and out.rho == bs.rho and out.k is None
+    # what `lurecert verify` prints names the proven box claim (not "sector none")
+    from lurecert.trusted.robust import describe, verify_document
+
+    line = describe(verify_document(doc))
+    assert "sector [0, 3.5]" in line and f"{float(bs.rho):g} x the box" in line
     with pytest.raises(ValueError, match="rho"):
         R.prove_on_box(m, Fraction(7, 2), rho=0)
 

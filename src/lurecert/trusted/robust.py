@@ -630,19 +630,27 @@ def verify_document(doc: Mapping[str, Any]) -> Any:
     """:func:`verify_robust` as the registry's ``VerifyOutcome`` (``k``: the ``k_max``
     proven for every plant in the box)."""
     from lurecert.trusted.schema import VerifyOutcome
+    from lurecert.verify import format_k
 
     out = verify_robust(doc)
     unit = ""
     if isinstance(doc.get("sector"), Mapping):
         unit = str(doc["sector"].get("unit", ""))
-    return VerifyOutcome(out.passed, out.criterion, out.k, unit, out.reason)
+    elif isinstance(doc.get("unit"), str):
+        unit = doc["unit"]
+    u = f" {unit}" if unit else ""
+    parts = []
+    if out.k is not None:
+        parts.append(f"sector [0, {format_k(out.k)}]{u} for every plant in the uncertainty box")
+    if out.rho is not None and out.stiffness is not None:
+        parts.append(f"sector [0, {format_k(out.stiffness)}]{u} for every plant in "
+                     f"{format_k(out.rho)} x the box")
+    return VerifyOutcome(out.passed, out.criterion, out.k, unit, out.reason,
+                         claim="; ".join(parts))
 
 
 def describe(outcome: Any) -> str:
     """The PASS claim of a verified robust certificate."""
-    from lurecert.verify import format_k
-
-    unit = f" {outcome.unit}" if outcome.unit else ""
-    what = "none" if outcome.k is None else f"[0, {format_k(outcome.k)}]{unit}"
-    return (f"{outcome.criterion}: sector {what} for every plant in the uncertainty box "
-            "(vertex LMIs exact over the rationals, sub-boxes cover the box)")
+    what = outcome.claim or "nothing"
+    return (f"{outcome.criterion}: {what} (vertex LMIs exact over the rationals, sub-boxes "
+            "cover the box)")

@@ -69,6 +69,11 @@ class VerifyOutcome:
     min_pivot_P, max_pivot_M : float
         Smallest exact pivot of ``P`` and largest of ``M`` (as floats, for
         reporting); NaN when the exact check did not run.
+    lower : Fraction
+        The lower sector bound.
+    claim : str
+        For kinds whose claim is more than one ``k`` (a robust box proof), what was
+        proven, in words; ``""`` otherwise.
     """
 
     passed: bool
@@ -79,6 +84,7 @@ class VerifyOutcome:
     min_pivot_P: float = math.nan
     max_pivot_M: float = math.nan
     lower: Fraction = Fraction(0)
+    claim: str = ""
 
     @property
     def unbounded(self) -> bool:
