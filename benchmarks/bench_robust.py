@@ -195,7 +195,8 @@ def part_hybrid(base: float, budget: int, tolerance: float) -> None:
 
 
 def part_goal(goal: float, budget: int, save: str | None = None) -> None:
-    model = R.multi_affine_loop(load_case(UNCERTAIN))
+    case = load_case(UNCERTAIN)
+    model = R.multi_affine_loop(case)
     t0 = time.perf_counter()
     count = [0, 0]
 
@@ -212,8 +213,10 @@ def part_goal(goal: float, budget: int, save: str | None = None) -> None:
     out: dict[str, object] = {"goal": goal, "proven": att.proof is not None,
                               "reason": att.reason, "seconds": secs, "tried": count[0]}
     if att.proof is not None:
+        info = {"name": case.name, "path": case.path, "sha256": case.sha256}
         doc = json.loads(json.dumps(R.certificate_document(model, "popov", bound=None,
-                                                           box_proof=att.proof)))
+                                                           box_proof=att.proof,
+                                                           case_info=info)))
         t1 = time.perf_counter()
         ver = verify_robust(doc)
         out.update(sub_boxes=len(att.proof.sub_boxes), verify_passed=ver.passed,
