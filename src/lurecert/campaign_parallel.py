@@ -185,8 +185,8 @@ def _certify_for(setup: CampaignSetup, pert: tuple[tuple[str, float], ...]) -> t
 
 def evaluate_draw(setup: CampaignSetup, draw: Draw) -> Outcome:
     """Check one draw: the properties of :mod:`lurecert.properties` (a pure function)."""
-    from lurecert.properties import V_TOLERANCE, Outcome, lyapunov_values
-    from lurecert.simulate import contact_loop, decay_horizon, simulate
+    from lurecert.properties import V_TOLERANCE, Outcome, draw_horizon, lyapunov_values
+    from lurecert.simulate import contact_loop, simulate
 
     case = setup.case
     res, plant = _certify_for(setup, draw.perturbation)
@@ -198,7 +198,7 @@ def evaluate_draw(setup: CampaignSetup, draw: Draw) -> Outcome:
         return Outcome(draw=draw, certified=False, k_max=kmax)
     loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
                         design=setup.design)
-    T = max(setup.t_base, decay_horizon(loop.lure, draw.stiffness))
+    T = draw_horizon(loop, draw.stiffness, setup.t_base)
     sim = simulate(case, stiffness=draw.stiffness, location=draw.location, x0=list(draw.x0),
                    xhat0=None if draw.xhat0 is None else list(draw.xhat0), plant=plant,
                    design=setup.design, t_end=T, tail_tolerance=setup.tail_tolerance)

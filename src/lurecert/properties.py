@@ -400,6 +400,15 @@ def campaign_ranges(case: ImpedanceCase, certificate: Any, *,
 STIFFNESS_BOUNDS = ("nominal", "robust")
 
 
+def draw_horizon(loop: Any, stiffness: float, t_base: float) -> float:
+    """The simulation horizon of one campaign draw: at least ``t_base``, long enough for
+    the slower linear mode to decay. An unstable in-contact loop (only a wrong
+    certificate gets there) has no decay horizon: it gets ``t_base``, whose tail then
+    fails the convergence property."""
+    T = max(t_base, decay_horizon(loop.lure, stiffness))
+    return T if math.isfinite(T) else t_base
+
+
 def campaign_stiffness_bound(case: ImpedanceCase, stiffness_bound: str | None = None) -> str:
     """``stiffness_bound`` validated, or its default: ``"robust"`` for a case with an
     ``[uncertainty]`` table, ``"nominal"`` otherwise."""
@@ -667,11 +676,7 @@ def run_campaign(
                 return Outcome(draw=draw, certified=False, k_max=kmax)
         loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
                             design=design)
-        T = max(T_base, decay_horizon(loop.lure, draw.stiffness))
-        if not math.isfinite(T):
-            # an unstable in-contact loop (only a wrong certificate gets here): simulate the
-            # base horizon, whose tail then fails the convergence property
-            T = T_base
+        T = draw_horizon(loop, draw.stiffness, T_base)
         state["T"] = max(state["T"], T)
         sim = simulate(case, stiffness=draw.stiffness, location=draw.location,
                        x0=list(draw.x0), xhat0=None if draw.xhat0 is None else list(draw.xhat0),
@@ -794,5 +799,5 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
 
 __all__ = ["STIFFNESS_BOUNDS", "CampaignResult", "Draw", "Outcome", "RobustChoice",
            "campaign_criterion", "campaign_robust", "campaign_stiffness_bound",
-           "lyapunov_values", "plan_draws", "replay", "robust_choice", "robust_criteria",
-           "run_campaign"]
+           "draw_horizon", "lyapunov_values", "plan_draws", "replay", "robust_choice",
+           "robust_criteria", "run_campaign"]
