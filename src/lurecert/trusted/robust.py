@@ -486,6 +486,23 @@ def _read_model(doc: Mapping[str, Any]) -> _Model:
     return _Model(tuple(names), tuple(maps), tuple(half), tuple(terms), C, D, n)
 
 
+def _per_parameter(sb: Any, key: str, matrix_key: str, sp: str, p: int,
+                   size: int) -> list[tuple[int, fmpq_mat]]:
+    """The optional list ``sb[key]`` of ``{parameter, <matrix_key>}`` entries: each a new
+    parameter index in ``0..p-1`` with a ``size x size`` exact matrix."""
+    out: list[tuple[int, fmpq_mat]] = []
+    raw = sb.get(key, []) if isinstance(sb, Mapping) else []
+    for e_i, entry in enumerate(_list(raw, f"{sp}.{key}", lo=0, hi=p)):
+        ep = f"{sp}.{key}[{e_i}]"
+        idx = _get(entry, "parameter", ep)
+        if (not isinstance(idx, int) or isinstance(idx, bool) or not 0 <= idx < p
+                or any(idx == j for j, _ in out)):
+            raise _bad(f"{ep}.parameter", idx, f"a new parameter index in 0..{p - 1}")
+        out.append((idx, _rational_matrix(_get(entry, matrix_key, ep), f"{ep}.{matrix_key}",
+                                          size, size)))
+    return out
+
+
 def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofOutcome:
     claim = _string(_get(proof, "claim", pre), f"{pre}.claim", choices=("k_max", "box_scale"))
     rho = _rational(_get(proof, "rho", pre), f"{pre}.rho")
@@ -505,16 +522,7 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
         kj = _rational(_get(sb, "k", sp), f"{sp}.k")
         q = _rational(_get(sb, "q", sp), f"{sp}.q")
         P = _rational_matrix(_get(sb, "P_exact", sp), f"{sp}.P_exact", n, n)
-        pterms: list[tuple[int, fmpq_mat]] = []
-        raw_pt = sb.get("P_terms", []) if isinstance(sb, Mapping) else []
-        for t_i, pt in enumerate(_list(raw_pt, f"{sp}.P_terms", lo=0, hi=p)):
-            tp = f"{sp}.P_terms[{t_i}]"
-            idx = _get(pt, "parameter", tp)
-            if (not isinstance(idx, int) or isinstance(idx, bool) or not 0 <= idx < p
-                    or any(idx == j for j, _ in pterms)):
-                raise _bad(f"{tp}.parameter", idx, f"a new parameter index in 0..{p - 1}")
-            pterms.append((idx, _rational_matrix(_get(pt, "P_exact", tp), f"{tp}.P_exact",
-                                                 n, n)))
+        pterms = _per_parameter(sb, "P_terms", "P_exact", sp, p, n)
         verts = _list(_get(sb, "vertices", sp), f"{sp}.vertices", lo=2 ** p, hi=2 ** p)
         vs = []
         for v_i, v in enumerate(verts):
@@ -522,16 +530,7 @@ def _check_proof(model: _Model, proof: Any, pre: str, *, circle: bool) -> ProofO
             vs.append((tuple(_rational_vector(_get(v, "r", vp), f"{vp}.r", p)),
                        _rational_matrix(_get(v, "A", vp), f"{vp}.A", n, n),
                        _rational_matrix(_get(v, "B", vp), f"{vp}.B", n, 1)))
-        slacks: list[tuple[int, fmpq_mat]] = []
-        raw_w = sb.get("convexity_slack", []) if isinstance(sb, Mapping) else []
-        for w_i, wt in enumerate(_list(raw_w, f"{sp}.convexity_slack", lo=0, hi=p)):
-            wp = f"{sp}.convexity_slack[{w_i}]"
-            idx = _get(wt, "parameter", wp)
-            if (not isinstance(idx, int) or isinstance(idx, bool) or not 0 <= idx < p
-                    or any(idx == j for j, _ in slacks)):
-                raise _bad(f"{wp}.parameter", idx, f"a new parameter index in 0..{p - 1}")
-            slacks.append((idx, _rational_matrix(_get(wt, "W_exact", wp), f"{wp}.W_exact",
-                                                 n + 1, n + 1)))
+        slacks = _per_parameter(sb, "convexity_slack", "W_exact", sp, p, n + 1)
         parsed.append((lo, hi, kj, q, P, vs, tuple(pterms), tuple(slacks)))
 
     def fail(reason: str) -> ProofOutcome:
