@@ -612,25 +612,32 @@ class _Engine:
                 best, lo = cert, float(cert.k)
         return best
 
+    def _targets(self, pr: Any, k_fixed: Fraction | None, backoffs: Sequence[float],
+                 settings: Mapping[str, Any] | None = None,
+                 ) -> tuple[float | None, list[Fraction]] | None:
+        """``(k_opt, the k to try)``: ``k_fixed`` alone, or the back-offs below the optimum
+        of ``pr.min_delta`` (``None`` when it gives none). The optimum only locates the
+        back-offs (the proof is the exact check), so an inaccurate optimum is good enough."""
+        if k_fixed is not None:
+            return None, [Fraction(k_fixed)]
+        st = self._solve(pr.min_delta, settings)
+        if st not in LOCATOR_STATUSES or pr.delta.value is None:
+            return None
+        k_opt = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+        if not (math.isfinite(k_opt) and k_opt > 0):
+            return None
+        return k_opt, [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
+
     def certify(self, box: Box, *, k_fixed: Fraction | None = None) -> SubBoxCertificate | None:
         """The best exactly verified certificate of one sub-box (at ``k_fixed`` if given)."""
         rs = corners(box)
         pr = self.problems(len(rs))
         pr.set([self.scaled([float(v) for v in r]) for r in rs])
         g = self.model.scaling.g
-        k_opt: float | None = None
-        if k_fixed is None:
-            # The optimum only locates the back-offs (the proof is the exact check), so an
-            # inaccurate optimum is good enough here.
-            st = self._solve(pr.min_delta)
-            if st not in LOCATOR_STATUSES or pr.delta.value is None:
-                return None
-            k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
-            if not (math.isfinite(k_opt) and k_opt > 0):
-                return None
-            tries = [round_down_sig(k_opt / (1.0 + b)) for b in BACKOFFS]
-        else:
-            tries = [Fraction(k_fixed)]
+        targets = self._targets(pr, k_fixed, BACKOFFS)
+        if targets is None:
+            return None
+        k_opt, tries = targets
         for k_c in tries:
             if k_c <= 0:
                 continue
@@ -688,17 +695,10 @@ class _Engine:
         pr = self.affine_problems(aff)
         pr.set([self.scaled([float(v) for v in r]) for r in rs])
         g = self.model.scaling.g
-        k_opt: float | None = None
-        if k_fixed is None:
-            st = self._solve(pr.min_delta, AFFINE_SOLVER_SETTINGS)
-            if st not in LOCATOR_STATUSES or pr.delta.value is None:
-                return None
-            k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
-            if not (math.isfinite(k_opt) and k_opt > 0):
-                return None
-            tries = [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
-        else:
-            tries = [Fraction(k_fixed)]
+        targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS)
+        if targets is None:
+            return None
+        k_opt, tries = targets
         for k_c in tries:
             if k_c <= 0:
                 continue
