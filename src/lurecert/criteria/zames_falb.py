@@ -530,9 +530,10 @@ def certify_zames_falb(
     def solve_at(k: float | None, *, search: bool = False) -> _Solution | None:
         """The margin SDP at ``k``; ``None`` unless it shows a margin in floats.
 
-        During the search an ``optimal_inaccurate`` answer still counts when
-        its float eigenvalues show the margin (it only steers the bisection);
-        a certificate is made from ``optimal`` answers only.
+        With ``search=True`` (the bisection and the back-offs) an
+        ``optimal_inaccurate`` answer still counts when its float eigenvalues show
+        the margin: it steers the bisection, or is a candidate that only the exact
+        check can turn into a certificate.
         """
         delta_s = 0.0 if k is None else scaling.g / k
         prob.delta.value = delta_s
