@@ -9,7 +9,7 @@ Baseline, measured in the same run: one per-plant Popov certificate
   compilation, then a re-solve), its exact vertex check, and a branch and bound with a
   small budget; times as ratios to the baseline.
 * ``--part tolerance``: J2 +-20 % alone, branch and bound to tolerances 20 % .. 1 %.
-* ``--part cases``: the figures of notes/robust.md for the two shipped uncertain cases
+* ``--part cases``: the figures of docs/design/robust.md for the two shipped uncertain cases
   (worst plant, dense independent per-plant sample, robust k_max, common certificate,
   P(theta), box_scale at the case's stiffness). Slow (minutes).
 * ``--part hybrid``: constant ``P`` per sub-box against the hybrid (an affine

@@ -1,4 +1,4 @@
-"""Proven periodic orbits on the shipped impedance cases (figures of notes/orbit.md).
+"""Proven periodic orbits on the shipped impedance cases (figures of docs/design/orbit.md).
 
 For each case: ``falsify`` (simulated upper end), then the orbit proven at the falsified
 stiffness (seeded from the falsify counterexample state), then the continuation downwards

@@ -1,4 +1,4 @@
-"""Search and rigorously check one on/off certificate (the runs of notes/onoff.md).
+"""Search and rigorously check one on/off certificate (the runs of docs/design/onoff.md).
 
     PYTHONPATH=src python benchmarks/run_onoff_case.py cases/irb2000_joint1.toml 1265 \
         [--out DIR] [--probes 8] [--rounds 4]

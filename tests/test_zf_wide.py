@@ -90,7 +90,7 @@ def test_wide_validates_options(kw, match):
 def test_wide_basis_and_limit_do_not_depend_on_the_realisation():
     """The same G in other (scaled, non-modal) state coordinates x = T z: same limit and
     k_max. (With T = diag(3e3, 0.7, 1e-2, 40) the default-basis KYP search itself fails
-    today: see notes/zfdual.md.)"""
+    today: see docs/design/zfdual.md.)"""
     T = np.diag([30.0, 0.7, 0.1, 4.0]) @ np.array(
         [[1.0, 0.2, 0.0, 0.0], [0.0, 1.0, 0.3, 0.0], [0.0, 0.0, 1.0, -0.4], [0.1, 0.0, 0.0, 1.0]])
     Ti = np.linalg.inv(T)

@@ -1,6 +1,6 @@
 """TOML case files: loading and validation.
 
-Two kinds of case exist (see the README for the format):
+Two kinds of case exist (see docs/cases.md for the format):
 
 * an *impedance-control* case with ``[plant]``, ``[controller]``, ``[observer]``
   and ``[contact]`` tables, the paper's setting;

@@ -14,7 +14,7 @@ proves the lowest orbit it can. On the way the orbit may graze the screen (a
 free flight that starts to touch it); the continuation then inserts the new
 touch and goes on with two more phases per period. On the paper's case the
 single-impact orbit grazes near 1325.885 N/rad and the two-touch orbit folds
-just below 1324.843 N/rad (see ``notes/orbit.md``).
+just below 1324.843 N/rad (see ``docs/design/orbit.md``).
 
 Pipeline: ``case -> seed cycle (simulation) -> PeriodicOrbit (float Newton)
 -> polished center (arb Newton) -> OrbitResult (proof + certificate)``.

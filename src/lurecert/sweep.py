@@ -575,7 +575,10 @@ def _chunks(items: Sequence[SweepPoint], size: int) -> list[Sequence[SweepPoint]
 def _open_client(workers: int | None, scheduler: str | None) -> tuple[Client, Callable[[], None]]:
     import logging
 
-    from distributed import Client, LocalCluster
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ValueError("workers/scheduler need Dask, an extra: pip install 'lurecert[dask]'") from None
 
     if scheduler is not None:
         client = Client(scheduler, timeout="30s")

@@ -23,7 +23,9 @@ This module and everything it imports are the trusted kernel: no solver, no plot
 from __future__ import annotations
 
 import contextlib
+import gzip
 import json
+import lzma
 import math
 import sys
 import types
@@ -75,7 +77,7 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     Parameters
     ----------
     path : str or Path
-        A JSON certificate file.
+        A JSON certificate file; ``.json.gz`` and ``.json.xz`` files are decompressed.
 
     Returns
     -------
@@ -90,11 +92,12 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = _read_text(p)
     except OSError as exc:
-        raise VerificationError(f"{p}: cannot read the certificate ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise VerificationError(f"{p}: not UTF-8 text") from None
+        raise VerificationError(f"{p}: cannot read the certificate "
+                                f"({exc.strerror or one_line_message(exc)})") from None
+    except (UnicodeDecodeError, EOFError, lzma.LZMAError):
+        raise VerificationError(f"{p}: not UTF-8 text{_COMPRESSED_HINT.get(p.suffix, '')}") from None
 
     def no_constants(name: str) -> float:
         raise VerificationError(f"{p}: {name} is not a valid JSON number")
@@ -107,6 +110,23 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
         raise VerificationError(f"{p}: JSON nested too deeply") from None
     validate_certificate(doc)
     return doc
+
+
+#: Compressed certificates are read directly (large on/off and robust proofs).
+_COMPRESSED_HINT = {".gz": " (or not a valid gzip file)", ".xz": " (or not a valid xz file)"}
+#: Largest decompressed certificate read, in bytes (a zip bomb is a malformed file).
+MAX_CERTIFICATE_BYTES = 256 * 2**20
+
+
+def _read_text(p: Path) -> str:
+    opener = {".gz": gzip.open, ".xz": lzma.open}.get(p.suffix)
+    if opener is None:
+        return p.read_text(encoding="utf-8")
+    with opener(p, "rb") as fh:
+        data = fh.read(MAX_CERTIFICATE_BYTES + 1)
+    if len(data) > MAX_CERTIFICATE_BYTES:
+        raise OSError(f"more than {MAX_CERTIFICATE_BYTES // 2**20} MiB decompressed")
+    return data.decode("utf-8")
 
 
 class _HugeInt:

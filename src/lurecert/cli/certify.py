@@ -124,7 +124,7 @@ def certify(
         callback=_criteria_option,
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
-    out: Path = typer.Option(Path("certificates"), "--out", help="Certificate directory."),
+    out: Path = typer.Option(Path("out"), "--out", help="Certificate directory (git ignores out/)."),
     basis: str = typer.Option(
         "default", "--basis", help="Multiplier basis of the criteria that take one: default, "
         "or wide (an LP-selected wide basis, with the class limit of the dual test)."),

@@ -40,7 +40,7 @@ def falsify_cmd(
     t_end: float | None = typer.Option(None, "--t-end", help="Horizon of each simulation, s."),
     rtol: float = typer.Option(DEFAULT_RTOL, "--rtol", help="Relative bisection resolution."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
-    out: Path = typer.Option(Path("certificates"), "--out",
+    out: Path = typer.Option(Path("out"), "--out",
                              help="Directory for the periodic-orbit certificate."),
     prove: bool = typer.Option(True, "--prove/--no-prove",
                                help="Prove the bouncing cycle as a periodic orbit (interval "

@@ -158,7 +158,7 @@ def default_basis(lure: LureSystem, *, n_poles: int = DEFAULT_N_POLES,
     The poles run from the largest eigenvalue magnitude ``r`` of ``A`` to
     ``DEFAULT_SPAN * r`` (rounded to 3 significant digits): the multiplier
     needs its phase where the loop's phase crosses -180 degrees, near and
-    above the fast modes (see the convergence table in the README).
+    above the fast modes (see the convergence table in docs/zames-falb.md).
 
     Parameters
     ----------

@@ -501,12 +501,13 @@ def shipped_certificate(case: Case, name: str, k_max: float | None, unbounded: b
 
 
 def certificate_folders(case: Case) -> tuple[Path, ...]:
-    """Where stored certificates of ``case`` are looked for: ``certificates/`` in the working
-    directory (``certify``'s default) and beside the case file's folder."""
-    out: list[Path] = [Path("certificates")]
+    """Where stored certificates of ``case`` are looked for: ``out/`` (``certify``'s and
+    ``falsify``'s default) and ``certificates/`` (the shipped ones) in the working directory,
+    and ``certificates/`` beside the case file's folder."""
+    out: list[Path] = [Path("out"), Path("certificates")]
     if case.path:
         beside = Path(case.path).resolve().parent.parent / "certificates"
-        if beside.resolve() != out[0].resolve():
+        if beside.resolve() != out[1].resolve():
             out.append(beside)
     return tuple(out)
 
