@@ -56,10 +56,8 @@ TWIN = Criterion(name=NAME, title="Circle twin", assumptions="any sector nonline
 
 @pytest.fixture
 def twin():
-    registry.register(TWIN, verifier=_verify_twin)
-    registry._entries[NAME] = registry.Entry(
-        NAME, TWIN, _verify_twin, TWIN.title, TWIN.assumptions,
-        schema="lurecert.trusted.schema:validate_kyp_document")
+    registry.register(TWIN, verifier=_verify_twin,
+                      schema="lurecert.trusted.schema:validate_kyp_document")
     yield TWIN
     registry.reset()
 
@@ -113,3 +111,41 @@ def test_builtin_criteria_take_title_and_assumptions_from_the_registry():
         crit = registry.get_criterion(name)
         e = registry.entry(name)
         assert crit.name == name and crit.title == e.title and crit.assumptions == e.assumptions
+
+
+def test_capabilities_come_from_the_registry(twin):
+    # a run-time criterion with the default capability is run when none are named
+    assert NAME not in registry.default_criteria()
+    registry.register(TWIN, verifier=_verify_twin, default=True, sweepable=True,
+                      campaign_bound=True, replace=True)
+    assert registry.default_criteria()[-1] == NAME
+    assert NAME in registry.sweepable_criteria()
+    assert registry.campaign_bound_criterion() == NAME
+    from lurecert.pipeline import parse_criteria
+
+    assert parse_criteria(None) == registry.default_criteria()
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"verifier": 3}, "verifier"),
+    ({"verifier": _verify_twin, "schema": 1.5}, "schema"),
+    ({"verifier": _verify_twin, "describe": []}, "describe"),
+    ({"verifier": _verify_twin, "default": "yes"}, "default"),
+])
+def test_register_validates_every_argument(kwargs, key):
+    with pytest.raises(ValueError, match=f"^{key}="):
+        registry.register(TWIN, **kwargs)
+    assert NAME not in registry.certificate_kinds()
+
+
+def test_criterion_names_survive_importing_a_criterion_module():
+    import subprocess
+    import sys
+
+    code = ("import lurecert, lurecert.criteria.circle; "
+            "print(','.join(lurecert.criterion_names())); "
+            "print(type(lurecert.criteria).__name__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out[0].split(",")[:3] == ["circle", "popov", "zames-falb"]
+    assert out[1] == "module"  # lurecert.criteria is the package, with no clash

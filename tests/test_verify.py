@@ -672,3 +672,33 @@ def test_odd_flag_must_match_the_case(tmp_path: Path):
     plain.write_text(odd_case.read_text().replace("odd = true\n", ""))
     out = verify_certificate(doc, case=load_case(plain))
     assert not out.passed and "odd" in out.reason
+
+
+# ----------------------------------------------------------------------------
+# Compressed certificates (.json.gz / .json.xz) are read directly
+# ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("suffix, opener", [(".gz", "gzip"), (".xz", "lzma")])
+def test_compressed_certificate_is_read_directly(tmp_path: Path, suffix: str, opener: str,
+                                                monkeypatch: pytest.MonkeyPatch):
+    import gzip
+    import lzma
+
+    import lurecert.verify as v
+
+    src = SHIPPED / "third_order-popov.json"
+    path = tmp_path / f"third_order-popov.json{suffix}"
+    data = src.read_bytes()
+    with {"gzip": gzip, "lzma": lzma}[opener].open(path, "wb") as fh:
+        fh.write(data)
+    assert v.load_certificate(path) == json.loads(data)
+    assert v.verify_certificate(v.load_certificate(path)).passed
+    # a decompression bomb is a malformed file, not a memory error
+    monkeypatch.setattr(v, "MAX_CERTIFICATE_BYTES", len(data) // 2)
+    with pytest.raises(VerificationError, match="MiB decompressed"):
+        v.load_certificate(path)
+    bad = tmp_path / f"bad.json{suffix}"
+    bad.write_bytes(b"not compressed")
+    with pytest.raises(VerificationError, match="bad.json"):
+        v.load_certificate(bad)

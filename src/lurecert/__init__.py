@@ -9,11 +9,11 @@ dataclass::
 Public API (imported lazily, so ``import lurecert`` and ``lurecert.verify`` load no
 solver)::
 
-    certify(system, *, criteria=("circle", "popov"), lower=0.0, odd=False, **options)
+    certify(system, *, criteria=None, lower=0.0, odd=False, **options)
     certify_case(case, *, criteria=...)        load_case(path)
     hurwitz_limit(system, *, lower=0.0)        verify(certificate_or_path, *, case=None)
     LureSystem.from_statespace(...), LureSystem.from_mat(path, ...)
-    register(criterion, verifier=...)          criteria()
+    register(criterion, verifier=...)          criterion_names()
     sweep(spec, *, client=None, workers=None)  (Dask; returns a SweepResult of rows)
 """
 
@@ -62,7 +62,9 @@ def __getattr__(name: str) -> Any:
     if name == "sweep":
         # the sweep module, callable as ``lurecert.sweep(spec, *, client=None, ...)``
         return importlib.import_module("lurecert.sweep")
-    if name == "criteria":
+    if name == "criterion_names":
+        # not ``lurecert.criteria``: that name is the criteria package, and importing
+        # ``lurecert.criteria.x`` would shadow a function of that name
         from lurecert.registry import criterion_names
 
         return criterion_names
@@ -86,6 +88,7 @@ __all__ = [
     "__version__",
     "certify",
     "certify_case",
+    "criterion_names",
     "hurwitz_limit",
     "load_case",
     "register",

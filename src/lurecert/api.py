@@ -148,6 +148,8 @@ def _check_lower(lower: Any) -> float:
 def _criteria_arg(criteria: Any) -> tuple[str, ...]:
     from lurecert.pipeline import parse_criteria
 
+    if criteria is None:
+        return parse_criteria(None)
     if isinstance(criteria, str):
         criteria = (criteria,)
     if not isinstance(criteria, Sequence) or not criteria:
@@ -158,7 +160,7 @@ def _criteria_arg(criteria: Any) -> tuple[str, ...]:
 def certify(
     system: Any,
     *,
-    criteria: Sequence[str] = ("circle", "popov"),
+    criteria: Sequence[str] | None = None,
     lower: float = 0.0,
     odd: bool = False,
     name: str = "",
@@ -263,7 +265,7 @@ def load_case(path: str | Path) -> Case:
     return _load(path)
 
 
-def certify_case(case: Case | str | Path, *, criteria: Sequence[str] = ("circle", "popov"),
+def certify_case(case: Case | str | Path, *, criteria: Sequence[str] | None = None,
                  options: Mapping[str, Mapping[str, Any]] | None = None) -> CertifyResult:
     """Certify a case (a loaded :class:`~lurecert.case.Case` or a case file's path).
 

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.errors import CaseError
 
@@ -108,10 +109,12 @@ def campaign_setup(
     if not (math.isfinite(tol) and tol > 0):
         raise ValueError(f"tail_tolerance={tail_tolerance!r} must be > 0")
     asm = assemble(case)
-    nominal = certify_criterion(asm.lure, "popov", hurwitz=asm.hurwitz)
+    bound = registry.campaign_bound_criterion()
+    nominal = certify_criterion(asm.lure, bound, hurwitz=asm.hurwitz)
     if nominal.certificate is None:
-        raise CaseError("controller", f"the nominal loop has no Popov certificate "
-                        f"({nominal.reason}); nothing to check")
+        raise CaseError("controller", f"the nominal loop has no "
+                        f"{registry.entry(bound).title} certificate ({nominal.reason}); "
+                        "nothing to check")
     from lurecert.properties import campaign_ranges
 
     rg = campaign_ranges(case, nominal.certificate, stiffness_range=stiffness_range,
@@ -176,7 +179,8 @@ def _certify_for(setup: CampaignSetup, pert: tuple[tuple[str, float], ...]) -> t
             with warnings.catch_warnings():
                 # cvxpy warns on inaccurate solutions; those give no certificate anyway.
                 warnings.simplefilter("ignore", UserWarning)
-                res = certify_criterion(loop.lure, "popov", hurwitz=hurwitz_limit(loop.lure))
+                res = certify_criterion(loop.lure, registry.campaign_bound_criterion(),
+                                        hurwitz=hurwitz_limit(loop.lure))
         if len(_CERTS) >= _CACHE_LIMIT:
             _CERTS.clear()
         _CERTS[key] = (res, plant)
@@ -420,7 +424,7 @@ def run_campaign_parallel(
         stiffness_range=setup.stiffness_range, location_range=setup.location_range, t_end=float(t_max),
         seconds=time.perf_counter() - t0,
         certifications=len({o.draw.perturbation for o in seen}), nominal_k_max=setup.nominal_k_max,
-        outcomes=tuple(counted), criterion="popov",
+        outcomes=tuple(counted), criterion=registry.campaign_bound_criterion(),
         sampling="uniform, from a seeded numpy Generator (parallel path)",
     )
 

@@ -27,8 +27,6 @@ from lurecert.criteria.base import Criterion, CriterionResult
 from lurecert.errors import LurecertError, one_line_message
 from lurecert.lure import Assembly, HurwitzLimit, LureSystem, assemble, check_stable_at, hurwitz_limit
 
-DEFAULT_CRITERIA = ("circle", "popov")
-
 #: Name and version of the ``certify --json`` document.
 JSON_FORMAT = "lurecert-certify"
 JSON_VERSION = 2
@@ -120,8 +118,11 @@ class CertifyResult:
         return any(r.status == "failed" for r in self.results.values())
 
 
-def parse_criteria(spec: str | Sequence[str]) -> tuple[str, ...]:
-    """Validate a comma-separated list (or a sequence) of registered criterion names."""
+def parse_criteria(spec: str | Sequence[str] | None) -> tuple[str, ...]:
+    """Validate a comma-separated list (or a sequence) of registered criterion names;
+    ``None`` gives the registry's default criteria (:func:`lurecert.registry.default_criteria`)."""
+    if spec is None:
+        return registry.default_criteria()
     return parse_choices(spec, registry.criterion_names(), name="criterion")
 
 
@@ -200,7 +201,7 @@ def _frac_str(x: Fraction) -> str:
 def certify_loop(
     system: LureSystem,
     *,
-    criteria: Sequence[str] = DEFAULT_CRITERIA,
+    criteria: Sequence[str] | None = None,
     lower: float = 0.0,
     case_info: Mapping[str, str] | None = None,
     options: Mapping[str, Mapping[str, Any]] | None = None,
@@ -212,8 +213,9 @@ def certify_loop(
     Parameters
     ----------
     system : LureSystem
-    criteria : sequence of str
-        Registered criterion names (:func:`lurecert.registry.criterion_names`).
+    criteria : sequence of str, optional
+        Registered criterion names (:func:`lurecert.registry.criterion_names`); by default
+        the registry's default criteria.
     lower : float
         The sector's lower bound; the loop closed with it must be stable.
     case_info : Mapping, optional
@@ -265,7 +267,7 @@ def certify_loop(
                          assembly=assembly, relative=relative, loop=loop)
 
 
-def certify_case(case: Case, criteria: Sequence[str] = DEFAULT_CRITERIA, *,
+def certify_case(case: Case, criteria: Sequence[str] | None = None, *,
                  options: Mapping[str, Mapping[str, Any]] | None = None) -> CertifyResult:
     """Assemble the loop of ``case`` and run each criterion on it."""
     asm = assemble(case)

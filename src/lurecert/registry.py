@@ -47,6 +47,14 @@ class Entry:
     assumptions: str = ""
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
+    #: capabilities, read by the tools that would otherwise name criteria:
+    #: ``certify`` (and the API) run it when no criteria are named
+    default: bool = False
+    #: a sweep file may name it (each sweep point runs it: it must take seconds)
+    sweepable: bool = False
+    #: the parallel campaign re-certifies each perturbed draw with it (cheap and sound for
+    #: the unilateral contact about any equilibrium)
+    campaign_bound: bool = False
 
 
 _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
@@ -56,13 +64,15 @@ _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
 #: the solver-side module; each criterion's ``DEFINITION`` takes them from its entry.
 BUILTIN: tuple[Entry, ...] = (
     Entry("circle", "lurecert.criteria.circle:DEFINITION", "lurecert.trusted.kyp:verify_circle",
-          "circle", "any nonlinearity in the sector, even time-varying", schema=_KYP_SCHEMA),
+          "circle", "any nonlinearity in the sector, even time-varying", schema=_KYP_SCHEMA,
+          default=True, sweepable=True),
     Entry("popov", "lurecert.criteria.popov:DEFINITION", "lurecert.trusted.kyp:verify_popov",
-          "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA),
+          "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA,
+          default=True, sweepable=True, campaign_bound=True),
     Entry("zames-falb", "lurecert.criteria.zames_falb:DEFINITION",
           "lurecert.trusted.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
-          schema=_KYP_SCHEMA),
+          schema=_KYP_SCHEMA, sweepable=True),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
           "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
@@ -86,7 +96,11 @@ def _resolve(ref: Any) -> Any:
     return getattr(importlib.import_module(module), attr)
 
 
-def register(criterion: Criterion, *, verifier: str | Verifier, replace: bool = False) -> None:
+def register(criterion: Criterion, *, verifier: str | Verifier,
+             schema: str | Callable[[Mapping[str, Any]], None] | None = None,
+             describe: str | Callable[[Any], str] | None = None,
+             default: bool = False, sweepable: bool = False, campaign_bound: bool = False,
+             replace: bool = False) -> None:
     """Register a criterion (and its certificate verifier) at run time.
 
     Parameters
@@ -97,6 +111,16 @@ def register(criterion: Criterion, *, verifier: str | Verifier, replace: bool = 
     verifier : str or callable
         ``"module:function"`` or a function ``doc -> VerifyOutcome``. It must not import
         a solver if ``lurecert verify`` is to stay trusted.
+    schema : str or callable, optional
+        ``doc -> None`` raising :class:`~lurecert.errors.VerificationError` naming a
+        malformed field, run before the verifier (e.g.
+        ``"lurecert.trusted.schema:validate_kyp_document"`` for KYP-type certificates).
+    describe : str or callable, optional
+        ``outcome -> str``, the claim of a verified certificate in words, for kinds whose
+        claim is more than a sector.
+    default, sweepable, campaign_bound : bool
+        The capabilities of :class:`Entry`: run when no criteria are named, allowed in
+        sweep files, used to re-certify the draws of a parallel campaign.
     replace : bool
         Allow replacing an existing entry of the same name.
     """
@@ -105,8 +129,19 @@ def register(criterion: Criterion, *, verifier: str | Verifier, replace: bool = 
         raise ValueError(f"criterion={criterion!r} must have a non-empty string name")
     if name in _entries and not replace:
         raise ValueError(f"criterion={name!r} is already registered")
+    if not (isinstance(verifier, str) or callable(verifier)):
+        raise ValueError(f"verifier={verifier!r} must be 'module:function' or a callable")
+    for opt, value in (("schema", schema), ("describe", describe)):
+        if value is not None and not (isinstance(value, str) or callable(value)):
+            raise ValueError(f"{opt}={value!r} must be 'module:function', a callable or None")
+    for opt, flag in (("default", default), ("sweepable", sweepable),
+                      ("campaign_bound", campaign_bound), ("replace", replace)):
+        if not isinstance(flag, bool):
+            raise ValueError(f"{opt}={flag!r} must be True or False")
     _entries[name] = Entry(name, criterion, verifier, getattr(criterion, "title", name),
-                           getattr(criterion, "assumptions", ""))
+                           getattr(criterion, "assumptions", ""), describe=describe,
+                           schema=schema, default=default, sweepable=sweepable,
+                           campaign_bound=campaign_bound)
 
 
 def unregister(name: str) -> None:
@@ -130,6 +165,25 @@ def certificate_kinds() -> tuple[str, ...]:
 def criterion_names() -> tuple[str, ...]:
     """The registered sector criteria, in display order."""
     return tuple(n for n, e in _entries.items() if e.criterion is not None)
+
+
+def default_criteria() -> tuple[str, ...]:
+    """The criteria ``certify`` runs when none are named, in display order."""
+    return tuple(n for n, e in _entries.items() if e.criterion is not None and e.default)
+
+
+def sweepable_criteria() -> tuple[str, ...]:
+    """The criteria a sweep file may name, in display order."""
+    return tuple(n for n, e in _entries.items() if e.criterion is not None and e.sweepable)
+
+
+def campaign_bound_criterion() -> str:
+    """The criterion a parallel campaign re-certifies its perturbed draws with (the last
+    registered one with that capability)."""
+    names = [n for n, e in _entries.items() if e.criterion is not None and e.campaign_bound]
+    if not names:
+        raise ValueError("no registered criterion has the campaign_bound capability")
+    return names[-1]
 
 
 def get_criterion(name: str) -> Criterion:

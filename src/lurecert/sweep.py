@@ -52,6 +52,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lurecert import registry
 from lurecert._util import atomic_write_text, parse_choices
 from lurecert.case import _NAME_RE, ImpedanceCase, parse_case_dict
 from lurecert.errors import CaseError, LurecertError
@@ -61,9 +62,6 @@ if TYPE_CHECKING:  # heavy imports only where used
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-#: The criteria a sweep may run (those of ``lurecert certify``).
-SWEEP_CRITERIA = ("circle", "popov", "zames-falb")
-DEFAULT_CRITERIA = ("circle", "popov")
 #: Largest grid a sweep file may describe.
 MAX_POINTS = 100_000
 #: Largest ``num`` of a linspace/logspace axis.
@@ -241,11 +239,11 @@ def parse_sweep(text: str | bytes, *, path: str = "<string>") -> SweepSpec:
         raise SweepError("case", f"cannot read base case {str(case_path)!r}: {exc.strerror}") from None
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SweepError("case", f"{case_path}: not valid TOML ({exc})") from None
-    crit = doc.get("criteria", list(DEFAULT_CRITERIA))
+    crit = doc.get("criteria", list(registry.default_criteria()))
     if not (isinstance(crit, list) and all(isinstance(c, str) for c in crit)):
         raise SweepError("criteria", f"criteria={crit!r} must be a list of criterion names")
     try:
-        criteria = parse_choices(crit, SWEEP_CRITERIA, name="criteria")
+        criteria = parse_choices(crit, registry.sweepable_criteria(), name="criteria")
     except ValueError as exc:
         raise SweepError("criteria", str(exc)) from None
     falsify = doc.get("falsify", False)
@@ -909,7 +907,7 @@ def _draw(axes: Sequence[Axis], sweep_criteria: Sequence[str], rows: Iterable[Ma
     return SweepPlot(figure=fig, axes=tuple(subs.ravel()[:len(panels)]))
 
 
-__all__ = ["MAX_POINTS", "RUN_COLUMNS", "SWEEP_CRITERIA", "Axis", "SweepError", "SweepPlot", "SweepPoint",
+__all__ = ["MAX_POINTS", "RUN_COLUMNS", "Axis", "SweepError", "SweepPlot", "SweepPoint",
            "SweepResult", "SweepSpec", "evaluate_point", "load_sweep", "parse_axis_key", "parse_sweep",
            "read_rows", "run_chunk", "sweep", "sweep_map", "sweep_plot", "sweep_points"]
 

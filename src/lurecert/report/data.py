@@ -41,7 +41,7 @@ from lurecert.defaults import (
     robust_sub_boxes,
 )
 from lurecert.errors import LurecertError, StageError, one_line_message
-from lurecert.pipeline import DEFAULT_CRITERIA, CertifyResult, certify_case, frequency_entry
+from lurecert.pipeline import CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
 
 # ----------------------------------------------------------------------------
@@ -655,7 +655,7 @@ def build_report(
         if n not in known:
             raise ValueError(f"criterion={n!r} must be one of {', '.join(known)}")
     if not names:
-        names = DEFAULT_CRITERIA
+        names = registry.default_criteria()
     cdir = Path(certificate_dir) if certificate_dir is not None else None
     if created is not None and created.tzinfo is None:
         raise ValueError("created must be timezone-aware")
