@@ -9,9 +9,9 @@ writing its JSONL/CSV rows (fsync per row) and no plot. Reported: the wall-time 
 2 workers / 1 worker (goal <= 0.6 on 2 cores) and the per-point overhead of the
 1-worker sweep over the plain loop.
 
-Campaign: 400 examples of ``run_campaign_parallel`` (the same draws whatever the
-worker count; this case certifies once, then one simulation per example) against a
-plain in-process loop of ``evaluate_draw`` over the same draws.
+Campaign: 400 Popov examples of ``run_campaign`` on Dask (the same draws and result
+whatever the worker count; this case certifies once, then one simulation per example)
+against a plain in-process loop of ``evaluate_draw`` over the same draws.
 
 The cluster start-up (processes plus imports) is timed separately. Every row and
 campaign result is checked equal across the runs.
@@ -33,14 +33,9 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from lurecert.campaign_parallel import (  # noqa: E402
-    campaign_setup,
-    draw_examples,
-    evaluate_draw,
-    run_campaign_parallel,
-)
 from lurecert.case import load_case, parse_case_dict  # noqa: E402
 from lurecert.pipeline import certify_case  # noqa: E402
+from lurecert.properties import evaluate_draw, prepare_campaign, run_campaign  # noqa: E402
 from lurecert.sweep import RUN_COLUMNS, parse_sweep, sweep, sweep_points, warm_worker  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -76,8 +71,8 @@ def main() -> None:
     spec = parse_sweep(spec_text(args.points_per_axis), path=str(tmp / "bench.toml"))
     points = sweep_points(spec)
     case = load_case(CASE)
-    setup = campaign_setup(case)
-    draws = draw_examples(setup, examples=args.examples, seed=0)
+    prepared = prepare_campaign(case, examples=args.examples, seed=0, criteria=("popov",))
+    setup, draws = prepared.setup, prepared.draws
 
     clusters = {}
     start: dict[int, float] = {}
@@ -118,7 +113,8 @@ def main() -> None:
                     rows_ref = strip(res.rows)
                 assert strip(res.rows) == rows_ref and len(res.rows) == len(points)
                 t0 = time.perf_counter()
-                camp = run_campaign_parallel(case, client=client, examples=args.examples, seed=0)
+                camp = run_campaign(case, client=client, examples=args.examples, seed=0,
+                                    criteria=("popov",))
                 times[f"check-{n}"].append(time.perf_counter() - t0)
                 if camp_ref is None:
                     camp_ref = campaign_json(camp)

@@ -117,10 +117,9 @@ def test_capabilities_come_from_the_registry(twin):
     # a run-time criterion with the default capability is run when none are named
     assert NAME not in registry.default_criteria()
     registry.register(TWIN, verifier=_verify_twin, default=True, sweepable=True,
-                      campaign_bound=True, replace=True)
+                      replace=True)
     assert registry.default_criteria()[-1] == NAME
     assert NAME in registry.sweepable_criteria()
-    assert registry.campaign_bound_criterion() == NAME
     from lurecert.pipeline import parse_criteria
 
     assert parse_criteria(None) == registry.default_criteria()

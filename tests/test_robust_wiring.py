@@ -118,6 +118,8 @@ def test_cli_check_robust_json(small_case_path):
     assert doc["passed"] and doc["stiffness_range"][1] <= doc["robust"]["k_max"]
     bad = CliRunner().invoke(app, ["check", str(small_case_path), "-n", "2", "--workers", "2"])
     assert bad.exit_code == 2 and "--bound nominal" in bad.output
+    bad = CliRunner().invoke(app, ["check", str(small_case_path), "-n", "2", "--seed", "-1"])
+    assert bad.exit_code == 2 and "--seed" in bad.output
     bad = CliRunner().invoke(app, ["check", str(small_case_path), "--bound", "box"])
     assert bad.exit_code == 2 and "--bound" in bad.output
     assert "Traceback" not in bad.output

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.campaign_parallel import run_campaign_parallel
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.pipeline import certify_case
+from lurecert.properties import run_campaign
 from lurecert.sweep import (
     RUN_COLUMNS,
     SweepError,
@@ -228,7 +228,7 @@ def test_plots(small_rows, tmp_path: Path):
         assert len(handle.axes) == panels
 
 
-CAMPAIGN = dict(examples=6, seed=7, tail_tolerance=1e-15, shrink_budget=12)
+CAMPAIGN = dict(examples=6, seed=7, tail_tolerance=1e-15, shrink_budget=12, criteria=("popov",))
 
 
 def _campaign_json(res) -> dict:
@@ -241,11 +241,11 @@ def _campaign_json(res) -> dict:
 @pytest.fixture(scope="module")
 def violated(client):
     # an impossible tail tolerance makes every certified draw a violation: exercises shrinking
-    return run_campaign_parallel(load_case(PAPER), client=client, chunk_size=1, **CAMPAIGN)
+    return run_campaign(load_case(PAPER), client=client, chunk_size=1, **CAMPAIGN)
 
 
 def test_campaign_violation_is_shrunk_the_same_for_any_chunking(client, violated):
-    b = run_campaign_parallel(load_case(PAPER), client=client, chunk_size=4, **CAMPAIGN)
+    b = run_campaign(load_case(PAPER), client=client, chunk_size=4, **CAMPAIGN)
     assert _campaign_json(violated) == _campaign_json(b)
     a = violated
     assert not a.passed and a.examples == 1 and a.violations[0].draw == a.outcomes[0].draw
@@ -257,17 +257,23 @@ def test_campaign_violation_is_shrunk_the_same_for_any_chunking(client, violated
 
 
 def test_campaign_passes_and_has_the_json_of_check(client):
-    from lurecert.properties import run_campaign
-
     case = load_case(PAPER)
-    par = run_campaign_parallel(case, client=client, examples=8, seed=1)
-    # the parallel path re-certifies with Popov (its V is checked along every draw)
-    ser = run_campaign(case, examples=2, seed=1, criteria=("popov",))
+    # one engine: the Dask executor gives the serial campaign, draw for draw
+    par = run_campaign(case, client=client, examples=8, seed=1, criteria=("popov",))
+    ser = run_campaign(case, examples=8, seed=1, criteria=("popov",))
     assert par.passed and par.examples == 8 and par.certified == 8
-    assert set(par.to_json()) == set(ser.to_json())
-    assert par.to_json()["nominal_k_max"] == ser.to_json()["nominal_k_max"] == 209.3122
+    assert _campaign_json(par) == _campaign_json(ser)
+    assert par.to_json()["nominal_k_max"] == 209.3122  # the paper case's Popov bound
     with pytest.raises(ValueError, match="seed=-1"):
-        run_campaign_parallel(case, client=client, examples=2, seed=-1)
+        run_campaign(case, client=client, examples=2, seed=-1)
+
+
+def test_robust_campaign_stays_serial(client):
+    """The robust bound's exact sub-box certificates do not travel to workers: refused
+    before any work, naming the option."""
+    uncertain = load_case(ROOT / "cases" / "irb2000_uncertain.toml")
+    with pytest.raises(ValueError, match="stiffness_bound='nominal'"):
+        run_campaign(uncertain, examples=2, client=client)
 
 
 def test_check_cli_on_an_existing_scheduler(client):
@@ -302,7 +308,7 @@ def test_one_worker_gives_the_same_rows_and_campaign(client, small_rows, violate
     a = [_strip(json.loads(x)) for x in small_rows.files["jsonl"].read_text().splitlines()]
     b = [_strip(json.loads(x)) for x in (tmp_path / "small.jsonl").read_text().splitlines()]
     assert a == b == [_strip(r) for r in one.rows]
-    c1 = run_campaign_parallel(load_case(PAPER), client=client, chunk_size=2, **CAMPAIGN)
+    c1 = run_campaign(load_case(PAPER), client=client, chunk_size=2, **CAMPAIGN)
     assert _campaign_json(c1) == _campaign_json(violated)
 
 

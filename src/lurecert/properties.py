@@ -355,8 +355,7 @@ def campaign_ranges(case: ImpedanceCase, certificate: Any, *,
                     stiffness_range: Sequence[float] | None = None,
                     location_range: Sequence[float] | None = None,
                     x0_radius: float | None = None) -> CampaignRanges:
-    """The ranges of a campaign from the nominal certificate and the options (shared by
-    :func:`run_campaign` and :mod:`lurecert.campaign_parallel`).
+    """The ranges of a campaign from the nominal certificate and the options.
 
     Raises
     ------
@@ -525,6 +524,280 @@ def robust_choice(robust: Any) -> RobustChoice:
                         seconds=float(r.seconds))
 
 
+@dataclass(frozen=True)
+class CampaignSetup:
+    """Everything one draw's evaluation needs (sent once to each Dask worker).
+
+    Attributes
+    ----------
+    case : ImpedanceCase
+    design : Design
+        The nominal controller and observer (they stay nominal on a perturbed plant).
+    criterion : str
+        The criterion whose bound sets the stiffness range (and, with a nominal bound,
+        re-certifies each perturbed draw).
+    nominal : CriterionResult or None
+        Its result on the nominal loop (``None`` with a robust bound).
+    robust : RobustChoice or None
+        The robust certificate every draw is checked against (``None`` with a nominal
+        bound).
+    t_base : float
+        Shortest simulation horizon.
+    tail_tolerance : float
+    """
+
+    case: ImpedanceCase
+    design: Any
+    criterion: str
+    nominal: CriterionResult | None
+    robust: RobustChoice | None
+    t_base: float
+    tail_tolerance: float
+
+
+# per-process caches: (case digest, criterion, perturbation) -> (result, plant)
+_CERTS: dict[tuple[str, str, tuple[tuple[str, float], ...]], tuple[Any, Any]] = {}
+_PLANTS: dict[tuple[str, tuple[tuple[str, float], ...]], Any] = {}
+_CACHE_LIMIT = 256
+
+
+def _plant(setup: CampaignSetup, pert: tuple[tuple[str, float], ...]) -> Any:
+    key = (setup.case.sha256, pert)
+    if key not in _PLANTS:
+        if len(_PLANTS) >= _CACHE_LIMIT:
+            _PLANTS.clear()
+        _PLANTS[key] = perturbed_plant(setup.case, dict(pert)) if pert else setup.case.plant
+    return _PLANTS[key]
+
+
+def _certify_for(setup: CampaignSetup, pert: tuple[tuple[str, float], ...]) -> tuple[Any, Any]:
+    """The campaign criterion's result on the loop of a perturbed plant, and the plant."""
+    if not pert:
+        return setup.nominal, setup.case.plant
+    key = (setup.case.sha256, setup.criterion, pert)
+    if key not in _CERTS:
+        plant = _plant(setup, pert)
+        loop = contact_loop(setup.case, stiffness=0.0, location=setup.case.contact.location,
+                            plant=plant, design=setup.design)
+        stable = bool(np.max(np.linalg.eigvals(np.asarray(loop.lure.A)).real) < 0)
+        res = None
+        if stable:
+            with warnings.catch_warnings():
+                # cvxpy warns on inaccurate solutions; those give no certificate anyway.
+                warnings.simplefilter("ignore", UserWarning)
+                res = registry.get_criterion(setup.criterion).run(
+                    loop.lure, hurwitz=hurwitz_limit(loop.lure))
+        if len(_CERTS) >= _CACHE_LIMIT:
+            _CERTS.clear()
+        _CERTS[key] = (res, plant)
+    return _CERTS[key]
+
+
+def _robust_for(setup: CampaignSetup, draw: Draw) -> tuple[Any, np.ndarray, float] | None:
+    """The plant and the robust certificate (``P(theta)``, ``q``) of the draw's sub-box."""
+    rob = setup.robust
+    assert rob is not None
+    b = rob.bound
+    if Fraction(draw.stiffness) > b.k_max:
+        return None
+    pert = dict(draw.perturbation)
+    r = [float(pert.get(name, 0.0)) for name in rob.model.names]
+    sub = next((s for s in b.sub_boxes if s.contains(r)), None)
+    if sub is None:
+        return None  # outside the proven box (a perturbation the box does not cover)
+    P = sub.lyapunov_at(rob.model.theta(r))
+    return _plant(setup, draw.perturbation), P, float(Fraction(str(sub.q)))
+
+
+def evaluate_draw(setup: CampaignSetup, draw: Draw) -> Outcome:
+    """Check one draw against the campaign's certificate (a pure function of its arguments).
+
+    An uncertified draw is recorded, not a violation. A certified one must converge, and
+    the certificate's Lur'e-Postnikov function must not increase along the exact
+    trajectory (see the module docstring).
+    """
+    case = setup.case
+    n = case.plant.n_states
+    if setup.robust is not None:
+        got = _robust_for(setup, draw)
+        if got is None:
+            return Outcome(draw=draw, certified=False, k_max=setup.robust.k_float)
+        plant, P, q = got
+        kmax: float | None = setup.robust.k_float
+    else:
+        res, plant = _certify_for(setup, draw.perturbation)
+        if res is None or res.certificate is None:
+            return Outcome(draw=draw, certified=False, k_max=None)
+        cert = res.certificate
+        kmax = None if cert.k is None else float(cert.k)
+        if cert.k is not None and Fraction(draw.stiffness) > cert.k:
+            return Outcome(draw=draw, certified=False, k_max=kmax)
+        P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
+        q = float(cert.data["multiplier"].get("q", 0.0))
+    loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
+                        design=setup.design)
+    T = draw_horizon(loop, draw.stiffness, setup.t_base)
+    sim = simulate(case, stiffness=draw.stiffness, location=draw.location,
+                   x0=list(draw.x0), xhat0=None if draw.xhat0 is None else list(draw.xhat0),
+                   plant=plant, design=setup.design, t_end=T,
+                   tail_tolerance=setup.tail_tolerance)
+    problems = []
+    if not sim.converged:
+        problems.append(f"certified (k_max={kmax}) but the simulation did not converge "
+                        f"(max tail deviation {sim.max_tail_deviation:.3g} > "
+                        f"{setup.tail_tolerance:g})")
+    inc: float | None = None
+    if P.shape == (2 * n, 2 * n):
+        # a function of the loop's state alone: Lur'e-Postnikov (q >= 0) or quadratic
+        V = lyapunov_values(loop, sim, P, q)
+        v0 = float(V[0])
+        inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
+        if not np.all(np.isfinite(V)) or inc > V_TOLERANCE:
+            problems.append(f"the Lur'e-Postnikov function increased by {inc:.3g} V(0) in "
+                            f"one step (tolerance {V_TOLERANCE:g})")
+    return Outcome(draw=draw, certified=True, k_max=kmax, converged=sim.converged,
+                   v_increase=inc, violation="; ".join(problems), t_end=T)
+
+
+def evaluate_chunk(setup: CampaignSetup, chunk: Sequence[tuple[int, Draw]]) -> list[tuple[int, Outcome]]:
+    """Evaluate a chunk of indexed draws (the unit of work sent to a Dask worker)."""
+    return [(i, evaluate_draw(setup, d)) for i, d in chunk]
+
+
+def _run_serial(setup: CampaignSetup, plan: Sequence[Draw],
+                progress: Callable[[int, int], None] | None) -> list[Outcome]:
+    """The serial executor: draws in order, up to and including the first violation."""
+    outcomes: list[Outcome] = []
+    for draw in plan:
+        out = evaluate_draw(setup, draw)
+        outcomes.append(out)
+        if progress is not None:
+            progress(len(outcomes), len(plan))
+        if out.violation:
+            break
+    return outcomes
+
+
+def _run_dask(setup: CampaignSetup, plan: Sequence[Draw], *, client: Any, workers: int | None,
+              scheduler: str | None, chunk_size: int | None,
+              progress: Callable[[int, int], None] | None) -> list[Outcome]:
+    """The Dask executor: chunks of draws on the cluster, read back in draw order, so the
+    result is that of :func:`_run_serial` for any worker count and completion order."""
+    from lurecert.sweep import _open_client, warm_workers
+
+    examples = len(plan)
+    outcomes: dict[int, Outcome] = {}
+    first_bad = math.inf
+    close: Callable[[], None] | None = None
+    try:
+        if client is None:
+            client, close = _open_client(workers, scheduler)
+        from distributed import as_completed
+
+        n_workers = max(1, sum(client.nthreads().values()))
+        warm_workers(client)
+        size = chunk_size or max(1, min(16, math.ceil(examples / (8 * n_workers))))
+        setup_f = client.scatter(setup, broadcast=True)
+        futures = {}
+        for start in range(0, examples, size):
+            chunk = [(i, plan[i]) for i in range(start, min(start + size, examples))]
+            futures[client.submit(evaluate_chunk, setup_f, chunk, pure=False)] = start
+        for fut in as_completed(futures):
+            if futures[fut] > first_bad:
+                continue  # after the first violation: cancelled or not needed
+            for i, out in fut.result():
+                outcomes[i] = out
+                if out.violation:
+                    first_bad = min(first_bad, i)
+            if progress is not None:
+                progress(len(outcomes), examples)
+            if math.isfinite(first_bad):
+                # chunks wholly after the first violation cannot change the result
+                for f, start in futures.items():
+                    if start > first_bad and not f.done():
+                        f.cancel()
+                if all(i in outcomes for i in range(int(first_bad))):
+                    break
+        client.cancel([f for f in futures if not f.done()])
+    finally:
+        if close is not None:
+            close()
+    n_run = examples if not math.isfinite(first_bad) else int(first_bad) + 1
+    return [outcomes[i] for i in range(n_run)]
+
+
+@dataclass(frozen=True)
+class PreparedCampaign:
+    """A campaign ready to run: what each draw is checked against, and the draws."""
+
+    setup: CampaignSetup
+    draws: tuple[Draw, ...]
+    ranges: CampaignRanges
+    stiffness_bound: str
+
+
+def prepare_campaign(
+    case: ImpedanceCase,
+    *,
+    examples: int = DEFAULT_EXAMPLES,
+    seed: int = 0,
+    stiffness_range: Sequence[float] | None = None,
+    location_range: Sequence[float] | None = None,
+    x0_radius: float | None = None,
+    t_end: float | None = None,
+    tail_tolerance: float = TAIL_TOLERANCE,
+    criteria: Sequence[str] | None = None,
+    proven: Mapping[str, CriterionResult] | None = None,
+    stiffness_bound: str | None = None,
+    robust: Any | None = None,
+    max_sub_boxes: int | None = None,
+    robust_tolerance: float = ROBUST_TOLERANCE,
+) -> PreparedCampaign:
+    """The certificate a campaign checks, its ranges and its draws (options as for
+    :func:`run_campaign`, which runs the result)."""
+    if not isinstance(case, ImpedanceCase):
+        raise CaseError("lure", "campaigns need an impedance-control case (a [contact] table)")
+    if not (isinstance(examples, int) and not isinstance(examples, bool) and examples >= 1):
+        raise ValueError(f"examples={examples!r} must be a positive integer")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        raise ValueError(f"seed={seed!r} must be an integer >= 0")
+    tol = float(tail_tolerance)
+    if not (math.isfinite(tol) and tol > 0):
+        raise ValueError(f"tail_tolerance={tail_tolerance!r} must be > 0")
+    bound_kind = campaign_stiffness_bound(case, stiffness_bound)
+    rob: RobustChoice | None = None
+    nominal: CriterionResult | None = None
+    if bound_kind == "robust":
+        if robust is None:
+            robust = campaign_robust(case, criteria=criteria, max_sub_boxes=max_sub_boxes,
+                                     tolerance=robust_tolerance)
+        rob = robust_choice(robust)
+        crit_name = rob.criterion
+        certificate: Any = _ExactBound(rob.bound.k_max)
+    else:
+        crit_name, nominal = campaign_criterion(case, criteria, proven)
+        assert nominal.certificate is not None
+        certificate = nominal.certificate
+    rg = campaign_ranges(case, certificate, stiffness_range=stiffness_range,
+                         location_range=location_range, x0_radius=x0_radius)
+    (k_lo, k_hi), (x_lo, x_hi) = rg.stiffness, rg.location
+    if not (math.isfinite(rg.x0_radius) and rg.x0_radius >= 0):
+        raise ValueError(f"x0_radius={x0_radius!r} must be finite and >= 0")
+    t_base = float(t_end) if t_end is not None else (case.simulation.t_end or DEFAULT_T_END)
+    if not (math.isfinite(t_base) and t_base > 0):
+        raise ValueError(f"t_end={t_end!r} must be > 0")
+    setup = CampaignSetup(case=case, design=design_controller(case), criterion=crit_name,
+                          nominal=nominal, robust=rob, t_base=t_base, tail_tolerance=tol)
+    out_row = np.asarray(case.contact.output, dtype=float)
+    screen_state = int(np.argmax(np.abs(out_row)))
+    plan = plan_draws(examples, seed=seed, k_range=(k_lo, k_hi), x_range=(x_lo, x_hi),
+                      x0=np.asarray(rg.x0_center, dtype=float), radius=rg.x0_radius,
+                      perturbations=tuple(parameter_ranges(case.uncertainty).items()),
+                      screen_state=screen_state, screen_gain=float(out_row[screen_state]))
+    return PreparedCampaign(setup=setup, draws=tuple(plan), ranges=rg,
+                            stiffness_bound=bound_kind)
+
+
 def run_campaign(
     case: ImpedanceCase,
     *,
@@ -542,8 +815,18 @@ def run_campaign(
     robust: Any | None = None,
     max_sub_boxes: int | None = None,
     robust_tolerance: float = ROBUST_TOLERANCE,
+    client: Any | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    chunk_size: int | None = None,
+    shrink_budget: int | None = None,
 ) -> CampaignResult:
     """Run a campaign of certificate-vs-simulation properties; shrink a violation.
+
+    The one campaign engine: the draws (:func:`plan_draws`) are evaluated by
+    :func:`evaluate_draw` serially, or on a Dask cluster when ``client``, ``workers`` or
+    ``scheduler`` is given, with the same result either way; a violation is shrunk
+    serially, by hypothesis.
 
     Parameters
     ----------
@@ -551,7 +834,8 @@ def run_campaign(
     examples : int
         Stratified draws to evaluate (:func:`plan_draws`).
     seed : int
-        Seed of the draws and of hypothesis' shrinking; equal seeds give equal campaigns.
+        Seed of the draws and of hypothesis' shrinking (``>= 0``); equal seeds give equal
+        campaigns, on any executor.
     stiffness_range : (lo, hi), optional
         Default ``[0, k_max]`` of the best nominal certificate (:func:`campaign_criterion`).
     location_range : (lo, hi), optional
@@ -566,7 +850,7 @@ def run_campaign(
     tail_tolerance : float
         Convergence tolerance passed to :func:`lurecert.simulate.simulate`.
     progress : callable, optional
-        Called as ``progress(done, total)`` after each example.
+        Called as ``progress(done, total)`` as examples finish.
     criteria : sequence of str, optional
         Criteria to consider (default: every registered one); the one with the best
         nominal bound sets the range and re-certifies every draw.
@@ -580,162 +864,92 @@ def run_campaign(
         passes its own); default :func:`campaign_robust`.
     max_sub_boxes, robust_tolerance
         Budget and tolerance of :func:`campaign_robust` (when ``robust`` is not given).
+    client : distributed.Client, optional
+        Evaluate on this Dask client (not closed). At most one of ``client``, ``workers``
+        and ``scheduler``; Dask is the ``dask`` extra.
+    workers : int, optional
+        Evaluate on a new ``LocalCluster`` of this many processes.
+    scheduler : str, optional
+        Evaluate on an existing Dask scheduler at this address.
+    chunk_size : int, optional
+        Draws per Dask task; default about eight tasks per worker, at most 16 draws each.
+    shrink_budget : int, optional
+        Most evaluations the shrinker may spend on a violation (default: no limit but
+        hypothesis' own).
 
     Returns
     -------
     CampaignResult
+        ``examples`` counts the draws up to and including the first violating one (in
+        draw order); ``violations`` holds that one and the violating shrink steps;
+        ``counterexample`` is the shrunk draw.
     """
-    if not isinstance(case, ImpedanceCase):
-        raise CaseError("lure", "campaigns need an impedance-control case (a [contact] table)")
-    if not (isinstance(examples, int) and not isinstance(examples, bool) and examples >= 1):
-        raise ValueError(f"examples={examples!r} must be a positive integer")
-    bound_kind = campaign_stiffness_bound(case, stiffness_bound)
+    from lurecert.sweep import _check_positive_int
+
+    _check_positive_int(chunk_size, "chunk_size")
+    if shrink_budget is not None and not (isinstance(shrink_budget, int)
+                                          and not isinstance(shrink_budget, bool)
+                                          and shrink_budget >= 0):
+        raise ValueError(f"shrink_budget={shrink_budget!r} must be an integer >= 0")
+    _check_positive_int(workers, "workers")
+    given_ = [n for n, v in (("client", client), ("workers", workers), ("scheduler", scheduler))
+              if v is not None]
+    if len(given_) > 1:
+        raise ValueError(f"give at most one of client, workers and scheduler (got "
+                         f"{', '.join(given_)})")
+    if given_ and campaign_stiffness_bound(case, stiffness_bound) == "robust":
+        # its exact sub-box certificates (python-flint matrices) do not pickle to workers
+        raise ValueError("client/workers/scheduler run the re-certifying campaign only: "
+                         "give stiffness_bound='nominal' (the robust campaign runs serially)")
     t0 = time.perf_counter()
-    design = design_controller(case)
-    rob: RobustChoice | None = None
-    if bound_kind == "robust":
-        if robust is None:
-            robust = campaign_robust(case, criteria=criteria, max_sub_boxes=max_sub_boxes,
-                                     tolerance=robust_tolerance)
-        rob = robust_choice(robust)
-        crit_name = rob.criterion
-        certificate: Any = _ExactBound(rob.bound.k_max)
-    else:
-        crit_name, nominal = campaign_criterion(case, criteria, proven)
-        crit = registry.get_criterion(crit_name)
-        assert nominal.certificate is not None
-        certificate = nominal.certificate
-    rg = campaign_ranges(case, certificate, stiffness_range=stiffness_range,
-                         location_range=location_range, x0_radius=x0_radius)
-    k_nom = rg.nominal_k_max
+    prepared = prepare_campaign(case, examples=examples, seed=seed,
+                                stiffness_range=stiffness_range, location_range=location_range,
+                                x0_radius=x0_radius, t_end=t_end, tail_tolerance=tail_tolerance,
+                                criteria=criteria, proven=proven, stiffness_bound=stiffness_bound,
+                                robust=robust, max_sub_boxes=max_sub_boxes,
+                                robust_tolerance=robust_tolerance)
+    setup, plan = prepared.setup, prepared.draws
+    rob, rg = setup.robust, prepared.ranges
     (k_lo, k_hi), (x_lo, x_hi) = rg.stiffness, rg.location
-    xc0 = case.contact.location
-    n = case.plant.n_states
-    x0c, rad = rg.x0_center, rg.x0_radius
-    ranges = parameter_ranges(case.uncertainty)
-    T_base = case.simulation.t_end or DEFAULT_T_END
-    if t_end is not None:
-        T_base = float(t_end)
-    out_row = np.asarray(case.contact.output, dtype=float)
-    screen_state = int(np.argmax(np.abs(out_row)))
-
-    certs: dict[tuple[tuple[str, float], ...], Any] = {}
-    state = {"T": T_base}
-
-    def certify_for(pert: tuple[tuple[str, float], ...]) -> tuple[Any, Any]:
-        if pert not in certs:
-            if not pert:
-                certs[pert] = (nominal, case.plant)
-                return certs[pert]
-            plant = perturbed_plant(case, dict(pert))
-            loop = contact_loop(case, stiffness=0.0, location=xc0, plant=plant, design=design)
-            stable = bool(np.max(np.linalg.eigvals(np.asarray(loop.lure.A)).real) < 0)
-            res = None
-            if stable:
-                with warnings.catch_warnings():
-                    # cvxpy warns on inaccurate solutions; those give no certificate anyway.
-                    warnings.simplefilter("ignore", UserWarning)
-                    res = crit.run(loop.lure, hurwitz=hurwitz_limit(loop.lure))
-            certs[pert] = (res, plant)
-        return certs[pert]
-
-    checks_v = {"any": False}
-    plants: dict[tuple[tuple[str, float], ...], Any] = {}
-
-    def robust_for(draw: Draw) -> tuple[Any, float, np.ndarray, float] | None:
-        """The plant and the robust certificate (k, P(theta), q) of the draw's sub-box."""
-        assert rob is not None
-        b = rob.bound
-        if Fraction(draw.stiffness) > b.k_max:
-            return None
-        pert = dict(draw.perturbation)
-        r = [float(pert.get(name, 0.0)) for name in rob.model.names]
-        sub = next((s for s in b.sub_boxes if s.contains(r)), None)
-        if sub is None:
-            return None  # outside the proven box (a perturbation the box does not cover)
-        if draw.perturbation not in plants:
-            plants[draw.perturbation] = (perturbed_plant(case, pert) if draw.perturbation
-                                         else case.plant)
-        P = sub.lyapunov_at(rob.model.theta(r))
-        return plants[draw.perturbation], float(b.k_max), P, float(Fraction(str(sub.q)))
+    t_base, n = setup.t_base, case.plant.n_states
+    if given_:
+        outcomes = _run_dask(setup, plan, client=client, workers=workers, scheduler=scheduler,
+                             chunk_size=chunk_size, progress=progress)
+    else:
+        outcomes = _run_serial(setup, plan, progress)
+    evaluated: list[Outcome] = list(outcomes)
 
     def evaluate(draw: Draw) -> Outcome:
-        if rob is not None:
-            got = robust_for(draw)
-            if got is None:
-                return Outcome(draw=draw, certified=False, k_max=rob.k_float)
-            plant, _, P_r, q_r = got
-            kmax: float | None = rob.k_float
-        else:
-            res, plant = certify_for(draw.perturbation)
-            if res is None or res.certificate is None:
-                return Outcome(draw=draw, certified=False, k_max=None)
-            cert = res.certificate
-            kmax = None if cert.k is None else float(cert.k)
-            if cert.k is not None and Fraction(draw.stiffness) > cert.k:
-                return Outcome(draw=draw, certified=False, k_max=kmax)
-        loop = contact_loop(case, stiffness=draw.stiffness, location=draw.location, plant=plant,
-                            design=design)
-        T = draw_horizon(loop, draw.stiffness, T_base)
-        state["T"] = max(state["T"], T)
-        sim = simulate(case, stiffness=draw.stiffness, location=draw.location,
-                       x0=list(draw.x0), xhat0=None if draw.xhat0 is None else list(draw.xhat0),
-                       plant=plant, design=design, t_end=T,
-                       tail_tolerance=tail_tolerance)
-        problems = []
-        if not sim.converged:
-            problems.append(f"certified (k_max={kmax}) but the simulation did not converge "
-                            f"(max tail deviation {sim.max_tail_deviation:.3g} > "
-                            f"{tail_tolerance:g})")
-        if rob is not None:
-            P, q = P_r, q_r
-        else:
-            P = np.asarray(cert.data["lyapunov"]["P"], dtype=float)
-            q = float(cert.data["multiplier"].get("q", 0.0))
-        inc: float | None = None
-        if P.shape == (2 * n, 2 * n):
-            # a function of the loop's state alone: Lur'e-Postnikov (q >= 0) or quadratic
-            checks_v["any"] = True
-            V = lyapunov_values(loop, sim, P, q)
-            v0 = float(V[0])
-            inc = float(np.max(np.diff(V))) / v0 if v0 > 0 else 0.0
-            if not np.all(np.isfinite(V)) or inc > V_TOLERANCE:
-                problems.append(f"the Lur'e-Postnikov function increased by {inc:.3g} V(0) in "
-                                f"one step (tolerance {V_TOLERANCE:g})")
-        return Outcome(draw=draw, certified=True, k_max=kmax, converged=sim.converged,
-                       v_increase=inc, violation="; ".join(problems), t_end=T)
+        out = evaluate_draw(setup, draw)
+        evaluated.append(out)
+        return out
 
-    plan = plan_draws(examples, seed=seed, k_range=(k_lo, k_hi), x_range=(x_lo, x_hi),
-                      x0=np.asarray(x0c, dtype=float), radius=rad,
-                      perturbations=tuple(ranges.items()), screen_state=screen_state,
-                      screen_gain=float(out_row[screen_state]))
-    outcomes: list[Outcome] = []
     violations: list[Outcome] = []
     counterexample: Outcome | None = None
-    for i, draw in enumerate(plan):
-        out = evaluate(draw)
-        outcomes.append(out)
-        if progress is not None:
-            progress(i + 1, examples)
-        if out.violation:
-            violations.append(out)
-            counterexample = _shrink(out, evaluate, violations, seed=seed, case=case,
-                                     k_range=(k_lo, k_hi), n=n)
-            break
+    if outcomes and outcomes[-1].violation:
+        violations.append(outcomes[-1])
+        counterexample = _shrink(outcomes[-1], evaluate, violations, seed=seed, case=case,
+                                 k_range=(k_lo, k_hi), n=n, budget=shrink_budget)
+    t_max = max([t_base] + [o.t_end for o in evaluated if o.t_end is not None])
+    certifications = (0 if rob is not None
+                      else len({o.draw.perturbation for o in evaluated}))
+    lyapunov_checked = (not outcomes) or any(o.v_increase is not None for o in evaluated)
     return CampaignResult(
         case_name=case.name, examples=len(outcomes),
         certified=sum(int(o.certified) for o in outcomes),
         violations=tuple(violations), counterexample=counterexample, seed=seed,
-        stiffness_range=(k_lo, k_hi), location_range=(x_lo, x_hi), t_end=float(state["T"]),
-        seconds=time.perf_counter() - t0, certifications=len(certs), nominal_k_max=k_nom,
-        outcomes=tuple(outcomes), criterion=crit_name, sampling=SAMPLING,
-        lyapunov_checked=checks_v["any"] or not outcomes,
-        stiffness_bound=bound_kind, robust=None if rob is None else rob.to_json(),
+        stiffness_range=(k_lo, k_hi), location_range=(x_lo, x_hi), t_end=float(t_max),
+        seconds=time.perf_counter() - t0, certifications=certifications,
+        nominal_k_max=rg.nominal_k_max, outcomes=tuple(outcomes), criterion=setup.criterion,
+        sampling=SAMPLING, lyapunov_checked=lyapunov_checked,
+        stiffness_bound=prepared.stiffness_bound,
+        robust=None if rob is None else rob.to_json(),
     )
 
 
 def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: list[Outcome], *,
-            seed: int, case: ImpedanceCase, k_range: tuple[float, float], n: int) -> Outcome:
+            seed: int, case: ImpedanceCase, k_range: tuple[float, float], n: int,
+            budget: int | None = None) -> Outcome:
     """hypothesis' minimal draw between the case's own scenario and a violating draw.
 
     Each number of the draw is ``target + t (violating - target)`` with its own ``t`` in
@@ -767,6 +981,7 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
     unit = st.floats(0.0, 1.0, allow_nan=False)
     strategy = st.one_of(st.tuples(*[unit] * size), st.just((1.0,) * size))
     best: dict[str, Outcome] = {}
+    spent = [0]
 
     class _Violated(AssertionError):
         pass
@@ -778,6 +993,9 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
     @hseed(seed)
     @given(strategy)
     def prop(ts: tuple[float, ...]) -> None:
+        if budget is not None and spent[0] >= budget:
+            return  # out of budget: no further draw counts as violating
+        spent[0] += 1
         out = evaluate(build(ts))
         if out.violation:
             violations.append(out)
@@ -797,7 +1015,9 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
     return best.get("cx", first)
 
 
-__all__ = ["STIFFNESS_BOUNDS", "CampaignResult", "Draw", "Outcome", "RobustChoice",
+__all__ = ["STIFFNESS_BOUNDS", "CampaignResult", "CampaignSetup", "Draw", "Outcome",
+           "PreparedCampaign", "RobustChoice", "prepare_campaign",
            "campaign_criterion", "campaign_robust", "campaign_stiffness_bound",
-           "draw_horizon", "lyapunov_values", "plan_draws", "replay", "robust_choice",
+           "draw_horizon", "evaluate_chunk", "evaluate_draw", "lyapunov_values", "plan_draws",
+           "replay", "robust_choice",
            "robust_criteria", "run_campaign"]

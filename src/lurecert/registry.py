@@ -52,9 +52,6 @@ class Entry:
     default: bool = False
     #: a sweep file may name it (each sweep point runs it: it must take seconds)
     sweepable: bool = False
-    #: the parallel campaign re-certifies each perturbed draw with it (cheap and sound for
-    #: the unilateral contact about any equilibrium)
-    campaign_bound: bool = False
 
 
 _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
@@ -68,7 +65,7 @@ BUILTIN: tuple[Entry, ...] = (
           default=True, sweepable=True),
     Entry("popov", "lurecert.criteria.popov:DEFINITION", "lurecert.trusted.kyp:verify_popov",
           "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA,
-          default=True, sweepable=True, campaign_bound=True),
+          default=True, sweepable=True),
     Entry("zames-falb", "lurecert.criteria.zames_falb:DEFINITION",
           "lurecert.trusted.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
@@ -99,8 +96,7 @@ def _resolve(ref: Any) -> Any:
 def register(criterion: Criterion, *, verifier: str | Verifier,
              schema: str | Callable[[Mapping[str, Any]], None] | None = None,
              describe: str | Callable[[Any], str] | None = None,
-             default: bool = False, sweepable: bool = False, campaign_bound: bool = False,
-             replace: bool = False) -> None:
+             default: bool = False, sweepable: bool = False, replace: bool = False) -> None:
     """Register a criterion (and its certificate verifier) at run time.
 
     Parameters
@@ -118,9 +114,9 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     describe : str or callable, optional
         ``outcome -> str``, the claim of a verified certificate in words, for kinds whose
         claim is more than a sector.
-    default, sweepable, campaign_bound : bool
+    default, sweepable : bool
         The capabilities of :class:`Entry`: run when no criteria are named, allowed in
-        sweep files, used to re-certify the draws of a parallel campaign.
+        sweep files.
     replace : bool
         Allow replacing an existing entry of the same name.
     """
@@ -134,14 +130,12 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     for opt, value in (("schema", schema), ("describe", describe)):
         if value is not None and not (isinstance(value, str) or callable(value)):
             raise ValueError(f"{opt}={value!r} must be 'module:function', a callable or None")
-    for opt, flag in (("default", default), ("sweepable", sweepable),
-                      ("campaign_bound", campaign_bound), ("replace", replace)):
+    for opt, flag in (("default", default), ("sweepable", sweepable), ("replace", replace)):
         if not isinstance(flag, bool):
             raise ValueError(f"{opt}={flag!r} must be True or False")
     _entries[name] = Entry(name, criterion, verifier, getattr(criterion, "title", name),
                            getattr(criterion, "assumptions", ""), describe=describe,
-                           schema=schema, default=default, sweepable=sweepable,
-                           campaign_bound=campaign_bound)
+                           schema=schema, default=default, sweepable=sweepable)
 
 
 def unregister(name: str) -> None:
@@ -175,15 +169,6 @@ def default_criteria() -> tuple[str, ...]:
 def sweepable_criteria() -> tuple[str, ...]:
     """The criteria a sweep file may name, in display order."""
     return tuple(n for n, e in _entries.items() if e.criterion is not None and e.sweepable)
-
-
-def campaign_bound_criterion() -> str:
-    """The criterion a parallel campaign re-certifies its perturbed draws with (the last
-    registered one with that capability)."""
-    names = [n for n, e in _entries.items() if e.criterion is not None and e.campaign_bound]
-    if not names:
-        raise ValueError("no registered criterion has the campaign_bound capability")
-    return names[-1]
 
 
 def get_criterion(name: str) -> Criterion:

@@ -61,7 +61,8 @@ def check_cmd(
                                          help="Convergence tolerance (relative tail deviation)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
     workers: int | None = typer.Option(None, "--workers", "-w", min=1, help="Run the examples on a "
-                                       "local Dask cluster of N processes (numpy-seeded draws)."),
+                                       "local Dask cluster of N processes (the same draws and "
+                                       "result as serially; needs the dask extra)."),
     scheduler: str | None = typer.Option(None, "--scheduler", help="Run the examples on an existing "
                                          "Dask scheduler (tcp://host:port)."),
     bound: str | None = typer.Option(
@@ -80,9 +81,8 @@ def check_cmd(
 
     if workers is not None and scheduler is not None:
         fail("give either --workers or --scheduler, not both", EXIT_USAGE)
-    parallel = workers is not None or scheduler is not None
-    if parallel and seed < 0:
-        fail(f"--seed={seed!r} must be >= 0 with --workers or --scheduler", EXIT_USAGE)
+    if seed < 0:
+        fail(f"--seed={seed!r} must be >= 0", EXIT_USAGE)
     sr = _range(stiffness_range, "--stiffness-range")
     if sr is not None and sr[0] < 0:
         fail(f"--stiffness-range LO={sr[0]!r} must be >= 0", EXIT_USAGE)
@@ -95,7 +95,7 @@ def check_cmd(
     if not isinstance(c, ImpedanceCase):
         raise CaseError("lure", "check needs an impedance-control case (a [contact] table)")
     kind = campaign_stiffness_bound(c, bound)
-    if parallel and kind == "robust":
+    if (workers is not None or scheduler is not None) and kind == "robust":
         fail("--workers and --scheduler run the re-certifying campaign only: add --bound nominal "
              "(the robust campaign runs serially)", EXIT_USAGE)
     err = Console(stderr=True)
@@ -112,18 +112,11 @@ def check_cmd(
     with Progress(TextColumn("checking"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task("examples", total=examples)
-        if parallel:
-            from lurecert.campaign_parallel import run_campaign_parallel
-
-            res = run_campaign_parallel(c, examples=examples, seed=seed, stiffness_range=sr,
-                                        location_range=lr, tail_tolerance=tail_tolerance,
-                                        workers=workers, scheduler=scheduler,
-                                        progress=lambda done, total: bar.update(task, completed=done))
-        else:
-            res = run_campaign(c, examples=examples, seed=seed, stiffness_range=sr,
-                               location_range=lr, tail_tolerance=tail_tolerance,
-                               progress=lambda done, total: bar.update(task, completed=done),
-                               stiffness_bound=kind, robust=robust)
+        res = run_campaign(c, examples=examples, seed=seed, stiffness_range=sr,
+                           location_range=lr, tail_tolerance=tail_tolerance,
+                           progress=lambda done, total: bar.update(task, completed=done),
+                           stiffness_bound=kind, robust=robust, workers=workers,
+                           scheduler=scheduler)
     doc = res.to_json()
     if res.counterexample is not None:
         doc["counterexample"]["replay"] = replay_command(case, res, tail_tolerance)
