@@ -155,6 +155,33 @@ def _criteria_arg(criteria: Any) -> tuple[str, ...]:
     return parse_criteria(list(criteria))
 
 
+def _per_criterion_options(names: Sequence[str], options: Mapping[str, Any]
+                           ) -> dict[str, dict[str, Any]]:
+    """``{criterion: {option: value}}`` from ``options={...}`` and/or ``zames_falb={...}``."""
+    per: dict[str, dict[str, Any]] = {}
+    options = dict(options)
+    nested = options.pop("options", None)
+    if nested is not None:
+        if not isinstance(nested, Mapping):
+            raise _bad("options", nested, "a mapping {criterion: {option: value}}")
+        for k, v in nested.items():
+            if not isinstance(v, Mapping):
+                raise _bad(f"options[{k!r}]", v, "a mapping of that criterion's options")
+            per[str(k)] = dict(v)
+    for key, val in options.items():
+        crit = key.replace("_", "-")
+        if crit not in names:
+            raise CaseError("", f"{key}=... is not an option: give options of a requested "
+                            f"criterion ({', '.join(n.replace('-', '_') for n in names)})")
+        if not isinstance(val, Mapping):
+            raise _bad(key, val, "a mapping of that criterion's options")
+        per[crit] = dict(val)
+    unknown = sorted(set(per) - set(names))
+    if unknown:
+        raise CaseError("", f"options for {unknown[0]!r} given, but it is not among criteria")
+    return per
+
+
 def certify(
     system: Any,
     *,
@@ -210,23 +237,7 @@ def certify(
     names = _criteria_arg(criteria)
     lo = _check_lower(lower)
     lure = as_lure_system(system, odd=odd, name=name)
-    per: dict[str, dict[str, Any]] = {}
-    nested = options.pop("options", None)
-    if nested is not None:
-        if not isinstance(nested, Mapping):
-            raise _bad("options", nested, "a mapping {criterion: {option: value}}")
-        per.update({str(k): dict(v) for k, v in nested.items()})
-    for key, val in options.items():
-        crit = key.replace("_", "-")
-        if crit not in names:
-            raise CaseError("", f"{key}=... is not an option: give options of a requested "
-                            f"criterion ({', '.join(n.replace('-', '_') for n in names)})")
-        if not isinstance(val, Mapping):
-            raise _bad(key, val, "a mapping of that criterion's options")
-        per[crit] = dict(val)
-    unknown = sorted(set(per) - set(names))
-    if unknown:
-        raise CaseError("", f"options for {unknown[0]!r} given, but it is not among criteria")
+    per = _per_criterion_options(names, options)
     info = {"name": lure.name or "system", "kind": "lure"}
     return certify_loop(lure, criteria=names, lower=lo, case_info=info, options=per)
 
@@ -264,11 +275,20 @@ def load_case(path: str | Path) -> Case:
 
 
 def certify_case(case: Case | str | Path, *, criteria: Sequence[str] = ("circle", "popov"),
-                 options: Mapping[str, Mapping[str, Any]] | None = None) -> CertifyResult:
+                 **options: Any) -> CertifyResult:
     """Certify a case (a loaded :class:`~lurecert.case.Case` or a case file's path).
 
     The case's sector is ``[lure.lower, k]`` for plain cases and ``[0, k]`` (contact
     stiffness) for impedance cases. See :func:`certify` for the result.
+
+    Parameters
+    ----------
+    case : Case, str or Path
+    criteria : sequence of str
+        Registered criteria, as for :func:`certify`.
+    **options
+        Per-criterion options, as for :func:`certify`: ``options={criterion: {...}}``
+        or directly ``zames_falb={"order": 3}``.
     """
     from lurecert.pipeline import certify_case as _cc
 
@@ -276,7 +296,8 @@ def certify_case(case: Case | str | Path, *, criteria: Sequence[str] = ("circle"
         case = load_case(case)
     if not hasattr(case, "sha256"):
         raise _bad("case", case, "a loaded case or a case file's path")
-    return _cc(case, _criteria_arg(criteria), options=options)
+    names = _criteria_arg(criteria)
+    return _cc(case, names, options=_per_criterion_options(names, options))
 
 
 def verify(certificate: Any, *, case: Case | str | Path | None = None) -> VerifyOutcome:

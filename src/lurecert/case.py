@@ -323,7 +323,11 @@ def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
         raise CaseError("title", f"expected a string, got {_describe(title)}")
 
     if "lure" in doc:
-        _no_unknown(doc, {"name", "title", "lure", "simulation"}, "")
+        if "simulation" in doc:
+            # nothing would read it: only impedance cases (a contact) are simulated
+            raise CaseError("simulation", "not used by a plain [lure] case (simulate, check "
+                            "and falsify need an impedance-control case); remove the table")
+        _no_unknown(doc, {"name", "title", "lure"}, "")
         return _parse_lure(doc, name, title, path, digest)
     _no_unknown(
         doc,
@@ -336,21 +340,17 @@ def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
 def _parse_impedance(doc: dict, name: str, title: str, path: str, digest: str) -> ImpedanceCase:
     pt = _table(doc, "plant")
     assert pt is not None
-    _no_unknown(pt, {"A", "B", "C"}, "plant")
-    A = _matrix(_require(pt, "A", "plant"), "plant.A")
-    n = A.shape[0]
-    if A.shape[1] != n:
-        raise CaseError("plant.A", f"must be square, got shape {A.shape[0]}x{A.shape[1]}")
-    Braw = _require(pt, "B", "plant")
-    B = _matrix(Braw, "plant.B", rows=n) if _is_matrix(Braw) else _vector(Braw, "plant.B", length=n)
-    B = frozen_array(np.asarray(B).reshape(n, -1))
-    Craw = _require(pt, "C", "plant")
-    C = (
-        _matrix(Craw, "plant.C", cols=n)
-        if _is_matrix(Craw)
-        else frozen_array(np.asarray(_vector(Craw, "plant.C", length=n)).reshape(1, n))
-    )
-    plant = Plant(A, B, C)
+    _no_unknown(pt, {"A", "B", "C", "mat", "mat_names"}, "plant")
+    if "mat_names" in pt and "mat" not in pt:
+        raise CaseError("plant.mat_names", "needs plant.mat")
+    if "mat" in pt:
+        given = [k for k in ("A", "B", "C") if k in pt]
+        if given:
+            raise CaseError(f"plant.{given[0]}", "give either plant.mat or A, B, C, not both")
+        plant = _mat_plant(pt, path)
+    else:
+        plant = _inline_plant(pt)
+    n = plant.n_states
     m, p = plant.n_inputs, plant.n_outputs
 
     controller = _parse_controller(_table(doc, "controller"), n, m)
@@ -370,6 +370,46 @@ def _parse_impedance(doc: dict, name: str, title: str, path: str, digest: str) -
         simulation=simulation,
         uncertainty=uncertainty,
     )
+
+
+def _inline_plant(pt: dict[str, Any]) -> Plant:
+    A = _matrix(_require(pt, "A", "plant"), "plant.A")
+    n = A.shape[0]
+    if A.shape[1] != n:
+        raise CaseError("plant.A", f"must be square, got shape {A.shape[0]}x{A.shape[1]}")
+    Braw = _require(pt, "B", "plant")
+    B = _matrix(Braw, "plant.B", rows=n) if _is_matrix(Braw) else _vector(Braw, "plant.B", length=n)
+    B = frozen_array(np.asarray(B).reshape(n, -1))
+    Craw = _require(pt, "C", "plant")
+    C = (
+        _matrix(Craw, "plant.C", cols=n)
+        if _is_matrix(Craw)
+        else frozen_array(np.asarray(_vector(Craw, "plant.C", length=n)).reshape(1, n))
+    )
+    return Plant(A, B, C)
+
+
+def _mat_file(t: dict[str, Any], table: str, path: str, roles: tuple[str, ...]
+              ) -> tuple[Path, dict[str, str]]:
+    """The ``.mat`` file of ``<table>.mat`` (relative to the case file) and its variable names."""
+    mat = t["mat"]
+    if not isinstance(mat, str) or not mat:
+        raise CaseError(f"{table}.mat", f"expected a file name, got {_describe(mat)}")
+    names = t.get("mat_names", {})
+    if not isinstance(names, dict) or any(k not in roles or not isinstance(v, str)
+                                          for k, v in names.items()):
+        raise CaseError(f"{table}.mat_names",
+                        f"expected a table of variable names for {', '.join(roles)}")
+    base = Path(path).parent if path not in ("", "<string>", "<dict>") else Path.cwd()
+    return base / mat, names
+
+
+def _mat_plant(pt: dict[str, Any], path: str) -> Plant:
+    from lurecert.matfile import read_mat_plant
+
+    file, names = _mat_file(pt, "plant", path, ("A", "B", "C"))
+    m = read_mat_plant(file, key="plant.mat", **names)
+    return Plant(m.A, m.B, m.C)
 
 
 def _is_matrix(v: Any) -> bool:
@@ -587,23 +627,15 @@ def _parse_lure(doc: dict, name: str, title: str, path: str, digest: str) -> Lur
     lower = _number(t["lower"], "lure.lower") if "lower" in t else 0.0
     if stiffness is not None and stiffness < lower:
         raise CaseError("lure.stiffness", f"{stiffness!r} lies below lure.lower = {lower!r}")
-    simulation = _parse_simulation(_table(doc, "simulation", required=False), A.shape[0])
     return LureCase(name=name, title=title, path=path, sha256=digest, A=A, B=B, C=C, D=D,
-                    stiffness=stiffness, odd=odd, simulation=simulation, lower=lower)
+                    stiffness=stiffness, odd=odd, lower=lower)
 
 
 def _mat_system(t: dict, path: str) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     from lurecert.matfile import read_mat_system
 
-    mat = t["mat"]
-    if not isinstance(mat, str) or not mat:
-        raise CaseError("lure.mat", f"expected a file name, got {_describe(mat)}")
-    names = t.get("mat_names", {})
-    if not isinstance(names, dict) or any(k not in ("A", "B", "C", "D") or not isinstance(v, str)
-                                          for k, v in names.items()):
-        raise CaseError("lure.mat_names", "expected a table of variable names for A, B, C, D")
-    base = Path(path).parent if path not in ("", "<string>") else Path.cwd()
-    m = read_mat_system(base / mat, key="lure.mat", **names)
+    file, names = _mat_file(t, "lure", path, ("A", "B", "C", "D"))
+    m = read_mat_system(file, key="lure.mat", **names)
     return m.A, m.B, m.C, m.D
 
 

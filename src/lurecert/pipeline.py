@@ -24,7 +24,7 @@ from lurecert._util import parse_choices
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename, system_dict
 from lurecert.criteria.base import Criterion, CriterionResult
-from lurecert.errors import LurecertError, one_line_message
+from lurecert.errors import LurecertError, debug_enabled, one_line_message
 from lurecert.lure import Assembly, HurwitzLimit, LureSystem, assemble, check_stable_at, hurwitz_limit
 
 DEFAULT_CRITERIA = ("circle", "popov")
@@ -75,6 +75,31 @@ class CertifyResult:
 
     def __len__(self) -> int:
         return len(self.results)
+
+    def keys(self) -> Iterator[str]:
+        """The criterion names, in the order run (as for a mapping)."""
+        return iter(self.results.keys())
+
+    def values(self) -> Iterator[CriterionResult]:
+        """The per-criterion results, in the order run."""
+        return iter(self.results.values())
+
+    def items(self) -> Iterator[tuple[str, CriterionResult]]:
+        """``(name, result)`` pairs, in the order run (``for name, r in res.items()``)."""
+        return iter(self.results.items())
+
+    def __repr__(self) -> str:
+        # one line: the proven bounds, never the matrices of the loop or the certificates
+        def bound(r: CriterionResult) -> str:
+            if r.certificate is None:
+                return r.status
+            return "inf" if r.unbounded else f"{r.k_max:.7g}"
+
+        name = self.system.name or "system"
+        per = ", ".join(f"{n}: {bound(r)}" for n, r in self.results.items())
+        hk = self.hurwitz.k
+        return (f"CertifyResult({name!r}, sector [{self.lower:g}, k], hurwitz_limit="
+                f"{'inf' if math.isinf(hk) else f'{hk:.7g}'}, {{{per}}})")
 
     @property
     def hurwitz_limit(self) -> float:
@@ -147,6 +172,11 @@ def run_criterion(crit: Criterion, loop: LureSystem, *, hurwitz: HurwitzLimit,
         raise
     except BaseException as exc:  # noqa: BLE001  (solver panics are BaseExceptions)
         what = "the solver crashed" if not isinstance(exc, Exception) else "internal error"
+        if debug_enabled():  # --debug: the traceback, so there is something to report
+            import sys
+            import traceback
+
+            traceback.print_exception(exc, file=sys.stderr)
         return _failed(crit.name, f"{what} ({one_line_message(exc)}); nothing certified", t0, 0.0)
 
 

@@ -697,13 +697,16 @@ def _initial_state(case: ImpedanceCase, n: int, x0: Any, xhat0: Any) -> np.ndarr
     xv = sim.x0 if x0 is None else x0
     xv = np.zeros(n) if xv is None else np.asarray(xv, dtype=float).ravel()
     if xv.shape != (n,) or not np.all(np.isfinite(xv)):
-        raise CaseError("simulation.x0", f"x0 must be {n} finite numbers, got {xv.tolist()!r}")
+        # the argument when one was given, else the case's key
+        raise CaseError("x0" if x0 is not None else "simulation.x0",
+                        f"must be {n} finite numbers, got {xv.tolist()!r}")
     xh = sim.xhat0 if xhat0 is None else xhat0
     if xh is None:
         xh = xv if (x0 is not None or sim.xhat0 is None) else sim.xhat0
     xh = np.asarray(xh, dtype=float).ravel()
     if xh.shape != (n,) or not np.all(np.isfinite(xh)):
-        raise CaseError("simulation.xhat0", f"xhat0 must be {n} finite numbers, got {xh.tolist()!r}")
+        raise CaseError("xhat0" if xhat0 is not None else "x0" if x0 is not None
+                        else "simulation.xhat0", f"must be {n} finite numbers, got {xh.tolist()!r}")
     return np.concatenate([xv, xh])
 
 

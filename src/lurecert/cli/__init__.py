@@ -13,6 +13,7 @@ Exit codes (also in the README):
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from lurecert.cli._common import (
     EXIT_USAGE,
     error_line,
 )
+from lurecert.errors import DEBUG_ENV
 
 app = typer.Typer(
     name="lurecert",
@@ -34,6 +36,8 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # help texts are plain text: "[uncertainty]" is a TOML table, not rich markup
+    rich_markup_mode=None,
 )
 
 
@@ -45,10 +49,19 @@ def _version(value: bool) -> None:
         raise typer.Exit(EXIT_OK)
 
 
+def _debug(value: bool) -> None:
+    if value:
+        # the environment, so the per-criterion crash handler (pipeline) sees it too
+        os.environ[DEBUG_ENV] = "1"
+
+
 @app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
+    debug: bool = typer.Option(False, "--debug", callback=_debug, is_eager=True,
+                               help="Print the traceback of an internal error (as "
+                               "LURECERT_DEBUG=1 does), to report it."),
 ) -> None:
     """Proven absolute-stability sectors for Lur'e systems and force-controlled robots."""
 
@@ -62,6 +75,28 @@ from lurecert.cli import robust as _robust  # noqa: E402,F401
 from lurecert.cli import simulate as _simulate  # noqa: E402,F401
 from lurecert.cli import sweep as _sweep  # noqa: E402,F401
 from lurecert.cli import verify as _verify  # noqa: E402,F401
+
+
+def _plain_usage() -> None:
+    """Usage lines as click writes them (``CASE``), not typer's ``{case}`` placeholder."""
+    from typer.core import TyperCommand
+
+    class _Command(TyperCommand):
+        def collect_usage_pieces(self, ctx: Any) -> list[str]:
+            rv = [self.options_metavar] if self.options_metavar else []
+            for param in self.get_params(ctx):
+                if param.param_type_name != "argument":
+                    continue
+                name = (param.metavar or param.name or "").upper()
+                rv.append(name if param.required else f"[{name}]")
+            return rv
+
+    for info in app.registered_commands:
+        if info.cls is None or info.cls is TyperCommand:
+            info.cls = _Command
+
+
+_plain_usage()
 
 
 def _click_exceptions() -> Any:

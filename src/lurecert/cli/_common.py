@@ -12,7 +12,7 @@ from typing import Any, NoReturn, TypeVar
 
 import typer
 
-from lurecert.errors import LurecertError
+from lurecert.errors import LurecertError, debug_enabled
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -70,8 +70,49 @@ def output_file(option: str, path: Path | None) -> Path | None:
     return path
 
 
+def _traceback_if_debug(exc: BaseException) -> None:
+    """With ``--debug`` / ``LURECERT_DEBUG=1``: the traceback (and its causes) on stderr."""
+    if debug_enabled():
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
+        sys.stderr.flush()
+
+
+def writable_dir(option: str, path: Path | None) -> Path | None:
+    """Refuse an ``--out DIR`` that cannot be created or written, before any work is done.
+
+    Nothing is created: the nearest existing ancestor must be a directory in which a
+    (removed at once) probe directory can be made.
+    """
+    if path is None:
+        return None
+    if path.exists() and not path.is_dir():
+        fail(f"{option} {path}: exists and is not a directory")
+    base = path
+    while not base.exists():
+        if base.parent == base:
+            break
+        base = base.parent
+    if not base.is_dir():
+        fail(f"{option} {path}: {str(base)!r} is not a directory")
+    import tempfile
+
+    try:
+        probe = tempfile.mkdtemp(prefix=".lurecert-probe-", dir=base)
+    except OSError as exc:
+        fail(f"{option} {path}: cannot write in {str(base)!r} "
+             f"({(exc.strerror or 'not writable').lower()})")
+    Path(probe).rmdir()
+    return path
+
+
 def guarded(func: F) -> F:
-    """Turn every lurecert error into one stderr line and exit code 1, never a traceback."""
+    """Turn every lurecert error into one stderr line and exit code 1, never a traceback.
+
+    With the global ``--debug`` option or ``LURECERT_DEBUG=1`` the traceback (with the
+    chain of causes) is printed on stderr before that line.
+    """
 
     @wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -83,17 +124,65 @@ def guarded(func: F) -> F:
             # typer would turn it into a silent exit 130; say so (outputs are atomic, so
             # nothing half-written is left behind)
             fail("interrupted", EXIT_INTERRUPTED)
-        except LurecertError as exc:
-            fail(str(exc))
-        except OSError as exc:
-            fail(os_error_text(exc))
-        except ValueError as exc:  # lurecert's input errors name their argument
-            fail(str(exc))
         except Exception as exc:  # noqa: BLE001 - a bug must still not print a traceback
+            _traceback_if_debug(exc)
+            if isinstance(exc, LurecertError):
+                fail(str(exc))
+            if isinstance(exc, OSError):
+                fail(os_error_text(exc))
+            if isinstance(exc, ValueError):  # lurecert's input errors name their argument
+                fail(str(exc))
+            hint = "" if debug_enabled() else " (run with --debug for the traceback)"
             fail(f"internal error ({str(exc) or 'no message'}); please report it with the "
-                 "command line")
+                 f"command line{hint}")
 
     return wrapper  # type: ignore[return-value]
+
+
+def _criterion_key(text: str) -> str:
+    """Case-, dash- and underscore-insensitive spelling of a criterion name or title."""
+    return text.strip().casefold().replace("\u2013", "-").replace("_", "-").replace(" ", "-")
+
+
+def resolve_criteria(value: str, *, option: str = "--criterion") -> tuple[str, ...]:
+    """The registered criteria named in a comma-separated list, in order, without repeats.
+
+    Each item matches a registered name or title whatever its case, and with ``_`` or an
+    en dash for ``-`` (so the table's "Popov" and "Zames\u2013Falb" are accepted).
+
+    Raises
+    ------
+    typer.BadParameter
+        Naming the item and listing the registered names (a usage error, exit 2).
+    """
+    from lurecert import registry
+
+    lookup: dict[str, str] = {}
+    for name in registry.criterion_names():
+        lookup.setdefault(_criterion_key(name), name)
+        title = registry.entry(name).title
+        if title:
+            lookup.setdefault(_criterion_key(title), name)
+    items = [s for s in (p.strip() for p in value.split(",")) if s]
+    if not items:
+        raise typer.BadParameter(f"{option}: the list must not be empty")
+    out: list[str] = []
+    for item in items:
+        name = lookup.get(_criterion_key(item))
+        if name is None:
+            raise typer.BadParameter(f"{option}={item!r} must be one of "
+                                     f"{', '.join(registry.criterion_names())}")
+        out.append(name)
+    return tuple(dict.fromkeys(out))
+
+
+def criteria_help(default: str = "") -> str:
+    """The ``--criterion`` help text, listing the registered criteria."""
+    from lurecert import registry
+
+    names = ", ".join(registry.criterion_names())
+    return (f"Comma-separated criteria, any of: {names} (case-insensitive; the titles "
+            f"printed in the tables work too){default}.")
 
 
 def print_json(doc: Any) -> None:

@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert import registry
-from lurecert._util import parse_choices
 from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import (
@@ -19,9 +18,13 @@ from lurecert.cli._common import (
     EXIT_NOT_CERTIFIED,
     EXIT_OK,
     EXIT_USAGE,
+    criteria_help,
     fail,
     guarded,
+    output_file,
     print_json,
+    resolve_criteria,
+    writable_dir,
 )
 
 if TYPE_CHECKING:
@@ -31,10 +34,7 @@ if TYPE_CHECKING:
 
 
 def _criteria_option(value: str) -> tuple[str, ...]:
-    try:
-        return parse_choices(value, registry.criterion_names(), name="criterion")
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
+    return resolve_criteria(value)
 
 
 def _fmt_k(k: float | None, unbounded: bool) -> str:
@@ -120,7 +120,7 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
 def certify(
     case: Path = typer.Argument(..., help="Case file (TOML).", dir_okay=False),
     criterion: str = typer.Option(
-        "circle,popov", "--criterion", "-c", help="Comma-separated criteria.",
+        "circle,popov", "--criterion", "-c", help=criteria_help(),
         callback=_criteria_option,
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -131,12 +131,21 @@ def certify(
     with_falsify: bool = typer.Option(
         False, "--falsify",
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
+    export_mat: Path | None = typer.Option(
+        None, "--export-mat", dir_okay=False,
+        help="Also write a MATLAB .mat file: the assembled loop A, B, C, D (w = -phi(y)), "
+        "lower, hurwitz_limit and the proven bounds k_max.<criterion> (rounded down; "
+        "k_max_exact as fractions)."),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
     from rich.console import Console
 
     from lurecert.pipeline import certify_case, certify_json, default_cert_paths
 
+    output_file("--export-mat", export_mat)
+    if export_mat is not None and export_mat.suffix.lower() != ".mat":
+        fail(f"--export-mat {str(export_mat)!r} must end in .mat", EXIT_USAGE)
+    writable_dir("--out", out)
     c = load_case(case)
     if with_falsify and not isinstance(c, ImpedanceCase):
         fail("--falsify needs an impedance-control case (a [contact] table)")
@@ -161,6 +170,10 @@ def certify(
     for name, r in res.results.items():
         if r.certificate is not None:
             r.certificate.write(paths[name])
+    if export_mat is not None:
+        from lurecert.matfile import loop_variables, write_mat
+
+        write_mat(export_mat, loop_variables(res))
     if as_json:
         doc = certify_json(res, paths)
         if with_falsify:
@@ -172,6 +185,8 @@ def certify(
         # the terminal's width; 100 columns when piped (numbers and file names never wrap)
         width = shutil.get_terminal_size((100, 24)).columns if sys.stdout.isatty() else 100
         print_table(res, paths, Console(width=width, highlight=False))
+        if export_mat is not None:
+            print(f"MATLAB export (loop and proven bounds): {export_mat}")
         if with_falsify:
             print("falsified: " + ("no non-converging trajectory found" if falsified is None
                                    else f"a trajectory does not converge at k = {falsified:.7g}"

@@ -8,11 +8,19 @@ from pathlib import Path
 
 import typer
 
-from lurecert import registry
-from lurecert._util import parse_choices
 from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded
+from lurecert.cli._common import (
+    EXIT_ERROR,
+    EXIT_NOT_CERTIFIED,
+    EXIT_OK,
+    EXIT_USAGE,
+    criteria_help,
+    fail,
+    guarded,
+    resolve_criteria,
+    writable_dir,
+)
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_BOX_SCALE_PARAMETERS, ROBUST_RHOS, ROBUST_SUB_BOXES
 from lurecert.errors import LurecertError, StageError
 
@@ -20,10 +28,7 @@ from lurecert.errors import LurecertError, StageError
 def _criteria_option(value: str | None) -> tuple[str, ...] | None:
     if value is None:
         return None
-    try:
-        return parse_choices(value, registry.criterion_names(), name="criterion")
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
+    return resolve_criteria(value)
 
 
 def _formats_option(value: str) -> tuple[str, ...]:
@@ -46,7 +51,7 @@ def report(
                                  help="Random examples of the property campaign."),
     criterion: str | None = typer.Option(
         None, "--criterion", "-c", callback=_criteria_option,
-        help="Comma-separated criteria (default: every registered criterion)."),
+        help=criteria_help(" (default: every registered criterion)")),
     certificates: Path | None = typer.Option(
         None, "--certificates", help="Also write the verified certificates to this directory."),
     sweep: Path | None = typer.Option(
@@ -91,6 +96,9 @@ def report(
         rhos.append(v)
     ropts = RobustOptions(enabled=robust, max_sub_boxes=robust_sub_boxes, rhos=tuple(rhos),
                           box_scale=robust_box_scale)
+    # before any stage runs: a report that cannot be written is refused at once
+    writable_dir("--out", out)
+    writable_dir("--certificates", certificates)
     if sweep is not None and not sweep.is_file():
         fail(f"--sweep {sweep}: no such file", EXIT_ERROR)
     try:

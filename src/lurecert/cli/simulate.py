@@ -139,6 +139,12 @@ def simulate_cmd(
     output_file("--csv", csv_out)
     output_file("--plot", plot)
     c = load_case(case)
+    if isinstance(c, ImpedanceCase):
+        n = c.plant.A.shape[0]
+        for opt, text, vals in (("--x0", x0, x0v), ("--xhat0", xhat0, xh0v)):
+            if vals is not None and len(vals) != n:
+                fail(f"{opt}={text!r} must have {n} entries (one per plant state), got "
+                     f"{len(vals)}", EXIT_USAGE)
     plant = None
     if pert:
         if not isinstance(c, ImpedanceCase):
