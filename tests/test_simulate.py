@@ -137,7 +137,7 @@ def test_bouncing_above_hurwitz_limit_is_not_converged(paper):
 
 
 def test_bad_arguments_are_named(paper):
-    with pytest.raises(CaseError, match="simulation.x0"):
+    with pytest.raises(CaseError, match=r"^x0: must be 4"):
         simulate(paper, x0=[1.0, 2.0])
     with pytest.raises(ValueError, match="method"):
         simulate(paper, method="euler")  # type: ignore[arg-type]
