@@ -102,7 +102,10 @@ def test_first_order_is_unbounded_and_lmi_agrees() -> None:
         res = certify_criterion(sys, crit)
         chk = frequency_check(sys, crit, res)
         assert res.unbounded and chk.agrees
-        assert chk.to_json() == {"k_max": None, "agrees": True, "critical_frequency": None}
+        doc = chk.to_json()
+        assert {k: doc[k] for k in ("k_max", "agrees", "critical_frequency")} == {
+            "k_max": None, "agrees": True, "critical_frequency": None}
+        assert "relative_difference" not in doc  # both unbounded: no difference to show
 
 
 def test_feedthrough_minimum_at_infinite_frequency() -> None:
@@ -301,10 +304,13 @@ def test_certify_json_carries_the_frequency_check(paper_case_path) -> None:
     doc = certify_json(res, default_cert_paths(res, paper_case_path.parent))
     for name in ("circle", "popov"):
         fc = doc["criteria"][name]["frequency_check"]
-        assert set(fc) == {"k_max", "agrees", "critical_frequency"}
+        assert set(fc) == {"k_max", "agrees", "critical_frequency", "q", "relative_difference"}
         assert fc["agrees"] is True
         k_lmi = doc["criteria"][name]["k_max"]
         assert abs(fc["k_max"] - k_lmi) <= 1e-4 * fc["k_max"]
+        # the report's table shows these (issue 21): recomputed here from the two bounds
+        assert fc["relative_difference"] == pytest.approx(abs(fc["k_max"] - k_lmi) / fc["k_max"])
+        assert (fc["q"] == 0.0) if name == "circle" else (0.01 < fc["q"] < 0.05)
         assert 1.0 < fc["critical_frequency"] < 1000.0
 
 

@@ -498,6 +498,10 @@ class FrequencyCheck:
             "agrees": bool(self.agrees),
             "critical_frequency": w if w is not None and math.isfinite(w) else None,
         }
+        if math.isfinite(self.q):
+            doc["q"] = float(self.q)  # the frequency route's own Popov multiplier, s
+        if self.relative_difference is not None:
+            doc["relative_difference"] = float(self.relative_difference)
         if self.reason:
             doc["reason"] = self.reason
         return doc

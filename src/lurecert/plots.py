@@ -1,4 +1,4 @@
-"""The Popov plot (the paper's Fig. 2) and the Nyquist plot of a :class:`PopovResponse`.
+"""The Popov plot and the Nyquist plot of a :class:`PopovResponse`.
 
 Figures are drawn on a bare :class:`matplotlib.figure.Figure` (no pyplot, no global
 state, any backend; files are rendered by Agg/SVG/PDF canvases). Each plot function
@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from lurecert._util import atomic_write_bytes
 from lurecert.frequency import PopovResponse
@@ -104,7 +104,8 @@ def _fmt_k(k: float, unit: str) -> str:
 
 def popov_plot(response: PopovResponse, *, ax: Axes | None = None, k: float | None = None,
                q: float | None = None, certified: bool = False, title: str | None = None,
-               figsize: tuple[float, float] = (6.4, 4.8)) -> FrequencyPlot:
+               figsize: tuple[float, float] = (6.4, 4.8),
+               zoom: bool | None = None) -> FrequencyPlot:
     """Draw the Popov plot with the Popov line through ``-1/k`` with slope ``1/q``.
 
     Parameters
@@ -120,60 +121,94 @@ def popov_plot(response: PopovResponse, *, ax: Axes | None = None, k: float | No
         Whether ``k`` is an exactly verified bound (only changes the legend text).
     title : str, optional
     figsize : (float, float), optional
+    zoom : bool, optional
+        Add a second panel zoomed on the point where the curve touches the line (default:
+        in a new figure, when there is a line and a critical frequency).
 
     Returns
     -------
     FrequencyPlot
+        ``zoom_axes`` is the zoomed panel, if drawn.
     """
     k = response.popov.k_max if k is None else float(k)
     q = response.popov.q if q is None else float(q)
     if not (k > 0) or math.isnan(q) or q < 0:
         raise ValueError(f"k={k!r} must be > 0 and q={q!r} >= 0")
-    fig, axes = _axes(ax, figsize)
     x, y = np.asarray(response.real), np.asarray(response.popov_imag)
     gu = inverse_unit(response.unit)
-    lines: dict[str, tuple[Line2D, ...]] = {}
-    lines["curve"] = tuple(axes.plot(x, y, color=_CURVE, lw=1.4,
-                                     label=r"Popov curve $(\mathrm{Re}\,G, \omega\,\mathrm{Im}\,G)$"))
+    i = _nearest(response, response.popov.critical_frequency)
+    with_zoom = (ax is None) if zoom is None else bool(zoom)
+    with_zoom = with_zoom and ax is None and i is not None and math.isfinite(k)
+    if with_zoom:
+        fig = Figure(figsize=figsize, layout="constrained")
+        axes, zax = fig.subplots(1, 2, width_ratios=(1.35, 1))
+    else:
+        fig, axes = _axes(ax, figsize)
+        zax = None
     xs, ys = [x], [y]
     if math.isfinite(k):
         xs.append(np.array([-1.0 / k]))
         ys.append(np.array([0.0]))
     (xl, yl) = _limits(np.concatenate(xs), np.concatenate(ys))
-    if math.isfinite(k):
-        x0 = -1.0 / k
-        tag = "certified" if certified else "frequency domain"
-        qtxt = "q → ∞" if math.isinf(q) else f"q = {q:.4g} s"
-        label = f"Popov line ({tag}): k = {_fmt_k(k, response.unit)}, {qtxt}"
-        if q == 0:
-            lx, ly = np.array([x0, x0]), np.array(yl)
-        elif math.isinf(q):
-            lx, ly = np.array(xl), np.zeros(2)
-        else:
-            lx = np.array(xl)
-            ly = (lx - x0) / q  # x - q y = -1/k
-        lines["popov_line"] = tuple(axes.plot(lx, ly, color=_LINE, lw=1.2, ls="--",
-                                              label=label))
-        lines["point"] = tuple(axes.plot([x0], [0.0], ls="none", marker="x", color=_LINE,
-                                         ms=8, label=f"-1/k = {x0:.4g}"))
-    i = _nearest(response, response.popov.critical_frequency)
-    if i is not None:
-        wc = float(response.omega[i])
-        lines["critical"] = tuple(axes.plot([x[i]], [y[i]], ls="none", marker="o", mfc="none",
-                                            color=_MARK, ms=8,
-                                            label=f"critical frequency {wc:.5g} rad/s"))
-    axes.set_xlim(*xl)
+
+    def draw(target: Axes, xlim: tuple[float, float], ylim: tuple[float, float]
+             ) -> dict[str, tuple[Line2D, ...]]:
+        lines: dict[str, tuple[Line2D, ...]] = {}
+        lines["curve"] = tuple(target.plot(
+            x, y, color=_CURVE, lw=1.4,
+            label=r"Popov curve $(\mathrm{Re}\,G, \omega\,\mathrm{Im}\,G)$"))
+        if math.isfinite(k):
+            x0 = -1.0 / k
+            tag = "certified" if certified else "frequency domain"
+            qtxt = "q → ∞" if math.isinf(q) else f"q = {q:.4g} s"
+            label = f"Popov line ({tag}): k = {_fmt_k(k, response.unit)}, {qtxt}"
+            if q == 0:
+                lx, ly = np.array([x0, x0]), np.array(ylim)
+            elif math.isinf(q):
+                lx, ly = np.array(xlim), np.zeros(2)
+            else:
+                lx = np.array(xlim)
+                ly = (lx - x0) / q  # x - q y = -1/k
+            lines["popov_line"] = tuple(target.plot(lx, ly, color=_LINE, lw=1.2, ls="--",
+                                                    label=label))
+            lines["point"] = tuple(target.plot([x0], [0.0], ls="none", marker="x",
+                                               color=_LINE, ms=8, label=f"-1/k = {x0:.4g}"))
+        if i is not None:
+            wc = float(response.omega[i])
+            lines["critical"] = tuple(target.plot(
+                [x[i]], [y[i]], ls="none", marker="o", mfc="none", color=_MARK, ms=8,
+                label=f"critical frequency {wc:.5g} rad/s"))
+        target.axhline(0.0, color="0.7", lw=0.6, zorder=0)
+        target.axvline(0.0, color="0.7", lw=0.6, zorder=0)
+        target.grid(True, lw=0.3, alpha=0.5)
+        return lines
+
+    lines = draw(axes, xl, yl)
+    if zax is not None and i is not None:
+        # a window of a few percent of the whole plot around the touching point
+        hx, hy = 0.05 * (xl[1] - xl[0]), 0.05 * (yl[1] - yl[0])
+        zxl = (float(x[i]) - hx, float(x[i]) + hx)
+        zyl = (float(y[i]) - hy, float(y[i]) + hy)
+        draw(zax, zxl, zyl)
+        zax.set_xlim(*zxl)
+        zax.set_ylim(*zyl)
+        zax.set_title("zoom on the touching point", fontsize="medium")
+        zax.set_xlabel(r"$\mathrm{Re}\,G$" + (f" [{gu}]" if gu else ""))
+        zax.ticklabel_format(style="sci", scilimits=(-2, 3), useMathText=True)
+        zax.xaxis.set_major_locator(MaxNLocator(4))
+        axes.indicate_inset_zoom(zax, edgecolor="0.35")
     axes.set_ylim(*yl)
-    axes.axhline(0.0, color="0.7", lw=0.6, zorder=0)
-    axes.axvline(0.0, color="0.7", lw=0.6, zorder=0)
     axes.set_xlabel(r"$\mathrm{Re}\,G(j\omega)$" + (f" [{gu}]" if gu else " [-]"))
     axes.set_ylabel(r"$\omega\,\mathrm{Im}\,G(j\omega)$"
                     + (f" [{gu} · rad/s]" if gu else " [rad/s]"))
-    axes.set_title(title if title is not None else
-                   f"Popov plot{(' of ' + response.name) if response.name else ''}")
+    ttl = title if title is not None else (
+        f"Popov plot{(' of ' + response.name) if response.name else ''}")
+    if zax is not None:
+        fig.suptitle(ttl, fontsize="large")
+    else:
+        axes.set_title(ttl)
     _legend_below(fig, axes, ax is None)
-    axes.grid(True, lw=0.3, alpha=0.5)
-    return FrequencyPlot(figure=fig, axes=axes, lines=lines)
+    return FrequencyPlot(figure=fig, axes=axes, lines=lines, zoom_axes=zax)
 
 
 def _legend_below(fig: Figure, axes: Axes, own_figure: bool) -> None:

@@ -136,6 +136,10 @@ class Criterion:
         ``falsify``'s sandwich uses the best such proof.
     options : tuple of str
         Keyword options its ``certify`` accepts (validated by :func:`lurecert.certify`).
+    proof_text : tuple of str
+        "What is proven": what a certificate consists of, what the exact check checks
+        and what it then proves, as short plain-text paragraphs (Unicode math, ``'`` for
+        the transpose). The report prints them under the criterion's title.
     """
 
     name: str
@@ -148,6 +152,7 @@ class Criterion:
     strength: int = 0
     applies_to_contact: bool = True
     options: tuple[str, ...] = ()
+    proof_text: tuple[str, ...] = ()
     rebase: Callable[[Mapping[str, Any], Any], dict[str, Any]] | None = field(
         default=None, repr=False)
     #: another criterion whose result on the same loop seeds this one (passed as

@@ -27,4 +27,14 @@ DEFINITION = Criterion(
     frequency_check=lambda lure, r: kyp_frequency_check(lure, "circle", r),
     report_section=lambda lure, r: kyp_report_section(lure, r, plot="nyquist"),
     strength=0,
+    proof_text=(
+        "A certificate is a symmetric matrix P \u227b 0 with M = [[A'P + PA, PB \u2212 C'], "
+        "[B'P \u2212 C, \u22122/k \u2212 2D]] \u227a 0, checked exactly over the rationals at "
+        "the certified k.",
+        "Then V = z'Pz decreases along every trajectory for every nonlinearity in the sector "
+        "[0, k], even a time-varying one, so the loop is globally exponentially stable. By "
+        "the KYP lemma the LMI is equivalent to the circle condition Re G(j\u03c9) + 1/k > 0 "
+        "for all \u03c9 \u2265 0: the Nyquist curve stays to the right of the line "
+        "Re = \u22121/k.",
+    ),
 )

@@ -758,6 +758,13 @@ def _definition() -> Any:
         assumptions=registry.entry(CRITERION).assumptions,
         certify=_certify_registered,
         strength=3,
+        proof_text=(
+            "A certificate is a pair of quadratic surface Lyapunov functions on the two "
+            "sides of the contact surface, with the impact-map inequalities checked in "
+            "ball arithmetic for every flight time (cells and a tail enclosure).",
+            "It proves global asymptotic stability of the in-contact equilibrium of exactly "
+            "this unilateral spring, for every initial state of the plant and the observer.",
+        ),
         options=("k_lo", "k_hi", "steps", "n_cells", "t_max", "split", "prec", "max_depth",
                  "max_cells"),
         runs_by_default=False,

@@ -572,7 +572,7 @@ def kyp_report_section(lure: LureSystem, result: CriterionResult, *, plot: str) 
             if result.certified and not result.unbounded:
                 kw = {"k": k_rel, "q": float(result.multiplier.get("q", 0.0)), "certified": True}
             h = resp.plot("popov", figsize=(6.4, 4.3), **kw)
-            cap = (f"Popov plot (Re G, \u03c9 Im G){shifted}, as in the paper's Fig. 2. The "
+            cap = (f"Popov plot (Re G, \u03c9 Im G){shifted}. The "
                    "curve lies right of the Popov line through \u22121/k with slope 1/q")
             cap += (f"; the line is the certified one, k = {fmt.k_value(result.k_max)}{unit}."
                     if kw else "; the line is the frequency-domain optimum (not a certificate).")
@@ -602,6 +602,17 @@ def _definition() -> Any:
         json_entry=_popov_json,
         report_section=lambda lure, r: kyp_report_section(lure, r, plot="popov"),
         strength=1,
+        proof_text=(
+            "A certificate is a symmetric matrix P \u227b 0 and a multiplier q \u2265 0 with "
+            "M = [[A'P + PA, PB \u2212 qA'C' \u2212 C'], [B'P \u2212 qCA \u2212 C, "
+            "\u22122qCB \u2212 2/k \u2212 2D]] \u227a 0, checked exactly over the rationals at "
+            "the certified k.",
+            "It proves that the Lur'e\u2013Postnikov function V = z'Pz + 2q \u222b\u2080\u02b8 "
+            "\u03c6 decreases for every time-invariant nonlinearity \u03c6 in [0, k]. By the "
+            "KYP lemma the LMI is equivalent to the Popov inequality "
+            "Re[(1 + j\u03c9q) G(j\u03c9)] + 1/k > 0 for all \u03c9 \u2265 0: the Popov curve "
+            "(Re G, \u03c9 Im G) lies to the right of the line through \u22121/k with slope 1/q.",
+        ),
     )
 
 

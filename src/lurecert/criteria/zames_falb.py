@@ -854,15 +854,27 @@ def multiplier_plot(response: MultiplierResponse, *, ax: Any = None) -> Any:
     else:
         fig = ax.get_figure()
     w = np.asarray(response.omega)
-    (m_line,) = ax.semilogx(w, response.multiplier_phase, color="#2166ac", label="phase M(jw)")
-    k_txt = "inf" if math.isinf(response.k) else f"{response.k:.6g}"
+    (m_line,) = ax.semilogx(w, response.multiplier_phase, color="#2166ac",
+                            label="phase M(j\u03c9)")
+    k_txt = "\u221e" if math.isinf(response.k) else f"{response.k:.6g}"
     (p_line,) = ax.semilogx(w, response.product_phase, color="#b2182b",
-                            label=f"phase M(jw)(1/k + G(jw)), k = {k_txt}")
-    b_lines = tuple(ax.axhline(v, color="0.4", linestyle="--", linewidth=0.8) for v in (-90, 90))
-    ax.set_xlabel("frequency [rad/s]")
+                            label=f"phase M(j\u03c9)(1/k + G(j\u03c9)), k = {k_txt}")
+    b_lines = tuple(ax.axhline(v, color="0.4", linestyle="--", linewidth=0.8,
+                               label="\u00b190\u00b0 (the condition's bounds)" if v > 0
+                               else "_nolegend_") for v in (-90, 90))
+    ax.set_ylim(-105, 105)
+    ax.set_yticks([-90, -45, 0, 45, 90])
+    ax.set_xlabel("frequency \u03c9 [rad/s]")
     ax.set_ylabel("phase [deg]")
-    ax.set_title("Zames-Falb multiplier")
-    ax.legend(loc="best", fontsize="small")
+    ax.set_title("Zames\u2013Falb multiplier")
+    # under the axes: inside, the legend would sit on a +-90 degree line
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    if isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2,
+                   fontsize="small", frameon=False)
+    else:  # a caller's axes: keep the legend inside them
+        ax.legend(loc="best", fontsize="small")
     return FrequencyPlot(figure=fig, axes=ax,
                          lines={"multiplier": (m_line,), "product": (p_line,),
                                 "bounds": b_lines})
@@ -1028,6 +1040,20 @@ def _definition() -> Any:
         report_section=_report_section,
         strength=2,
         options=("basis", "poles", "n_poles", "order", "popov", "rel_tol", "seed"),
+        proof_text=(
+            "A certificate is a multiplier M(s) = 1 + qs \u2212 H(s), with q \u2265 0 and H a "
+            "combination of the basis filters (p/(s + p))\u02b2 and their anticausal mirrors "
+            "whose impulse response h has \u2016h\u2016\u2081 < 1 (h \u2265 0, or any sign for an "
+            "odd nonlinearity), and a symmetric matrix P on the loop augmented with the "
+            "filter states. P is in general indefinite: it is not a Lyapunov function.",
+            "The exact check over the rationals, at the certified k, is that A is Hurwitz "
+            "(Routh test) and that the KYP matrix [[Aa'P + PAa, PBa], [Ba'P, 0]] \u2212 S "
+            "\u227a 0, where S is the multiplier's quadratic form. In this direction the KYP "
+            "lemma needs no P \u227b 0, and gives Re[M(j\u03c9)(1/k + G(j\u03c9))] > 0 for all "
+            "\u03c9. The Zames\u2013Falb theorem then proves absolute stability for every "
+            "time-invariant nonlinearity with \u03c6(0) = 0 and slope in [0, k]; a slope "
+            "restriction holds about every equilibrium, so it covers the contact force.",
+        ),
         seed_from="popov",
         rebase=_rebase,
     )

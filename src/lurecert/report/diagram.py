@@ -122,7 +122,7 @@ def impedance_diagram(data: ReportData, key: str = "bd") -> str:
         parts.append(_text(336, 100, "F acts on the joint", "bd-s", "start"))
     # observer
     parts.append(_box(215, 240, 170, 60))
-    parts.append(_text(300, 263, "observer, eq. (5)"))
+    parts.append(_text(300, 263, "observer"))
     parts.append(_text(300, 286, "x\u0302\u2032 = A x\u0302 + B u + Kf (y\u2098 \u2212 C x\u0302)",
                        "bd-s"))
     parts.append(_line([(355, 190), (355, 240)], key=key))

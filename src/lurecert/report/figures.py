@@ -362,10 +362,18 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     if fs is not None and fs.replay is not None:
         r = fs.result
         fig = falsify_figure(fs, data.loop.unit)
-        cap = (f"Counterexample: at k = {fmt.num(r.falsified_k, 7)}{unit} the trajectory from "
-               f"the scenario '{r.counterexample.label}' does not converge and does not decay "
-               f"(late/earlier peak deviation {fmt.num(r.decay_ratio, 4)}); the last bounces "
-               f"of the {fmt.num(float(fs.replay.t[-1]))} s simulation"
+        cap = (f"A trajectory that does not settle, at k = {fmt.num(r.falsified_k, 7)}{unit} "
+               f"(start: {r.counterexample.label}): "
+               + ("it grows, because the loop in permanent contact is unstable. "
+                  if r.linear_unstable else
+                  "it keeps bouncing on the screen instead of coming to rest against it. "
+                  if r.linear_unstable is False else
+                  "it neither comes to rest nor dies out. ")
+               + "Its largest deviation from the rest position in "
+               "the last quarter of the run is "
+               f"{fmt.num(r.decay_ratio, 4)} times that in the quarter before (below 1 would "
+               f"mean it dies out). Shown: the last bounces of the "
+               f"{fmt.num(float(fs.replay.t[-1]))} s simulation"
                + (", position on the arm side" if fs.replay.gear_ratio is not None else "")
                + ".")
         out.append(SvgFigure("falsify", cap, svg_text(fig, "falsify")))
@@ -389,8 +397,8 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
                f"{fmt.num(float(r.t[-1]))} s, 14 time constants of the slower linear mode."
                if getattr(r, "horizon_extended", False) else "")
         cap = (f"Simulation at {run.label}, k = {fmt.num(run.stiffness, 7)}{unit}: position"
-               f"{side} (screen dashed) and contact force against time, as in the paper's "
-               f"Figs. 3\u20134. {'Converged' if r.converged else 'Did not converge'} to the "
+               f"{side} (screen dashed) and contact force against time. "
+               f"{'Converged' if r.converged else 'Did not converge'} to the "
                f"predicted equilibrium (relative tail deviation "
                f"{fmt.num(r.max_tail_deviation, 2)}).{ext}")
         out.append(SvgFigure(key, cap, svg_text(simulation_figure(run), key)))

@@ -405,6 +405,10 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         "hurwitz_frequency": (None if hf is None else
                               ("\u221e" if math.isinf(hf) else fmt.num(hf))),
         "rows": [_row(r) for r in data.rows],
+        # "What is proven": each criterion's own explanation (Criterion.proof_text)
+        "proofs": [{"title": r.title, "paragraphs": list(
+            registry.get_criterion(r.criterion).proof_text)} for r in data.rows
+            if registry.get_criterion(r.criterion).proof_text],
         "figures": {f.key: {"caption": f.caption, "svg": f.svg} for f in figures},
         "loop": {
             "n": loop.A.shape[0],
@@ -490,7 +494,7 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
     if data.design is not None:
         d = data.design
         view["design"] = {
-            "method": {"lqr": "LQR, eqs. (6)\u2013(7)",
+            "method": {"lqr": "LQR",
                        "molander-willems": "Molander\u2013Willems",
                        "explicit": "explicit gain L"}.get(d.method, d.method),
             "weights": [{"name": n, "matrix": fmt.matrix(w, 10)} for n, w in d.weights],

@@ -65,7 +65,7 @@
 = Lur'e form
 #fig("diagram", width: 88%)
 #if d.contact != none [
-  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$), as in the paper's Fig. 1.
+  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$).
 ] else [
   The linear part $G(s)$ in negative feedback with a nonlinearity $phi$ in the sector $[0, k]$#if d.loop.odd [, declared odd].
 ]
@@ -119,11 +119,13 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
   }
 ]
 
-A certificate is a matrix $P succ 0$ and a multiplier $q >= 0$ ($q = 0$ for the circle criterion) with
-$ M = mat(A^T P + P A, P B - q A^T C^T - C^T; B^T P - q C A - C, -2 q C B - 2/k - 2 D) prec 0, $
-checked exactly over the rationals at the certified $k$. It proves that $V = z^T P z + 2 q integral_0^y phi$ decreases for every nonlinearity in $[0, k]$ (time-invariant for Popov, time-varying allowed for the circle criterion). By the KYP lemma it is equivalent to the Popov inequality
-$ "Re"[(1 + j omega q) G(j omega)] + 1/k > 0 quad "for all" omega >= 0, $
-which says that the Popov curve $("Re" G, thin omega "Im" G)$ lies to the right of the line through $-1 slash k$ with slope $1 slash q$.
+#if d.proofs.len() > 0 [
+  #heading(level: 2, numbering: none)[What is proven]
+  #for pr in d.proofs [
+    #block(above: 0.8em, below: 0.4em)[*#pr.title*]
+    #for para in pr.paragraphs [#para #parbreak()]
+  ]
+]
 
 #{
   set text(size: 8.5pt)
