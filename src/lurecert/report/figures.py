@@ -32,9 +32,10 @@ STIFFNESS = "#2166ac"
 _RC = {
     "svg.fonttype": "path",
     "svg.hashsalt": "lurecert",
-    "font.size": 9.0,
-    "axes.titlesize": 10.0,
-    "axes.labelsize": 9.0,
+    # below the 10 pt body text of the PDF at the natural size of a 6.4 in figure
+    "font.size": 8.0,
+    "axes.titlesize": 9.0,
+    "axes.labelsize": 8.0,
     "axes.spines.top": False,
     "axes.spines.right": False,
 }

@@ -54,7 +54,7 @@ def render_pdf(data: ReportData, figures: tuple[SvgFigure, ...] | None = None) -
     }
     created = data.provenance.created.astimezone(_dt.UTC)
     try:
-        return bytes(typst.compile(
+        pdf = bytes(typst.compile(
             typst_source().encode("utf-8"),
             format="pdf",
             sys_inputs={"data": json.dumps(view, ensure_ascii=False, allow_nan=False)},
@@ -63,3 +63,16 @@ def render_pdf(data: ReportData, figures: tuple[SvgFigure, ...] | None = None) -
         ))
     except Exception as exc:  # typst raises its own error types with diagnostics
         raise RuntimeError(f"typst: {' '.join(str(exc).split())}") from exc
+    return quiet_mark_info(pdf)
+
+
+#: typst writes ``/MarkInfo << /Marked true /Suspects false >>``: valid PDF, but
+#: poppler's ``pdfinfo`` (up to at least 22.x) then prints "Syntax Error: Suspects object
+#: is wrong type (boolean)", since it takes only ``true`` for a boolean there.
+_SUSPECTS = b"/Suspects false"
+
+
+def quiet_mark_info(pdf: bytes) -> bytes:
+    """Blank ``/Suspects false`` (the default value) in place, so poppler reads the PDF
+    without a syntax error; same length, so every cross-reference offset stays valid."""
+    return pdf.replace(_SUSPECTS, b" " * len(_SUSPECTS))

@@ -2,8 +2,16 @@
 // lurecert.report.view.report_view. Every number arrives formatted; strings from the
 // case file are inserted as text, never evaluated as markup.
 #let d = json(bytes(sys.inputs.data))
-#let fig(key, width: 100%) = figure(
-  image(bytes(d.figures.at(key).svg), format: "svg", width: width),
+// A figure at its natural size (its 9 pt labels stay below the 10 pt body text), shrunk
+// to the text width only when wider, or at a given width.
+#let fig(key, width: auto) = figure(
+  layout(size => {
+    let svg = bytes(d.figures.at(key).svg)
+    if width != auto { image(svg, format: "svg", width: width) } else {
+      let img = image(svg, format: "svg")
+      if measure(img).width > size.width { image(svg, format: "svg", width: 100%) } else { img }
+    }
+  }),
   caption: d.figures.at(key).caption,
   supplement: [Figure],
 )
@@ -26,7 +34,9 @@
 #show heading.where(level: 1): it => block(above: 1.4em, below: 0.7em, it)
 #show raw: set text(font: "DejaVu Sans Mono", size: 8pt)
 #show figure.caption: set text(size: 8.5pt)
+#show figure: set block(below: 1.1em)
 #set table(stroke: none)
+#show table: set par(justify: false)
 #set math.mat(delim: "[")
 
 #text(size: 8pt, fill: luma(90), tracking: 0.08em)[LURECERT STABILITY REPORT]
@@ -65,7 +75,7 @@
 = Lur'e form
 #fig("diagram", width: 88%)
 #if d.contact != none [
-  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$).
+  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label (#box[$C_c = [$#d.contact.output.join(", ")$]$]) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through #box[$dot(x) += [$#d.contact.input.join(", ")$] F$];] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$).
 ] else [
   The linear part $G(s)$ in negative feedback with a nonlinearity $phi$ in the sector $[0, k]$#if d.loop.odd [, declared odd].
 ]
@@ -152,7 +162,9 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
       table.hline(stroke: 0.8pt),
     )
   }
-  #for f in s.figures [#fig(f)]
+  // 85 % of the text width: a heading, a figure and its caption take under half a page,
+  // so two sections share one (at full size each one left half a page empty)
+  #for f in s.figures [#fig(f, width: 85%)]
   #if s.summary.len() > 0 {
     table(columns: (auto, 1fr), inset: (x: 4pt, y: 2.5pt), ..s.summary.map(p => ([#p.at(0)], [#p.at(1)])).flatten())
   }
