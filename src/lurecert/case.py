@@ -69,6 +69,78 @@ class ContactSpec:
     gear_ratio: float | None = None
     unit: str = "N/rad"  # of the stiffness: force unit / position unit of Cc x
 
+    @property
+    def output_label(self) -> str:
+        """``"x3"`` when ``Cc`` picks one state, else ``"Cc x"``."""
+        return output_label(self.output)
+
+    def stiffness_text(self, k: float, *, digits: int = 7, bound: bool = False) -> str:
+        """``k`` with its unit and the side of the contact output; see :func:`stiffness_text`."""
+        return stiffness_text(k, self.unit, self.gear_ratio, digits=digits, bound=bound)
+
+    def side_note(self) -> str:
+        """One sentence: which position ``k`` is per; see :func:`side_note`."""
+        return side_note(self.unit, self.gear_ratio, self.output_label)
+
+
+def output_label(output: Any) -> str:
+    """``"x3"`` for ``Cc = [0, 0, 1, 0]`` (one state, gain 1), else ``"Cc x"``."""
+    c = np.asarray(output, dtype=float).ravel()
+    nz = np.flatnonzero(c)
+    return f"x{int(nz[0]) + 1}" if nz.size == 1 and c[nz[0]] == 1.0 else "Cc x"
+
+
+def other_side_stiffness(k: float, gear_ratio: float) -> float:
+    """The stiffness per arm-side position unit of ``k`` per motor-side unit.
+
+    The contact output ``Cc x`` is in motor-side units when ``[contact] gear_ratio`` is
+    given (arm position = motor-side position / gear ratio), so a force ``F = k dy``
+    is ``|gear_ratio| k`` per arm-side unit.
+    """
+    return abs(float(gear_ratio)) * float(k)
+
+
+def stiffness_text(k: float, unit: str, gear_ratio: float | None, *, digits: int = 7,
+                   bound: bool = False) -> str:
+    """``"5 N/rad (motor side; 357.2 N/rad arm side)"``, or ``"5 N/rad"`` with no gear ratio.
+
+    ``inf`` is written ``inf`` (the same on both sides). ``bound``: ``k`` is a proven
+    bound, so its arm-side equivalent is rounded toward zero.
+    """
+    def num(v: float) -> str:
+        return "inf" if math.isinf(v) else f"{v:.{digits}g}"
+
+    u = f" {unit}" if unit else ""
+    if gear_ratio is None:
+        return f"{num(k)}{u}"
+    arm = other_side_stiffness(k, gear_ratio)
+    arm_txt = ("inf" if math.isinf(arm) else sig_down(arm, digits) if bound
+               else f"{arm:.{digits}g}")
+    return f"{num(k)}{u} (motor side; {arm_txt}{u} arm side)"
+
+
+def sig_down(v: float, digits: int = 7) -> str:
+    """``v`` rounded toward zero to ``digits`` significant digits (a converted bound is
+    never printed above the proven one)."""
+    from decimal import ROUND_DOWN, Decimal
+
+    d = Decimal(v)  # the float's exact value
+    if d == 0:
+        return "0"
+    q = Decimal(1).scaleb(d.adjusted() - digits + 1)
+    return f"{float(d.quantize(q, rounding=ROUND_DOWN)):.{digits}g}"
+
+
+def side_note(unit: str, gear_ratio: float | None, label: str = "Cc x") -> str:
+    """Which position ``k`` is per: the contact output, and its side when a gear ratio is given."""
+    pos = unit.partition("/")[2] or "unit"
+    if gear_ratio is None:
+        return f"k is per {pos} of the contact output y = {label} ([contact] output)."
+    n = abs(float(gear_ratio))
+    return (f"k is per motor-side {pos} of the contact output y = {label} ([contact] "
+            f"output); with gear ratio {float(gear_ratio):g}, 1 {unit} on the motor side is "
+            f"{n:g} {unit} on the arm side.")
+
 
 @dataclass(frozen=True)
 class SimulationSpec:

@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     except click.ClickException as exc:
         error_line(exc.format_message())
         code = exc.exit_code
-    except (KeyboardInterrupt, click.Abort):
+    except (KeyboardInterrupt, getattr(click, "Abort", typer.Abort)):
         error_line("interrupted")
         code = EXIT_INTERRUPTED
     sys.stdout.flush()

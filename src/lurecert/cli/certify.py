@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert import registry
-from lurecert.case import ImpedanceCase, load_case
+from lurecert.case import ImpedanceCase, load_case, other_side_stiffness, sig_down
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_ERROR,
@@ -60,10 +60,19 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
 
     case = res.case
     unit = res.assembly.lure.unit
-    u = f" [{unit}]" if unit else ""
+    contact = case.contact if isinstance(case, ImpedanceCase) else None
+    gear = contact.gear_ratio if contact is not None else None
+    # the side of the contact output next to every k (motor side when a gear ratio is given)
+    u = f" [{unit}{', motor side' if gear is not None else ''}]" if unit else ""
     console.print(f"[bold]{escape(case.title)}[/bold]  ({escape(str(case.path))})")
+    if contact is not None:
+        console.print(escape(contact.side_note()), highlight=False)
     hk = res.assembly.hurwitz.k
-    console.print(f"Hurwitz limit{u}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}")
+    if contact is not None and gear is not None:
+        console.print(f"Hurwitz limit: {escape(contact.stiffness_text(hk))}", highlight=False)
+    else:
+        console.print(f"Hurwitz limit{escape(u)}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}",
+                      highlight=False)
     written = {n: p for n, p in paths.items() if p is not None}
     # Narrow terminals list the files under the table: names are never broken mid-word.
     in_table = console.width >= 110
@@ -104,6 +113,13 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
     for name in res.results:
         crit = registry.get_criterion(name)
         console.print(f"{crit.title} assumes: {crit.assumptions}", highlight=False)
+    if contact is not None and gear is not None:
+        arm = [f"{registry.get_criterion(n).title} "
+               + ("inf" if r.unbounded else sig_down(other_side_stiffness(r.k_max or 0.0, gear)))
+               for n, r in res.results.items() if r.certificate is not None]
+        if arm:
+            console.print(f"k_max on the arm side [{unit}] (x {abs(gear):g}): "
+                          + ", ".join(arm), highlight=False, markup=False)
     for name, r in res.results.items():
         if r.certificate is not None and r.backoff:
             title = registry.get_criterion(name).title
@@ -111,8 +127,9 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
                           f"the SDP optimum {r.k_optimum:.9g}, so it holds with margin")
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
-        console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}",
-                      highlight=False)
+        stiff = (contact.stiffness_text(res.stiffness) if contact is not None
+                 else f"{res.stiffness:g}{(' ' + unit) if unit else ''}")
+        console.print(f"stiffness {stiff}: {verdict}", highlight=False, markup=False)
 
 
 @app.command()

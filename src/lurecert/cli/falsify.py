@@ -59,6 +59,7 @@ def falsify_cmd(
     if not (0 < rtol < 1):
         fail(f"--rtol={rtol!r} must be in (0, 1)", EXIT_USAGE)
     from rich.console import Console
+    from rich.markup import escape
 
     from lurecert.falsify import falsify
 
@@ -99,7 +100,8 @@ def falsify_cmd(
         print_json(doc)
     else:
         con = Console(soft_wrap=True, highlight=False)  # no colours on numbers in free text
-        con.print(f"[bold]{c.title}[/bold]")
+        con.print(f"[bold]{escape(c.title)}[/bold]")
+        con.print(escape(c.contact.side_note()))
         con.print(f"describing-function guess (Hurwitz limit): {res.df_guess:.7g} at "
                   f"{res.hurwitz_frequency or 0:.4g} rad/s")
         if res.counterexample is None:

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert._util import atomic_write_bytes, atomic_write_text
-from lurecert.case import ImpedanceCase, load_case
+from lurecert.case import ImpedanceCase, load_case, stiffness_text
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_NOT_CERTIFIED,
@@ -63,7 +63,8 @@ def plot_bytes(res: SimulationResult, path: Path) -> bytes:
     pu = f" {res.position_unit}" if res.position_unit else ""
     pu += " motor side" if res.gear_ratio is not None else ""
     # a figure title (not an axes title): tight_layout keeps it inside the canvas
-    h.figure.suptitle(f"{res.case_name}: k = {res.stiffness:g} {res.unit}, "
+    kt = stiffness_text(res.stiffness, res.unit, res.gear_ratio, digits=6)
+    h.figure.suptitle(f"{res.case_name}: k = {kt}, "
                       f"xc = {res.location:g}{pu}", fontsize="medium")
     h.figure.tight_layout()
     return figure_bytes(h.figure, fmt, dpi=120)
@@ -179,7 +180,8 @@ def simulate_cmd(
                 text += f" ({v / res.gear_ratio:.7g}{pu} arm side)"
             return text
 
-        con.print(f"[bold]{escape(c.title)}[/bold]  k = {res.stiffness:g} {res.unit}, "
+        kt = stiffness_text(res.stiffness, res.unit, res.gear_ratio, digits=6)
+        con.print(f"[bold]{escape(c.title)}[/bold]  k = {escape(kt)}, "
                   f"xc = {res.location:g}{pu}{side}, t_end = {res.t[-1]:g} s, method {res.method}")
         if res.horizon_extended:
             con.print(f"horizon extended from {res.requested_t_end:g} s to {res.t[-1]:g} s "
