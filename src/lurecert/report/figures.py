@@ -101,7 +101,7 @@ def new_figure(width: float, height: float) -> Figure:
         return Figure(figsize=(width, height), layout="constrained")
 
 
-def sandwich_figure(sw: Sandwich) -> Figure:
+def sandwich_figure(sw: Sandwich, *, side: str = "") -> Figure:
     """The sandwich chart: certified bounds below, Hurwitz/falsified bounds above, on a log axis.
 
     Green bars run up to each certified ``k_max``; the red band starts at the
@@ -165,7 +165,7 @@ def sandwich_figure(sw: Sandwich) -> Figure:
             ax.annotate(f"case stiffness {fmt.num(m.value)}", (x, 1.0),
                         xycoords=("data", "axes fraction"), xytext=(0, 2),
                         textcoords="offset points", va="bottom", ha="center", color=STIFFNESS)
-        unit = f" [{sw.unit}]" if sw.unit else ""
+        unit = f" [{sw.unit}{side}]" if sw.unit else ""
         ax.set_xlabel(f"sector bound k{unit}  (log scale)")
     return fig
 
@@ -197,7 +197,7 @@ def _position_unit(unit: str, arm_side: bool) -> str:
     pu = unit.partition("/")[2]
     if not pu:
         return ""
-    return f"{pu}, motor side" if arm_side else pu
+    return f"{pu}, arm side" if arm_side else pu
 
 
 def campaign_figure(campaign: object, unit: str, *, gear_ratio: float | None = None) -> Figure:
@@ -228,7 +228,9 @@ def campaign_figure(campaign: object, unit: str, *, gear_ratio: float | None = N
         ]
         for label, group, style in groups:
             if group:
-                ax.plot([o.draw.stiffness for o in group], [o.draw.location for o in group],
+                # screen locations on the arm side, as every position in the plots
+                ax.plot([o.draw.stiffness for o in group],
+                        [o.draw.location / (gear_ratio or 1.0) for o in group],
                         label=f"{label} ({len(group)})", **style)
         k_nom = float(getattr(campaign, "nominal_k_max", math.nan))
         crit = getattr(campaign, "criterion", "")
@@ -252,7 +254,7 @@ def campaign_figure(campaign: object, unit: str, *, gear_ratio: float | None = N
 
 
 def falsify_figure(fs: FalsifySection, unit: str, *, periods: int = 5) -> Figure:
-    """The counterexample's last few periods: arm-side position in mrad and contact force.
+    """The counterexample's last few periods: position (arm side with a gear ratio) and force.
 
     The window holds the last ``periods`` bounces (two contact switches each), so the
     limit cycle's shape is visible; the legend sits under the axes.
@@ -265,8 +267,10 @@ def falsify_figure(fs: FalsifySection, unit: str, *, periods: int = 5) -> Figure
     t0 = max(float(t[0]), t0 - 0.1 * (float(t[-1]) - t0))
     sel = t >= t0
     arm = r.gear_ratio is not None
-    y = np.asarray(r.display_position(r.y))[sel] * 1e3
-    screen = float(r.display_position(r.location)) * 1e3
+    # the same position unit as every other plot: the contact output's, on the arm side
+    # when a gear ratio is given (as the simulation plots)
+    y = np.asarray(r.display_position(r.y))[sel]
+    screen = float(r.display_position(r.location))
     pu = unit.partition("/")[2]
     fu = unit.partition("/")[0]
     with mpl.rc_context(_RC):
@@ -275,8 +279,10 @@ def falsify_figure(fs: FalsifySection, unit: str, *, periods: int = 5) -> Figure
         ax_p.plot(t[sel], y, color=STIFFNESS, lw=1.1,
                   label=f"k = {fmt.num(fs.result.falsified_k, 7)}{(' ' + unit) if unit else ''}")
         ax_p.axhline(screen, color="k", ls="--", lw=0.8, label="screen")
-        side = "arm-side position" if arm else "contact output"
-        ax_p.set_ylabel(f"{side} [m{pu}]" if pu else f"{side} [\u00d710\u207b\u00b3]")
+        side = "arm-side position" if arm else "contact output Cc x"
+        ax_p.set_ylabel(f"{side} [{pu}]" if pu else side)
+        ax_p.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useOffset=False,
+                              useMathText=True)
         ax_f.plot(t[sel], np.asarray(r.F)[sel], color=DISPROVEN, lw=1.1, label="contact force")
         ax_f.set_ylabel(f"force F [{fu}]" if fu else "force F")
         ax_f.set_xlabel("time [s]")
@@ -355,7 +361,10 @@ def report_figures(data: ReportData) -> tuple[SvgFigure, ...]:
     caption += ("above the smallest known unstable bound the sector is not absolutely stable"
                 if math.isfinite(sw.upper) else "no unstable bound is known")
     caption += "; grey: neither proven nor disproven."
-    out.append(SvgFigure("sandwich", caption, svg_text(sandwich_figure(sw), "sandwich")))
+    gear = data.contact.gear_ratio if data.contact is not None else None
+    side = ", motor side" if gear is not None else ""  # the side k is per (issue 21)
+    out.append(SvgFigure("sandwich", caption,
+                         svg_text(sandwich_figure(sw, side=side), "sandwich")))
     unit = f" {data.loop.unit}" if data.loop.unit else ""
     out.extend(section_figures(data))
     out.extend(robust_figures(data))

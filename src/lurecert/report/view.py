@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lurecert import registry
+from lurecert.case import other_side_stiffness, side_note, sig_down
 from lurecert.defaults import ROBUST_BOX_SCALE_PARAMETERS
 from lurecert.report import format as fmt
 from lurecert.report.data import CriterionRow, ReportData, best_certified
@@ -41,7 +42,22 @@ def _mname(key: str) -> str:
     return MULTIPLIER_NAMES.get(key, key)
 
 
-def _row(r: CriterionRow) -> dict[str, Any]:
+def _side(data: ReportData) -> tuple[float | None, str]:
+    """The gear ratio and the side tag of every ``k`` (``" (motor side)"`` with a gear ratio)."""
+    gear = data.contact.gear_ratio if data.contact is not None else None
+    return gear, (" (motor side)" if gear is not None else "")
+
+
+def _arm(k: float | None, gear: float | None, unbounded: bool = False) -> str | None:
+    """The arm-side equivalent of a proven bound, rounded toward zero (``None``: no gear)."""
+    if gear is None or k is None and not unbounded:
+        return None
+    if unbounded:
+        return "\u221e"
+    return fmt.num(float(sig_down(other_side_stiffness(float(k or 0.0), gear))), 7)
+
+
+def _row(r: CriterionRow, gear: float | None = None) -> dict[str, Any]:
     # vectors (Zames-Falb coefficients) are listed in full below the table, not in it
     short = [f"{_mname(k)} = {_mult(v)}" for k, v in r.multiplier if not isinstance(v, tuple)]
     short += [f"{_mname(k)}: {len(v)} values" for k, v in r.multiplier if isinstance(v, tuple)]
@@ -55,6 +71,8 @@ def _row(r: CriterionRow) -> dict[str, Any]:
         "k_max": ((f"[{fmt.num(r.lower)}, " if r.lower else "")
                   + fmt.k_value(r.k_max, unbounded=r.unbounded) + ("]" if r.lower else ""))
                  if r.certified else "not certified",
+        # the same bound per arm-side position unit (a gear ratio is given)
+        "k_arm": _arm(r.k_max, gear, r.unbounded) if r.certified else None,
         "multiplier": mult,
         "multiplier_full": full if any(isinstance(v, tuple) for _, v in r.multiplier) else None,
         "certificate_written": (r.certificate_file is not None
@@ -306,7 +324,7 @@ def best_row(data: ReportData) -> CriterionRow | None:
 
 def sandwich_sentence(data: ReportData) -> str:
     """The sandwich in words: what is proven, what is disproven, where the true limit lies."""
-    unit = f" {data.loop.unit}" if data.loop.unit else ""
+    unit = f" {data.loop.unit}{_side(data)[1]}" if data.loop.unit else ""
     row = best_row(data)
     sw = data.sandwich
     # an impedance case bounds a contact stiffness; a plain Lur'e case a sector gain
@@ -356,13 +374,16 @@ def sandwich_sentence(data: ReportData) -> str:
 
 
 def _verdict(data: ReportData) -> str:
-    unit = f" {data.loop.unit}" if data.loop.unit else ""
+    gear, side = _side(data)
+    unit = f" {data.loop.unit}{side}" if data.loop.unit else ""
     best = best_row(data)
     if best is not None:
         name = best.title
         low = fmt.num(best.lower) if best.lower else "0"
+        arm = _arm(best.k_max, gear)
+        arm_s = f", {arm} {data.loop.unit} arm side" if arm is not None else ""
         best_s = (f"{name} certifies the unbounded sector [{low}, \u221e)" if best.unbounded else
-                  f"{name} certifies k \u2264 {fmt.k_value(best.k_max)}{unit}")
+                  f"{name} certifies k \u2264 {fmt.k_value(best.k_max)}{unit}{arm_s}")
         best_s += f" ({assuming(best.assumptions)})" if best.assumptions else ""
     else:
         best_s = "no criterion certified a sector"
@@ -370,6 +391,9 @@ def _verdict(data: ReportData) -> str:
         return f"The case gives no stiffness to check; {best_s}."
     state = "CERTIFIED" if data.certified else "NOT CERTIFIED"
     what = "Stiffness" if data.kind == "impedance" else "Sector bound k ="
+    if gear is not None:
+        arm_k = fmt.num(other_side_stiffness(data.stiffness, gear), 7)
+        unit = f" {data.loop.unit} (motor side; {arm_k} {data.loop.unit} arm side)"
     return f"{what} {fmt.num(data.stiffness)}{unit}: {state}. Best bound: {best_s}."
 
 
@@ -396,7 +420,9 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         "versions": [[k, v] for k, v in pv.versions],
         "kind": data.kind,
         "unit": unit,
-        "unit_suffix": f" {unit}" if unit else "",
+        # every k is per the contact output; "(motor side)" when a gear ratio is given
+        "unit_suffix": f" {unit}{_side(data)[1]}" if unit else "",
+        "unit_side": f"{unit}{', motor side' if _side(data)[0] is not None else ''}",
         "stiffness": None if data.stiffness is None else fmt.num(data.stiffness),
         "certified": data.certified,
         "verdict": _verdict(data),
@@ -404,7 +430,7 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
         "hurwitz": fmt.k_value(None if math.isinf(hk) else hk, unbounded=math.isinf(hk)),
         "hurwitz_frequency": (None if hf is None else
                               ("\u221e" if math.isinf(hf) else fmt.num(hf))),
-        "rows": [_row(r) for r in data.rows],
+        "rows": [_row(r, _side(data)[0]) for r in data.rows],
         # "What is proven": each criterion's own explanation (Criterion.proof_text)
         "proofs": [{"title": r.title, "paragraphs": list(
             registry.get_criterion(r.criterion).proof_text)} for r in data.rows
@@ -519,5 +545,6 @@ def report_view(data: ReportData, figures: tuple[SvgFigure, ...]) -> dict[str, A
             "physical_input": bool(np.any(np.asarray(c.input) != 0)),
             "measured": c.measured_label,
             "gear_ratio": None if c.gear_ratio is None else fmt.num(c.gear_ratio),
+            "k_note": side_note(unit, c.gear_ratio, c.output_label or "Cc x"),
         }
     return view

@@ -75,7 +75,7 @@
 = Lur'e form
 #fig("diagram", width: 88%)
 #if d.contact != none [
-  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label (#box[$C_c = [$#d.contact.output.join(", ")$]$]) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through #box[$dot(x) += [$#d.contact.input.join(", ")$] F$];] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$).
+  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label (#box[$C_c = [$#d.contact.output.join(", ")$]$]) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through #box[$dot(x) += [$#d.contact.input.join(", ")$] F$];] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$). #d.contact.k_note
 ] else [
   The linear part $G(s)$ in negative feedback with a nonlinearity $phi$ in the sector $[0, k]$#if d.loop.odd [, declared odd].
 ]
@@ -99,9 +99,9 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
     align: (left, right, left, right, left, left),
     inset: (x: 4pt, y: 3pt),
     table.hline(stroke: 1pt),
-    [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
+    [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit_side\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
     table.hline(stroke: 0.6pt),
-    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)#if r.certificate_stored [ \ #text(size: 7pt)[stored file, same case SHA-256, re-verified]]] else [#r.certificate])).flatten(),
+    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max#if r.k_arm != none [ \ #text(size: 7pt)[arm side #r.k_arm]]], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)#if r.certificate_stored [ \ #text(size: 7pt)[stored file, same case SHA-256, re-verified]]] else [#r.certificate])).flatten(),
     table.hline(stroke: 1pt),
   )
 }
