@@ -226,10 +226,12 @@ def _handle_columns(band: np.ndarray) -> list[int]:
 # ---------------------------------------------------------------------------
 
 SANDWICH = re.compile(
-    r"Proven stable for every stiffness up to ([\d.]+) N/rad \((.+?), assuming a (.+?)\); "
+    r"Proven stable for every stiffness up to ([\d.]+) N/rad \(motor side\) \((.+?), assuming "
+    r"a (.+?)\); "
     r"(a periodic orbit|a bouncing limit cycle|an unstable in-contact mode|a trajectory that "
     r"neither converges nor decays|above the Hurwitz limit) .*?the true limit lies in "
-    r"\[([\d.]+), ([\d.]+)\] N/rad: (the lower end is proven|both ends are proven)")
+    r"\[([\d.]+), ([\d.]+)\] N/rad \(motor side\): (the lower end is proven|both ends are "
+    r"proven)")
 
 
 @pytest.fixture(scope="module")
@@ -271,7 +273,7 @@ def test_sandwich_sentence_in_pdf_text(rendered):
     assert float(m.group(1)) == pytest.approx(209.3122)
     # typography: no double minus, the design sentence keeps its semicolon
     assert "\u2212 \u2212" not in flat and "- -" not in flat
-    assert "eqs. (6)\u2013(7); observer" in flat
+    assert "LQR; observer" in flat
 
 
 @pytest.mark.slow  # builds and typesets one small report (~10 s)
@@ -280,3 +282,180 @@ def test_report_stages_are_reported_in_order(rendered):
     assert stages[:2] == ["certify", "verify"]
     assert stages[-3:] == ["html", "pdf", "write"]
     assert "campaign" in stages and "falsify" in stages
+
+
+# ---------------------------------------------------------------------------
+# issue 21 items 5 and 7: units, the frequency table, "What is proven", citations,
+# captions, the multiplier and Popov plots, the PDF's pages
+# ---------------------------------------------------------------------------
+
+
+def _html_text(res) -> str:
+    text = re.sub(r"<[^>]+>", " ", res.reports[0].read_text(encoding="utf-8"))
+    return " ".join(html_lib.unescape(text).split())
+
+
+def _pdf_text(res, *, layout: bool = False) -> str:
+    args = ["pdftotext"] + (["-layout"] if layout else []) + [str(res.reports[1]), "-"]
+    return subprocess.run(args, capture_output=True, text=True, check=True).stdout
+
+
+@pytest.mark.slow
+def test_frequency_table_shows_q_and_the_relative_difference(rendered):
+    from lurecert.report.view import report_view
+
+    res, _ = rendered
+    view = report_view(res.data, ())
+    checks = {c["criterion"]: c for c in view["frequency_checks"]}
+    popov = checks[registry.entry("popov").title]
+    # the frequency route's own Popov multiplier, near the LMI's q (0.02529 s)
+    assert popov["q"] != "\u2013" and 0.02 < float(popov["q"]) < 0.03
+    rows = {r.title: r for r in res.data.rows}
+    for c in res.data.frequency.checks:
+        assert checks[c.title]["difference"] != "\u2013"
+        # recomputed from the two bounds: |k_freq - k_lmi| / k_freq
+        e = c.entry
+        k_lmi = float(rows[c.title].k_max)
+        assert e["relative_difference"] == pytest.approx(abs(e["k_max"] - k_lmi) / e["k_max"])
+
+
+@pytest.mark.slow
+def test_what_is_proven_comes_from_each_criterion(rendered):
+    res, _ = rendered
+    text = _html_text(res)
+    head = text.split("What is proven", 1)[1]
+    for r in res.data.rows:
+        for para in registry.get_criterion(r.criterion).proof_text:
+            assert " ".join(para.split()) in head, (r.criterion, para[:60])
+    # every sector criterion explains itself; the indefinite P of the Zames-Falb LMI is said
+    for name in registry.criterion_names():
+        assert registry.get_criterion(name).proof_text, name
+    assert "indefinite" in " ".join(registry.get_criterion("zames-falb").proof_text)
+    # and no template carries a criterion's explanation (or name) any more
+    tdir = ROOT / "src" / "lurecert" / "report" / "templates"
+    for tpl in ("report.html.j2", "report.typ"):
+        t = (tdir / tpl).read_text(encoding="utf-8")
+        assert "Popov inequality" not in t and "succ 0" not in t and "\u227b 0" not in t
+        for name in registry.criterion_names():
+            assert registry.entry(name).title not in t, (tpl, name)
+
+
+@pytest.mark.slow
+def test_report_cites_no_paper_and_explains_the_falsification(rendered):
+    res, _ = rendered
+    html = _html_text(res)
+    for cite in ("eq. (", "eqs. (", "Fig. 1", "Fig. 2", "Figs. 3", "the paper"):
+        assert cite not in html, cite
+    if res.data.falsify is not None and res.data.falsify.replay is not None:
+        assert "late/earlier" not in html and "peak deviation" not in html
+        assert "times that in the quarter before" in html
+
+
+@pytest.mark.slow
+def test_every_k_says_which_position_it_is_per(rendered):
+    res, _ = rendered
+    html = _html_text(res)
+    # the paper's case gives a gear ratio: k per motor-side rad of x3, arm side |n| k
+    assert ("k is per motor-side rad of the contact output y = x3 ([contact] output); with "
+            "gear ratio -71.44, 1 N/rad on the motor side is 71.44 N/rad on the arm side") in html
+    assert "Stiffness 5 N/rad (motor side; 357.2 N/rad arm side): CERTIFIED" in html
+    assert "certified k max [N/rad, motor side]" in html
+    popov = next(r for r in res.data.rows if r.criterion == "popov")
+    # the arm-side bound in the table: rounded toward zero from 71.44 x the proven k
+    m = re.search(r"209\.3122 arm side ([\d.]+)", html)
+    assert m and float(m.group(1)) <= 71.44 * float(popov.k_max) < float(m.group(1)) + 0.01
+
+
+def test_plots_share_one_position_unit(campaign_fig, paper):
+    from lurecert.simulate import simulate
+
+    _key, fig = campaign_fig
+    ax = fig.axes[1]
+    assert ax.get_ylabel() == "screen location xc [rad, arm side]"
+    ys = np.concatenate([np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()
+                         if line.get_label()[:1] != "_" and len(line.get_ydata())])
+    # the case's screen locations are motor-side -0.1..0; on the arm side / -71.44
+    assert ys.size and np.all(ys >= 0) and np.all(ys <= 0.1 / 71.44 + 1e-12)
+    sim = simulate(paper, t_end=0.3).plot()
+    assert sim.axes[0].get_ylabel() == "arm-side position [rad]"
+
+
+def test_falsify_plot_uses_rad_on_the_arm_side(paper):
+    import types
+
+    from lurecert.report.figures import falsify_figure
+    from lurecert.simulate import simulate
+
+    run = simulate(paper, t_end=0.3)
+    fs = types.SimpleNamespace(replay=run, result=types.SimpleNamespace(falsified_k=5.0))
+    fig = falsify_figure(fs, "N/rad")
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "arm-side position [rad]"
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("k = ")]
+    np.testing.assert_allclose(line.get_ydata(), np.asarray(run.y)[-len(line.get_ydata()):]
+                               / -71.44)
+
+
+def test_multiplier_plot_legend_off_the_bounds_and_omega():
+    from lurecert.criteria.zames_falb import multiplier_response
+
+    doc = json.loads((ROOT / "certificates" / "irb2000_joint1-zames-falb.json").read_text())
+    h = multiplier_response(doc).plot()
+    fig, ax = h.figure, h.axes
+    fig.draw_without_rendering()
+    renderer = fig._get_renderer()
+    (leg,) = fig.legends
+    labels = [t.get_text() for t in leg.get_texts()]
+    assert any("M(j\u03c9)" in t for t in labels) and not any("jw" in t for t in labels)
+    # the legend is under the axes, so never on the -90 / +90 degree lines
+    lb = leg.get_window_extent(renderer)
+    assert lb.y1 <= ax.get_window_extent(renderer).y0 + 1
+    for line in h.lines["bounds"]:
+        assert not lb.overlaps(line.get_window_extent(renderer))
+
+
+def test_popov_plot_zooms_on_the_touching_point(paper):
+    from lurecert.frequency import popov_response
+    from lurecert.plots import popov_plot
+
+    resp = popov_response(assemble(paper).lure)
+    h = popov_plot(resp)
+    assert h.zoom_axes is not None
+    i = int(np.argmin(np.abs(np.asarray(resp.omega) - resp.popov.critical_frequency)))
+    x, y = float(resp.real[i]), float(resp.popov_imag[i])
+    (zx0, zx1), (zy0, zy1) = h.zoom_axes.get_xlim(), h.zoom_axes.get_ylim()
+    assert zx0 < x < zx1 and zy0 < y < zy1
+    (mx0, mx1), (my0, my1) = h.axes.get_xlim(), h.axes.get_ylim()
+    assert (mx1 - mx0) > 5 * (zx1 - zx0) and (my1 - my0) > 5 * (zy1 - zy0)
+    # the Popov line passes through the zoomed window (it touches the curve there)
+    (line,) = [ln for ln in h.zoom_axes.get_lines() if "Popov line" in ln.get_label()]
+    lx, ly = (np.asarray(v, dtype=float) for v in line.get_data())
+    y_at = np.interp(x, lx, ly) if lx[0] < lx[-1] else np.interp(x, lx[::-1], ly[::-1])
+    assert zy0 < y_at < zy1
+    assert popov_plot(resp, zoom=False).zoom_axes is None
+
+
+@pytest.mark.slow
+@needs_pdftotext
+def test_pdf_pages_are_full_and_poppler_reads_it_cleanly(rendered, tmp_path):
+    res, _ = rendered
+    pdf = res.reports[1]
+    assert b"/Suspects false" not in pdf.read_bytes()
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True)
+    assert "Syntax Error" not in info.stderr, info.stderr
+    # a vector stays on one line (it used to break as "[0, 0, 1, 0" / "])")
+    assert not re.search(r"\[0, 0, 1, 0\s*$", _pdf_text(res, layout=True), re.M)
+    if shutil.which("pdftoppm") is None:
+        pytest.skip("pdftoppm (poppler-utils) is not installed")
+    subprocess.run(["pdftoppm", "-png", "-r", "20", str(pdf), str(tmp_path / "p")], check=True)
+    import matplotlib.image as mpimg
+
+    pages = sorted(tmp_path.glob("p*.png"))
+    assert len(pages) >= 3
+    # every page but the last (and the first two: model and loop, then the certificates)
+    # has ink in its lower half: no page is left half empty by a figure that did not fit
+    for png in pages[2:-1]:
+        img = mpimg.imread(png)[..., :3].mean(axis=2)
+        body = img[int(0.05 * img.shape[0]):int(0.92 * img.shape[0])]  # without the footer
+        lower = body[body.shape[0] // 2:]
+        assert (lower < 0.9).mean() > 0.01, png.name
