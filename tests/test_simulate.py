@@ -242,7 +242,8 @@ def test_cli_simulate_json_csv_plot(tmp_path):
     r = CliRunner().invoke(app, ["simulate", str(PAPER_CASE), "--x0", "1,zz", "--csv", str(bad)])
     assert r.exit_code == 2 and "--x0" in r.output and not bad.exists()
     r = CliRunner().invoke(app, ["simulate", str(PAPER_CASE), "--x0", "1,2", "--csv", str(bad)])
-    assert r.exit_code == 1 and "x0" in r.output and not bad.exists()
+    # the wrong number of entries is a bad option value too (issue 21: it names --x0)
+    assert r.exit_code == 2 and "--x0" in r.output and not bad.exists()
 
 
 def test_expm_small_matches_scipy():
