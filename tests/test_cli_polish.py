@@ -99,6 +99,7 @@ def test_help_is_plain_text_with_no_placeholders(capsys):
         name = info.name or info.callback.__name__
         text = _help(capsys, name.removesuffix("_cmd"))
         assert "<bool>" not in text and "{case}" not in text, name
+        assert not re.search(r"<(bool|str|int|float|path|file|dir|list)\b[^>]*>", text), name
         assert not re.search(r"[╭│╰]", text), name
         assert re.search(r"^Usage: lurecert \S+ \[OPTIONS\]", text, re.M), name
     flat = " ".join(_help(capsys, "report").split())

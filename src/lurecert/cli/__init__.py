@@ -76,12 +76,39 @@ from lurecert.cli import simulate as _simulate  # noqa: E402,F401
 from lurecert.cli import sweep as _sweep  # noqa: E402,F401
 from lurecert.cli import verify as _verify  # noqa: E402,F401
 
+#: typer's type placeholders in help, as click-style metavars (``<bool>`` flags take none)
+_METAVARS = {"bool": "", "str": "TEXT", "list[str]": "TEXT", "int": "INTEGER",
+             "int range": "INTEGER", "float": "FLOAT", "float,float": "LO HI", "path": "PATH",
+             "file": "FILE", "dir": "DIR", "list[Path]": "FILE..."}
+
+
+def _metavar(match: Any) -> str:
+    return _METAVARS.get(match.group(1), match.group(1).upper())
+
 
 def _plain_usage() -> None:
-    """Usage lines as click writes them (``CASE``), not typer's ``{case}`` placeholder."""
+    """Usage lines and option lists as click writes them (``CASE``, ``--out PATH``), not
+    typer's ``{case}`` and ``<path>`` placeholders."""
+    import re
+
     from typer.core import TyperCommand
 
+    placeholder = re.compile(r"<([^<>]*)>(?:\.\.\.)?")
+
     class _Command(TyperCommand):
+        def format_options(self, ctx: Any, formatter: Any) -> None:
+            args, opts = [], []
+            for param in self.get_params(ctx):
+                rv = param.get_help_record(ctx)
+                if rv is None:
+                    continue
+                name = " ".join(placeholder.sub(_metavar, rv[0]).split())
+                (args if param.param_type_name == "argument" else opts).append((name, rv[1]))
+            for title, rows in (("Arguments", args), ("Options", opts)):
+                if rows:
+                    with formatter.section(title):
+                        formatter.write_dl(rows)
+
         def collect_usage_pieces(self, ctx: Any) -> list[str]:
             rv = [self.options_metavar] if self.options_metavar else []
             for param in self.get_params(ctx):
