@@ -114,7 +114,8 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
   #block(above: 0.4em, below: 0.9em)[*#d.sandwich_text*]
 ]
 
-#if d.frequency_checks != none [
+// the sentence, the header and the rows stay on one page
+#if d.frequency_checks != none { block(breakable: false)[
   The same bounds from $G(j omega)$ by Hamiltonian level sets (floating point; an independent cross-check, not a proof):
   #{
     set text(size: 8.5pt)
@@ -127,7 +128,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
       table.hline(stroke: 0.8pt),
     )
   }
-]
+] }
 
 #if d.proofs.len() > 0 [
   #heading(level: 2, numbering: none)[What is proven]
@@ -137,7 +138,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
   ]
 ]
 
-#{
+#block(breakable: false, {
   set text(size: 8.5pt)
   table(
     columns: 4, align: (left, right, right, right), inset: (x: 4pt, y: 2.5pt),
@@ -147,7 +148,7 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
     ..d.rows.map(r => ([#r.title], [#r.k_optimum], [#r.backoff], [#r.seconds])).flatten(),
     table.hline(stroke: 0.8pt),
   )
-}
+})
 
 #for s in d.sections [
   = #s.title
