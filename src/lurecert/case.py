@@ -69,6 +69,78 @@ class ContactSpec:
     gear_ratio: float | None = None
     unit: str = "N/rad"  # of the stiffness: force unit / position unit of Cc x
 
+    @property
+    def output_label(self) -> str:
+        """``"x3"`` when ``Cc`` picks one state, else ``"Cc x"``."""
+        return output_label(self.output)
+
+    def stiffness_text(self, k: float, *, digits: int = 7, bound: bool = False) -> str:
+        """``k`` with its unit and the side of the contact output; see :func:`stiffness_text`."""
+        return stiffness_text(k, self.unit, self.gear_ratio, digits=digits, bound=bound)
+
+    def side_note(self) -> str:
+        """One sentence: which position ``k`` is per; see :func:`side_note`."""
+        return side_note(self.unit, self.gear_ratio, self.output_label)
+
+
+def output_label(output: Any) -> str:
+    """``"x3"`` for ``Cc = [0, 0, 1, 0]`` (one state, gain 1), else ``"Cc x"``."""
+    c = np.asarray(output, dtype=float).ravel()
+    nz = np.flatnonzero(c)
+    return f"x{int(nz[0]) + 1}" if nz.size == 1 and c[nz[0]] == 1.0 else "Cc x"
+
+
+def other_side_stiffness(k: float, gear_ratio: float) -> float:
+    """The stiffness per arm-side position unit of ``k`` per motor-side unit.
+
+    The contact output ``Cc x`` is in motor-side units when ``[contact] gear_ratio`` is
+    given (arm position = motor-side position / gear ratio), so a force ``F = k dy``
+    is ``|gear_ratio| k`` per arm-side unit.
+    """
+    return abs(float(gear_ratio)) * float(k)
+
+
+def stiffness_text(k: float, unit: str, gear_ratio: float | None, *, digits: int = 7,
+                   bound: bool = False) -> str:
+    """``"5 N/rad (motor side; 357.2 N/rad arm side)"``, or ``"5 N/rad"`` with no gear ratio.
+
+    ``inf`` is written ``inf`` (the same on both sides). ``bound``: ``k`` is a proven
+    bound, so its arm-side equivalent is rounded toward zero.
+    """
+    def num(v: float) -> str:
+        return "inf" if math.isinf(v) else f"{v:.{digits}g}"
+
+    u = f" {unit}" if unit else ""
+    if gear_ratio is None:
+        return f"{num(k)}{u}"
+    arm = other_side_stiffness(k, gear_ratio)
+    arm_txt = ("inf" if math.isinf(arm) else sig_down(arm, digits) if bound
+               else f"{arm:.{digits}g}")
+    return f"{num(k)}{u} (motor side; {arm_txt}{u} arm side)"
+
+
+def sig_down(v: float, digits: int = 7) -> str:
+    """``v`` rounded toward zero to ``digits`` significant digits (a converted bound is
+    never printed above the proven one)."""
+    from decimal import ROUND_DOWN, Decimal
+
+    d = Decimal(v)  # the float's exact value
+    if d == 0:
+        return "0"
+    q = Decimal(1).scaleb(d.adjusted() - digits + 1)
+    return f"{float(d.quantize(q, rounding=ROUND_DOWN)):.{digits}g}"
+
+
+def side_note(unit: str, gear_ratio: float | None, label: str = "Cc x") -> str:
+    """Which position ``k`` is per: the contact output, and its side when a gear ratio is given."""
+    pos = unit.partition("/")[2] or "unit"
+    if gear_ratio is None:
+        return f"k is per {pos} of the contact output y = {label} ([contact] output)."
+    n = abs(float(gear_ratio))
+    return (f"k is per motor-side {pos} of the contact output y = {label} ([contact] "
+            f"output); with gear ratio {float(gear_ratio):g}, 1 {unit} on the motor side is "
+            f"{n:g} {unit} on the arm side.")
+
 
 @dataclass(frozen=True)
 class SimulationSpec:
@@ -323,7 +395,11 @@ def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
         raise CaseError("title", f"expected a string, got {_describe(title)}")
 
     if "lure" in doc:
-        _no_unknown(doc, {"name", "title", "lure", "simulation"}, "")
+        if "simulation" in doc:
+            # nothing would read it: only impedance cases (a contact) are simulated
+            raise CaseError("simulation", "not used by a plain [lure] case (simulate, check "
+                            "and falsify need an impedance-control case); remove the table")
+        _no_unknown(doc, {"name", "title", "lure"}, "")
         return _parse_lure(doc, name, title, path, digest)
     _no_unknown(
         doc,
@@ -336,21 +412,17 @@ def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
 def _parse_impedance(doc: dict, name: str, title: str, path: str, digest: str) -> ImpedanceCase:
     pt = _table(doc, "plant")
     assert pt is not None
-    _no_unknown(pt, {"A", "B", "C"}, "plant")
-    A = _matrix(_require(pt, "A", "plant"), "plant.A")
-    n = A.shape[0]
-    if A.shape[1] != n:
-        raise CaseError("plant.A", f"must be square, got shape {A.shape[0]}x{A.shape[1]}")
-    Braw = _require(pt, "B", "plant")
-    B = _matrix(Braw, "plant.B", rows=n) if _is_matrix(Braw) else _vector(Braw, "plant.B", length=n)
-    B = frozen_array(np.asarray(B).reshape(n, -1))
-    Craw = _require(pt, "C", "plant")
-    C = (
-        _matrix(Craw, "plant.C", cols=n)
-        if _is_matrix(Craw)
-        else frozen_array(np.asarray(_vector(Craw, "plant.C", length=n)).reshape(1, n))
-    )
-    plant = Plant(A, B, C)
+    _no_unknown(pt, {"A", "B", "C", "mat", "mat_names"}, "plant")
+    if "mat_names" in pt and "mat" not in pt:
+        raise CaseError("plant.mat_names", "needs plant.mat")
+    if "mat" in pt:
+        given = [k for k in ("A", "B", "C") if k in pt]
+        if given:
+            raise CaseError(f"plant.{given[0]}", "give either plant.mat or A, B, C, not both")
+        plant = _mat_plant(pt, path)
+    else:
+        plant = _inline_plant(pt)
+    n = plant.n_states
     m, p = plant.n_inputs, plant.n_outputs
 
     controller = _parse_controller(_table(doc, "controller"), n, m)
@@ -370,6 +442,46 @@ def _parse_impedance(doc: dict, name: str, title: str, path: str, digest: str) -
         simulation=simulation,
         uncertainty=uncertainty,
     )
+
+
+def _inline_plant(pt: dict[str, Any]) -> Plant:
+    A = _matrix(_require(pt, "A", "plant"), "plant.A")
+    n = A.shape[0]
+    if A.shape[1] != n:
+        raise CaseError("plant.A", f"must be square, got shape {A.shape[0]}x{A.shape[1]}")
+    Braw = _require(pt, "B", "plant")
+    B = _matrix(Braw, "plant.B", rows=n) if _is_matrix(Braw) else _vector(Braw, "plant.B", length=n)
+    B = frozen_array(np.asarray(B).reshape(n, -1))
+    Craw = _require(pt, "C", "plant")
+    C = (
+        _matrix(Craw, "plant.C", cols=n)
+        if _is_matrix(Craw)
+        else frozen_array(np.asarray(_vector(Craw, "plant.C", length=n)).reshape(1, n))
+    )
+    return Plant(A, B, C)
+
+
+def _mat_file(t: dict[str, Any], table: str, path: str, roles: tuple[str, ...]
+              ) -> tuple[Path, dict[str, str]]:
+    """The ``.mat`` file of ``<table>.mat`` (relative to the case file) and its variable names."""
+    mat = t["mat"]
+    if not isinstance(mat, str) or not mat:
+        raise CaseError(f"{table}.mat", f"expected a file name, got {_describe(mat)}")
+    names = t.get("mat_names", {})
+    if not isinstance(names, dict) or any(k not in roles or not isinstance(v, str)
+                                          for k, v in names.items()):
+        raise CaseError(f"{table}.mat_names",
+                        f"expected a table of variable names for {', '.join(roles)}")
+    base = Path(path).parent if path not in ("", "<string>", "<dict>") else Path.cwd()
+    return base / mat, names
+
+
+def _mat_plant(pt: dict[str, Any], path: str) -> Plant:
+    from lurecert.matfile import read_mat_plant
+
+    file, names = _mat_file(pt, "plant", path, ("A", "B", "C"))
+    m = read_mat_plant(file, key="plant.mat", **names)
+    return Plant(m.A, m.B, m.C)
 
 
 def _is_matrix(v: Any) -> bool:
@@ -587,23 +699,15 @@ def _parse_lure(doc: dict, name: str, title: str, path: str, digest: str) -> Lur
     lower = _number(t["lower"], "lure.lower") if "lower" in t else 0.0
     if stiffness is not None and stiffness < lower:
         raise CaseError("lure.stiffness", f"{stiffness!r} lies below lure.lower = {lower!r}")
-    simulation = _parse_simulation(_table(doc, "simulation", required=False), A.shape[0])
     return LureCase(name=name, title=title, path=path, sha256=digest, A=A, B=B, C=C, D=D,
-                    stiffness=stiffness, odd=odd, simulation=simulation, lower=lower)
+                    stiffness=stiffness, odd=odd, lower=lower)
 
 
 def _mat_system(t: dict, path: str) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     from lurecert.matfile import read_mat_system
 
-    mat = t["mat"]
-    if not isinstance(mat, str) or not mat:
-        raise CaseError("lure.mat", f"expected a file name, got {_describe(mat)}")
-    names = t.get("mat_names", {})
-    if not isinstance(names, dict) or any(k not in ("A", "B", "C", "D") or not isinstance(v, str)
-                                          for k, v in names.items()):
-        raise CaseError("lure.mat_names", "expected a table of variable names for A, B, C, D")
-    base = Path(path).parent if path not in ("", "<string>") else Path.cwd()
-    m = read_mat_system(base / mat, key="lure.mat", **names)
+    file, names = _mat_file(t, "lure", path, ("A", "B", "C", "D"))
+    m = read_mat_system(file, key="lure.mat", **names)
     return m.A, m.B, m.C, m.D
 
 

@@ -11,17 +11,20 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert import registry
-from lurecert._util import parse_choices
-from lurecert.case import ImpedanceCase, load_case
+from lurecert.case import ImpedanceCase, load_case, other_side_stiffness, sig_down
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_ERROR,
     EXIT_NOT_CERTIFIED,
     EXIT_OK,
     EXIT_USAGE,
+    criteria_help,
     fail,
     guarded,
+    output_file,
     print_json,
+    resolve_criteria,
+    writable_dir,
 )
 
 if TYPE_CHECKING:
@@ -31,10 +34,7 @@ if TYPE_CHECKING:
 
 
 def _criteria_option(value: str) -> tuple[str, ...]:
-    try:
-        return parse_choices(value, registry.criterion_names(), name="criterion")
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc)) from None
+    return resolve_criteria(value)
 
 
 def _fmt_k(k: float | None, unbounded: bool) -> str:
@@ -60,10 +60,19 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
 
     case = res.case
     unit = res.assembly.lure.unit
-    u = f" [{unit}]" if unit else ""
+    contact = case.contact if isinstance(case, ImpedanceCase) else None
+    gear = contact.gear_ratio if contact is not None else None
+    # the side of the contact output next to every k (motor side when a gear ratio is given)
+    u = f" [{unit}{', motor side' if gear is not None else ''}]" if unit else ""
     console.print(f"[bold]{escape(case.title)}[/bold]  ({escape(str(case.path))})")
+    if contact is not None:
+        console.print(escape(contact.side_note()), highlight=False)
     hk = res.assembly.hurwitz.k
-    console.print(f"Hurwitz limit{u}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}")
+    if contact is not None and gear is not None:
+        console.print(f"Hurwitz limit: {escape(contact.stiffness_text(hk))}", highlight=False)
+    else:
+        console.print(f"Hurwitz limit{escape(u)}: {'inf' if math.isinf(hk) else f'{hk:.7g}'}",
+                      highlight=False)
     written = {n: p for n, p in paths.items() if p is not None}
     # Narrow terminals list the files under the table: names are never broken mid-word.
     in_table = console.width >= 110
@@ -104,6 +113,13 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
     for name in res.results:
         crit = registry.get_criterion(name)
         console.print(f"{crit.title} assumes: {crit.assumptions}", highlight=False)
+    if contact is not None and gear is not None:
+        arm = [f"{registry.get_criterion(n).title} "
+               + ("inf" if r.unbounded else sig_down(other_side_stiffness(r.k_max or 0.0, gear)))
+               for n, r in res.results.items() if r.certificate is not None]
+        if arm:
+            console.print(f"k_max on the arm side [{unit}] (x {abs(gear):g}): "
+                          + ", ".join(arm), highlight=False, markup=False)
     for name, r in res.results.items():
         if r.certificate is not None and r.backoff:
             title = registry.get_criterion(name).title
@@ -111,8 +127,9 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
                           f"the SDP optimum {r.k_optimum:.9g}, so it holds with margin")
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
-        console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}",
-                      highlight=False)
+        stiff = (contact.stiffness_text(res.stiffness) if contact is not None
+                 else f"{res.stiffness:g}{(' ' + unit) if unit else ''}")
+        console.print(f"stiffness {stiff}: {verdict}", highlight=False, markup=False)
 
 
 @app.command()
@@ -120,7 +137,7 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
 def certify(
     case: Path = typer.Argument(..., help="Case file (TOML).", dir_okay=False),
     criterion: str = typer.Option(
-        "circle,popov", "--criterion", "-c", help="Comma-separated criteria.",
+        "circle,popov", "--criterion", "-c", help=criteria_help(),
         callback=_criteria_option,
     ),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
@@ -131,12 +148,21 @@ def certify(
     with_falsify: bool = typer.Option(
         False, "--falsify",
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
+    export_mat: Path | None = typer.Option(
+        None, "--export-mat", dir_okay=False,
+        help="Also write a MATLAB .mat file: the assembled loop A, B, C, D (w = -phi(y)), "
+        "lower, hurwitz_limit and the proven bounds k_max.<criterion> (rounded down; "
+        "k_max_exact as fractions)."),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
     from rich.console import Console
 
     from lurecert.pipeline import certify_case, certify_json, default_cert_paths
 
+    output_file("--export-mat", export_mat)
+    if export_mat is not None and export_mat.suffix.lower() != ".mat":
+        fail(f"--export-mat {str(export_mat)!r} must end in .mat", EXIT_USAGE)
+    writable_dir("--out", out)
     c = load_case(case)
     if with_falsify and not isinstance(c, ImpedanceCase):
         fail("--falsify needs an impedance-control case (a [contact] table)")
@@ -161,6 +187,10 @@ def certify(
     for name, r in res.results.items():
         if r.certificate is not None:
             r.certificate.write(paths[name])
+    if export_mat is not None:
+        from lurecert.matfile import loop_variables, write_mat
+
+        write_mat(export_mat, loop_variables(res))
     if as_json:
         doc = certify_json(res, paths)
         if with_falsify:
@@ -172,6 +202,8 @@ def certify(
         # the terminal's width; 100 columns when piped (numbers and file names never wrap)
         width = shutil.get_terminal_size((100, 24)).columns if sys.stdout.isatty() else 100
         print_table(res, paths, Console(width=width, highlight=False))
+        if export_mat is not None:
+            print(f"MATLAB export (loop and proven bounds): {export_mat}")
         if with_falsify:
             print("falsified: " + ("no non-converging trajectory found" if falsified is None
                                    else f"a trajectory does not converge at k = {falsified:.7g}"

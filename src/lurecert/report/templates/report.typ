@@ -2,8 +2,16 @@
 // lurecert.report.view.report_view. Every number arrives formatted; strings from the
 // case file are inserted as text, never evaluated as markup.
 #let d = json(bytes(sys.inputs.data))
-#let fig(key, width: 100%) = figure(
-  image(bytes(d.figures.at(key).svg), format: "svg", width: width),
+// A figure at its natural size (its 9 pt labels stay below the 10 pt body text), shrunk
+// to the text width only when wider, or at a given width.
+#let fig(key, width: auto) = figure(
+  layout(size => {
+    let svg = bytes(d.figures.at(key).svg)
+    if width != auto { image(svg, format: "svg", width: width) } else {
+      let img = image(svg, format: "svg")
+      if measure(img).width > size.width { image(svg, format: "svg", width: 100%) } else { img }
+    }
+  }),
   caption: d.figures.at(key).caption,
   supplement: [Figure],
 )
@@ -26,7 +34,9 @@
 #show heading.where(level: 1): it => block(above: 1.4em, below: 0.7em, it)
 #show raw: set text(font: "DejaVu Sans Mono", size: 8pt)
 #show figure.caption: set text(size: 8.5pt)
+#show figure: set block(below: 1.1em)
 #set table(stroke: none)
+#show table: set par(justify: false)
 #set math.mat(delim: "[")
 
 #text(size: 8pt, fill: luma(90), tracking: 0.08em)[LURECERT STABILITY REPORT]
@@ -65,7 +75,7 @@
 = Lur'e form
 #fig("diagram", width: 88%)
 #if d.contact != none [
-  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label ($C_c = [$#d.contact.output.join(", ")$]$) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through $dot(x) += [$#d.contact.input.join(", ")$] F$;] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$), as in the paper's Fig. 1.
+  The contact force $F = k max(0, y - x_c)$ with $x_c = $ #d.contact.location#d.contact.position_unit acts on the contact output $y =$ #d.contact.output_label (#box[$C_c = [$#d.contact.output.join(", ")$]$]) and enters through $u = -L hat(x) - c F$#if d.contact.physical_input [ and physically through #box[$dot(x) += [$#d.contact.input.join(", ")$] F$];] else [;] the observer measures $y_m =$ #d.contact.measured. #if d.contact.gear_ratio != none [Gear ratio #d.contact.gear_ratio (positions on the arm side are the motor side divided by it).] The criteria use $G(s)$ from A ($w = -F$) to B ($y$). #d.contact.k_note
 ] else [
   The linear part $G(s)$ in negative feedback with a nonlinearity $phi$ in the sector $[0, k]$#if d.loop.odd [, declared odd].
 ]
@@ -89,9 +99,9 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
     align: (left, right, left, right, left, left),
     inset: (x: 4pt, y: 3pt),
     table.hline(stroke: 1pt),
-    [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
+    [*criterion*], [*certified $k_max$*#if d.unit != "" [ \[#d.unit_side\]]], [*multiplier*], [*margin*], [*verification*], [*certificate file*],
     table.hline(stroke: 0.6pt),
-    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)#if r.certificate_stored [ \ #text(size: 7pt)[stored file, same case SHA-256, re-verified]]] else [#r.certificate])).flatten(),
+    ..d.rows.map(r => ([#r.title \ #text(size: 7pt)[assumes: #r.assumptions]], [#r.k_max#if r.k_arm != none [ \ #text(size: 7pt)[arm side #r.k_arm]]], [#r.multiplier], [#r.margin], [#r.verification], if r.certificate_written [#raw(r.certificate)#if r.certificate_stored [ \ #text(size: 7pt)[stored file, same case SHA-256, re-verified]]] else [#r.certificate])).flatten(),
     table.hline(stroke: 1pt),
   )
 }
@@ -104,7 +114,8 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
   #block(above: 0.4em, below: 0.9em)[*#d.sandwich_text*]
 ]
 
-#if d.frequency_checks != none [
+// the sentence, the header and the rows stay on one page
+#if d.frequency_checks != none { block(breakable: false)[
   The same bounds from $G(j omega)$ by Hamiltonian level sets (floating point; an independent cross-check, not a proof):
   #{
     set text(size: 8.5pt)
@@ -117,15 +128,17 @@ Hurwitz limit: *#d.hurwitz#d.unit_suffix*#if d.hurwitz_frequency != none [ (cros
       table.hline(stroke: 0.8pt),
     )
   }
+] }
+
+#if d.proofs.len() > 0 [
+  #heading(level: 2, numbering: none)[What is proven]
+  #for pr in d.proofs [
+    #block(above: 0.8em, below: 0.4em)[*#pr.title*]
+    #for para in pr.paragraphs [#para #parbreak()]
+  ]
 ]
 
-A certificate is a matrix $P succ 0$ and a multiplier $q >= 0$ ($q = 0$ for the circle criterion) with
-$ M = mat(A^T P + P A, P B - q A^T C^T - C^T; B^T P - q C A - C, -2 q C B - 2/k - 2 D) prec 0, $
-checked exactly over the rationals at the certified $k$. It proves that $V = z^T P z + 2 q integral_0^y phi$ decreases for every nonlinearity in $[0, k]$ (time-invariant for Popov, time-varying allowed for the circle criterion). By the KYP lemma it is equivalent to the Popov inequality
-$ "Re"[(1 + j omega q) G(j omega)] + 1/k > 0 quad "for all" omega >= 0, $
-which says that the Popov curve $("Re" G, thin omega "Im" G)$ lies to the right of the line through $-1 slash k$ with slope $1 slash q$.
-
-#{
+#block(breakable: false, {
   set text(size: 8.5pt)
   table(
     columns: 4, align: (left, right, right, right), inset: (x: 4pt, y: 2.5pt),
@@ -135,7 +148,7 @@ which says that the Popov curve $("Re" G, thin omega "Im" G)$ lies to the right 
     ..d.rows.map(r => ([#r.title], [#r.k_optimum], [#r.backoff], [#r.seconds])).flatten(),
     table.hline(stroke: 0.8pt),
   )
-}
+})
 
 #for s in d.sections [
   = #s.title
@@ -150,7 +163,9 @@ which says that the Popov curve $("Re" G, thin omega "Im" G)$ lies to the right 
       table.hline(stroke: 0.8pt),
     )
   }
-  #for f in s.figures [#fig(f)]
+  // 85 % of the text width: a heading, a figure and its caption take under half a page,
+  // so two sections share one (at full size each one left half a page empty)
+  #for f in s.figures [#fig(f, width: 85%)]
   #if s.summary.len() > 0 {
     table(columns: (auto, 1fr), inset: (x: 4pt, y: 2.5pt), ..s.summary.map(p => ([#p.at(0)], [#p.at(1)])).flatten())
   }
