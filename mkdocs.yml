@@ -15,7 +15,7 @@ nav:
   - What lurecert computes: theory.md
   - Case files: cases.md
   - Python API: api.md
-  - Command line: usage.md
+  - Command line: cli.md
   - Verifying certificates: verify.md
   - Frequency-domain checks: frequency.md
   - Zames-Falb multipliers: zames-falb.md

@@ -1,6 +1,6 @@
 """The ``lurecert`` command line.
 
-Exit codes (also in docs/usage.md):
+Exit codes (also in docs/cli.md):
 
 * 0: certified, all checks passed, or nothing to check;
 * 1: bad input: a case or certificate file is missing, a directory, unreadable or
