@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from lurecert.case import Case
     from lurecert.lure import HurwitzLimit, LureSystem
     from lurecert.pipeline import CertifyResult
+    from lurecert.trusted.reference import CaseReference
     from lurecert.trusted.schema import VerifyOutcome
 
 
@@ -279,6 +280,37 @@ def certify_case(case: Case | str | Path, *, criteria: Sequence[str] = ("circle"
     return _cc(case, _criteria_arg(criteria), options=options)
 
 
+def case_reference(case: Case | str | Path, *, binding: str = "closed-loop") -> CaseReference:
+    """Rebuild a case into the exact data certificates are compared with (``verify --case``).
+
+    Parameters
+    ----------
+    case : Case, str or Path
+        A loaded case or a case file.
+    binding : str
+        What the certificate kind depends on (:func:`lurecert.registry.case_binding`);
+        ``"parametrised-box"`` also rebuilds the uncertainty box and its parametrisation.
+
+    Returns
+    -------
+    CaseReference
+        Plain exact data (:mod:`lurecert.trusted.reference`), for
+        :func:`lurecert.verify.verify_certificate`'s ``reference=``.
+
+    Raises
+    ------
+    CaseError
+        If the case cannot be read or its design fails.
+    """
+    from lurecert.rebuild import reference_for
+
+    if isinstance(case, str | Path):
+        case = load_case(case)
+    if not hasattr(case, "sha256"):
+        raise _bad("case", case, "a loaded case or a case file's path")
+    return reference_for(case, binding=binding)
+
+
 def verify(certificate: Any, *, case: Case | str | Path | None = None) -> VerifyOutcome:
     """Re-check a certificate exactly, from its document alone (no solver).
 
@@ -288,7 +320,11 @@ def verify(certificate: Any, *, case: Case | str | Path | None = None) -> Verify
         A :class:`~lurecert.certificate.Certificate`, its JSON document, or a
         certificate file.
     case : Case, str or Path, optional
-        The case the certificate must be about (closed loop bit for bit, SHA-256).
+        The case the certificate must be about. What the certificate's kind depends on
+        is rebuilt from the case file (:func:`case_reference`: the closed loop, the
+        contact location and unit, the design, the uncertainty box and its
+        parametrisation) and compared exactly with the certificate's fields; the case
+        file's SHA-256 must match the one the certificate records.
 
     Returns
     -------
@@ -299,10 +335,13 @@ def verify(certificate: Any, *, case: Case | str | Path | None = None) -> Verify
     ------
     VerificationError
         For an unreadable or malformed certificate (the message names the field).
+    CaseError
+        For an unreadable case file or one whose design fails.
     """
     import json
 
-    from lurecert.verify import load_certificate, verify_certificate
+    from lurecert import registry
+    from lurecert.verify import load_certificate, validate_certificate, verify_certificate
 
     if isinstance(case, str | Path):
         case = load_case(case)
@@ -314,4 +353,8 @@ def verify(certificate: Any, *, case: Case | str | Path | None = None) -> Verify
         doc = certificate
     else:
         raise _bad("certificate", certificate, "a Certificate, its JSON document or a path")
-    return verify_certificate(doc, case=case)
+    if case is None:
+        return verify_certificate(doc)
+    validate_certificate(doc)
+    ref = case_reference(case, binding=registry.case_binding(str(doc["criterion"])))
+    return verify_certificate(doc, reference=ref)

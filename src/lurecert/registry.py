@@ -38,6 +38,12 @@ class Entry:
         is not a sector criterion that ``certify`` runs.
     verifier : str or callable
         ``"module:function"`` in the trusted kernel (or the function itself).
+    case_binding : str
+        What ``verify --case`` compares with the rebuilt case
+        (:data:`lurecert.trusted.reference.BINDINGS`): ``"closed-loop"`` (the default,
+        ``system.A..D``), ``"closed-loop+contact"`` (and the contact location),
+        ``"impedance-design"`` (plant, design and contact), ``"parametrised-box"`` (the
+        uncertainty box and its multi-affine parametrisation).
     """
 
     name: str
@@ -47,6 +53,7 @@ class Entry:
     assumptions: str = ""
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
+    case_binding: str = "closed-loop"
 
 
 _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
@@ -64,16 +71,17 @@ BUILTIN: tuple[Entry, ...] = (
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
-          "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
+          "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
+          case_binding="impedance-design"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
-          describe="lurecert.trusted.orbit:describe"),
+          describe="lurecert.trusted.orbit:describe", case_binding="closed-loop+contact"),
     Entry("robust-popov", None, "lurecert.trusted.robust:verify_document",
           "robust Popov", "time-invariant nonlinearity, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", case_binding="parametrised-box"),
     Entry("robust-circle", None, "lurecert.trusted.robust:verify_document",
           "robust circle", "any nonlinearity in the sector, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", case_binding="parametrised-box"),
 )
 
 _entries: dict[str, Entry] = {e.name: e for e in BUILTIN}
@@ -159,6 +167,11 @@ def entry(name: str) -> Entry:
     if e is None:
         raise ValueError(f"name={name!r} must be one of {', '.join(certificate_kinds())}")
     return e
+
+
+def case_binding(name: str) -> str:
+    """What ``verify --case`` compares for kind ``name`` (see :class:`Entry`)."""
+    return entry(name).case_binding
 
 
 def assumptions(name: str) -> str:

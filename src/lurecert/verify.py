@@ -8,8 +8,12 @@ about itself (``verification.status``, margins, back-off and solver status are i
 1. the schema (:func:`validate_certificate`): a malformed document raises
    :class:`~lurecert.errors.VerificationError` naming the field;
 2. internal consistency: exact values must round to the stored floats beside them;
-3. with a case: the closed loop rebuilt from the case must equal the certificate's
-   matrices bit for bit, and the case file's SHA-256 must match;
+3. with a case: what the certificate's kind depends on, rebuilt from the case file
+   (:mod:`lurecert.rebuild`, outside the kernel) into plain exact data
+   (:class:`~lurecert.trusted.reference.CaseReference`), must equal the certificate's
+   fields exactly (:func:`~lurecert.trusted.reference.check_reference`: the closed loop,
+   the contact, the design, the uncertainty box and its parametrisation, by kind), and
+   the case file's SHA-256 must match;
 4. the certificate kind's own conditions, by its verifier in :mod:`lurecert.trusted`,
    found through :mod:`lurecert.registry`.
 
@@ -30,12 +34,11 @@ import types
 from collections.abc import Mapping
 from fractions import Fraction
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
+from typing import Any
 
 from lurecert import registry
 from lurecert.errors import VerificationError, one_line_message
+from lurecert.trusted.reference import CaseReference, check_reference
 from lurecert.trusted.schema import (
     KNOWN_VERSIONS,
     CheckFailed,
@@ -49,9 +52,6 @@ from lurecert.trusted.schema import (
     read_system,
 )
 from lurecert.trusted.schema import validate_certificate as _validate
-
-if TYPE_CHECKING:
-    from lurecert.case import Case
 
 #: JSON integers longer than this are not converted (Python refuses beyond 4300 digits).
 MAX_INT_DIGITS = 1000
@@ -125,17 +125,21 @@ def _bounded_int(text: str) -> int | _HugeInt:
     return int(text)
 
 
-def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> VerifyOutcome:
+def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | None = None,
+                       case: Any = None) -> VerifyOutcome:
     """Re-check a certificate document exactly, from the document alone.
 
     Parameters
     ----------
     doc : Mapping
         A certificate document (e.g. from :func:`load_certificate`).
+    reference : CaseReference, optional
+        The case the certificate must be about, rebuilt into exact data
+        (:func:`lurecert.rebuild.case_reference`): what the kind depends on must equal
+        the certificate's fields exactly, and the case's SHA-256 must match.
     case : Case, optional
-        The case the certificate must be about: its closed loop
-        (:func:`lurecert.lure.assemble`) must equal the certificate's
-        matrices bit for bit, and its SHA-256 must match the certificate's.
+        A loaded case instead of ``reference``: it is rebuilt through
+        :func:`lurecert.api.case_reference` (outside the kernel).
 
     Returns
     -------
@@ -147,19 +151,30 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
     VerificationError
         If the document is malformed (the message names the field).
     CaseError
-        If ``case`` cannot be assembled.
+        If ``case`` cannot be rebuilt.
     """
+    if case is not None and reference is not None:
+        raise TypeError("give case= or reference=, not both")
     if case is not None and not hasattr(case, "sha256"):
         raise TypeError(f"case={type(case).__name__} must be a loaded Case")
+    if reference is not None and not isinstance(reference, CaseReference):
+        raise TypeError(f"reference={type(reference).__name__} must be a CaseReference")
     validate_certificate(doc)
     criterion = str(doc["criterion"])
     verifier = registry.get_verifier(criterion)
+    binding = registry.case_binding(criterion)
+    if case is not None:
+        # The rebuild runs the case machinery (design, assembly): not kernel code, so it
+        # is reached through the public API, which builds the plain exact reference.
+        from lurecert.api import case_reference
+
+        reference = case_reference(case, binding=binding)
     sector: Sector | None = None
     try:
         if isinstance(doc.get("sector"), Mapping):
             sector = read_sector(doc)
-        if case is not None:
-            _check_case(doc, case)
+        if reference is not None:
+            check_reference(doc, reference, binding=binding)
     except CheckFailed as exc:
         k = None
         with contextlib.suppress(VerificationError, KeyError, TypeError):
@@ -183,60 +198,6 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
         return VerifyOutcome(False, criterion, sector.k, sector.unit,
                              f"the {criterion} verifier checked another sector than the stored one")
     return out
-
-
-def _check_case(doc: Mapping[str, Any], case: Case) -> None:
-    from lurecert.lure import assemble
-
-    sha = doc["case"].get("sha256")
-    if not (isinstance(doc.get("system"), Mapping) and "A" in doc["system"]):
-        # kinds without one closed loop (e.g. a box of plants) are tied by the case hash
-        _check_sha(sha, case)
-        return
-    lure = assemble(case).lure
-    sysx = read_system(doc)
-    for name in ("A", "B", "C", "D"):
-        mine = np.ascontiguousarray(getattr(sysx, name), dtype=np.float64)
-        theirs = np.ascontiguousarray(getattr(lure, name), dtype=np.float64)
-        if mine.shape != theirs.shape:
-            raise CheckFailed(f"certificate is for another system ({name} is "
-                              f"{mine.shape[0]}x{mine.shape[1]}, the case gives "
-                              f"{theirs.shape[0]}x{theirs.shape[1]})")
-        if mine.tobytes() != theirs.tobytes():
-            i, j = _first_difference(mine, theirs)
-            raise CheckFailed(f"certificate is for another system ({name}[{i}][{j}] = "
-                              f"{float(mine[i, j])!r}, the case gives {float(theirs[i, j])!r})")
-    odd = doc["system"].get("odd", False)
-    if bool(odd) != lure.odd:
-        # an odd-only multiplier (sign-free Zames-Falb) proves nothing for a non-odd phi
-        raise CheckFailed(f"certificate is for another system (odd = {str(bool(odd)).lower()}, "
-                          f"the case gives odd = {str(lure.odd).lower()})")
-    where = doc.get("sector") if isinstance(doc.get("sector"), Mapping) else doc.get("contact", {})
-    unit = str(where.get("unit", "")) if isinstance(where, Mapping) else ""
-    if unit != lure.unit:
-        raise CheckFailed(f"certificate is for another system (unit {unit!r}, the case "
-                          f"gives {lure.unit!r})")
-    lower = getattr(case, "lower", 0.0) or 0.0
-    sector = doc.get("sector")
-    if isinstance(sector, Mapping) and "lower" in sector and float(sector["lower"]) != lower:
-        raise CheckFailed(f"certificate is for another sector (lower bound {sector['lower']!r}, "
-                          f"the case gives {lower!r})")
-    _check_sha(sha, case)
-
-
-def _check_sha(sha: Any, case: Case) -> None:
-    if sha is None:
-        raise CheckFailed("the certificate records no case sha256, so it cannot be tied to "
-                          "the case file")
-    if sha != case.sha256:
-        raise CheckFailed(f"case file changed since the certificate was made (sha256 "
-                          f"{sha[:12]}... in the certificate, {case.sha256[:12]}... now)")
-
-
-def _first_difference(a: np.ndarray, b: np.ndarray) -> tuple[int, int]:
-    ab, bb = a.view(np.uint64), b.view(np.uint64)
-    idx = np.argwhere(ab != bb)
-    return int(idx[0][0]), int(idx[0][1])
 
 
 def format_k(k: Fraction | None, *, digits: int = 10, up: bool = False) -> str:
@@ -284,6 +245,7 @@ sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = [
     "KNOWN_VERSIONS",
+    "CaseReference",
     "CheckFailed",
     "ExactSystem",
     "Sector",

@@ -9,7 +9,10 @@ For ``x' = A x + B w``, ``y = C x + D w``, ``w = -phi(y)``, ``phi`` in ``[0, k]`
 (strict form), or, for the unbounded sector when ``q CB + D = 0``, the KYP equality
 ``PB = C' + q A'C'`` with ``A'P + PA < 0`` (equality form). A sector ``[k1, k2]`` is
 checked on the exactly transformed loop ``G / (1 + k1 G)`` with ``k = k2 - k1``.
-Decided by exact LDL^T pivots over the rationals; no solver.
+Decided by exact LDL^T pivots over the rationals; no solver. The admissibility rules
+every KYP certificate must meet (well-posedness ``1 + k D > 0`` over the sector, ``q >= 0``,
+``q = 0`` with a feedthrough, ``q = 0`` for the circle) are those of
+:mod:`lurecert.trusted.admissible`, shared with Zames-Falb and the robust checker.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from typing import Any, Literal
 from flint import fmpq, fmpq_mat
 
 from lurecert import exact
+from lurecert.trusted import admissible
 from lurecert.trusted.schema import (
     CheckFailed,
     Sector,
@@ -52,6 +56,20 @@ class ExactCheck:
     max_pivot_M: float = math.nan  # largest LDL^T pivot of M (negative when it holds)
 
 
+def popov_kyp_matrix(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat,
+                     q: fmpq, delta: fmpq) -> fmpq_mat:
+    """The Popov KYP matrix ``M(P, q, delta)`` of the module docstring, exactly (``q = 0``:
+    the circle's). The one builder of the circle, Popov and robust vertex checks."""
+    At, Ct = A.transpose(), C.transpose()
+    tl = At * P + P * A
+    tr = P * B - At * Ct * q - Ct
+    corner = (C * B)[0, 0] * (-2) * q - 2 * delta - 2 * D[0, 0]
+    n = A.nrows()
+    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
+    rows.append([tr[j, 0] for j in range(n)] + [corner])
+    return fmpq_mat(rows)
+
+
 def exact_popov_check(
     A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
     k: fmpq | None, form: Literal["strict", "equality"],
@@ -59,20 +77,18 @@ def exact_popov_check(
     """Check a circle/Popov certificate exactly.
 
     ``k = None`` means the unbounded sector ``[0, inf)`` (``delta = 0``).
-    Conditions, in the order reported: ``P`` symmetric, ``q >= 0``, ``k > 0``,
-    ``P`` positive definite, then either ``-M`` positive definite (strict form)
+    Conditions, in the order reported: ``P`` symmetric, the admissibility rules of
+    :func:`lurecert.trusted.admissible.kyp_failure` on ``[0, k]`` (``q >= 0``, ``q = 0``
+    with ``D != 0``, ``k > 0``, ``1 + k D > 0``), ``P`` positive definite, then either ``-M`` positive definite (strict form)
     or ``D = 0``, ``q CB = 0``, ``PB = C' + q A'C'`` and ``-(A'P + PA)``
     positive definite (equality form, unbounded sectors only).
     """
     zero = fmpq(0)
     if not exact.is_symmetric(P):
         return ExactCheck(False, "P is not symmetric")
-    if q < zero:
-        return ExactCheck(False, "q < 0")
-    if k is not None and k <= zero:
-        return ExactCheck(False, "k <= 0")
-    if D[0, 0] != zero and q != zero:
-        return ExactCheck(False, "q != 0 with a feedthrough D != 0")
+    why = admissible.kyp_failure(D, q, upper=k, circle=False)
+    if why:
+        return ExactCheck(False, why)
     pd = exact.ldl_positive_definite(P)
     if not pd.positive_definite:
         return ExactCheck(False, f"P is not positive definite (pivot {pd.failed_pivot} <= 0)",
@@ -93,12 +109,7 @@ def exact_popov_check(
                 pd.min_pivot, -m.min_pivot)
         return ExactCheck(True, "", pd.min_pivot, -m.min_pivot)
     delta = zero if k is None else 1 / k
-    tr = P * B - At * Ct * q - Ct
-    corner = (C * B)[0, 0] * (-2) * q - 2 * delta - 2 * D[0, 0]
-    n = A.nrows()
-    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
-    rows.append([tr[j, 0] for j in range(n)] + [corner])
-    negM = exact.negate(fmpq_mat(rows))
+    negM = exact.negate(popov_kyp_matrix(A, B, C, D, P, q, delta))
     m = exact.ldl_positive_definite(negM)
     if not m.positive_definite:
         return ExactCheck(False, f"the KYP matrix is not negative definite at k "
@@ -134,8 +145,12 @@ def _verify_kyp(doc: Mapping[str, Any], criterion: str, sector: Sector) -> Verif
     if form not in KYP_FORMS:
         raise _bad("lmi.form", form, f"one of {', '.join(KYP_FORMS)}")
     q = read_rational_parameter(doc, "multiplier", "q")
-    if criterion == "circle" and q != 0:
-        raise CheckFailed(f"the circle criterion needs q = 0, the certificate has q = {q}")
+    # The rules on the loop as stored and the whole sector [lower, upper]; the transformed
+    # loop's check below repeats them on [0, upper - lower].
+    why = admissible.kyp_failure(sysx.Dq, _to_fmpq(q), lower=sector.lower, upper=sector.k,
+                                 circle=criterion == "circle")
+    if why:
+        raise CheckFailed(why)
     P = read_lyapunov(doc, sysx.n_states)
     width = sector.width
     k = None if width is None else _to_fmpq(width)

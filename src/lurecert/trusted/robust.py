@@ -1,7 +1,7 @@
 """Exact re-check of robust (uncertainty-box) certificates. TRUSTED module.
 
-This module imports only the standard library, numpy, flint and
-:mod:`lurecert.errors`; it re-derives every object of a robust proof from the
+This module imports only the standard library, numpy, flint, :mod:`lurecert.errors`
+and the trusted modules :mod:`lurecert.trusted.admissible` and :mod:`lurecert.trusted.kyp`; it re-derives every object of a robust proof from the
 file and decides it over the rationals. It trusts nothing the file says about
 itself (statuses, margins, floats beside exact values).
 
@@ -41,8 +41,10 @@ interiors are pairwise disjoint and the volumes add up to the box's volume exact
 (a closed finite union of full measure in a box is the box: no gaps); each
 sub-box has exactly its ``2^p`` corners as vertices, each stored vertex system
 equals the parametrisation evaluated exactly there, ``k_i >= k``, ``P`` symmetric
-positive definite, ``q >= 0`` (``q = 0`` for the circle criterion), ``-M`` positive
-definite at every vertex (exact LDL^T pivots).
+positive definite, the admissibility rules of :mod:`lurecert.trusted.admissible` shared
+with the circle and Popov checkers (``q >= 0``, ``q = 0`` for the circle criterion,
+``q = 0`` with a feedthrough ``D != 0``, well-posedness ``1 + k_i D > 0``) for the sub-box
+and at every vertex, ``-M`` positive definite at every vertex (exact LDL^T pivots).
 
 A sub-box may carry ``P_terms`` (``P(theta) = P0 + sum theta_i P_i``, Gahinet, Apkarian
 & Chilali 1996). Then ``M`` is quadratic in each ``theta_i`` with the coefficient
@@ -67,6 +69,8 @@ from flint import fmpq, fmpq_mat
 
 from lurecert import exact
 from lurecert.errors import VerificationError
+from lurecert.trusted import admissible
+from lurecert.trusted.kyp import popov_kyp_matrix
 
 #: ``meta.kind`` of a robust certificate; ``criterion`` is ``"robust-<name>"``.
 KIND = "robust"
@@ -220,6 +224,9 @@ def sub_box_failure(systems: Mapping[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_
     corners = set(product(*[(lo[i], hi[i]) for i in range(p)]))
     if set(systems) != corners:
         return f": the vertices are not exactly the sub-box's 2^{p} corners"
+    why = admissible.kyp_failure(D, q, upper=k, circle=circle)
+    if why:
+        return f": {why}"
     # F(v) - M(v) = sum_i h_i^2 W_i at every vertex.
     extra = None
     for i, W in slacks:
@@ -235,11 +242,11 @@ def sub_box_failure(systems: Mapping[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_
         for i, Pi in pterms:
             Pv = Pv + Pi * fq(theta[i])
         where_v = f", vertex r = [{', '.join(str(x) for x in r)}]"
-        why = lyapunov_failure(Pv, q, k, circle=circle)
+        why = lyapunov_failure(Pv, q, k, circle=circle, D=D)
         if why:
             return f"{where_v}: {why}"
         if extra is None:
-            why = vertex_lmi_failure(Av, Bv, C, D, Pv, q, k)
+            why = vertex_lmi_failure(Av, Bv, C, D, Pv, q, k, circle=circle)
         else:
             negF = (kyp_matrix(Av, Bv, C, D, Pv, q, k) + extra) * fmpq(-1)
             piv = positive_definite(negF)
@@ -290,35 +297,38 @@ def evaluate_terms(terms: Sequence[tuple[frozenset[int], fmpq_mat, fmpq_mat]],
 
 def kyp_matrix(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
                k: fmpq) -> fmpq_mat:
-    """The Popov KYP matrix ``M(P, q, 1/k)`` of one vertex, exactly."""
-    n = A.nrows()
-    At, Ct = A.transpose(), C.transpose()
-    tl = At * P + P * A
-    tr = P * B - At * Ct * q - Ct
-    corner = (C * B)[0, 0] * (-2) * q - 2 / k - 2 * D[0, 0]
-    rows = [[tl[i, j] for j in range(n)] + [tr[i, 0]] for i in range(n)]
-    rows.append([tr[j, 0] for j in range(n)] + [corner])
-    return fmpq_mat(rows)
+    """The Popov KYP matrix ``M(P, q, 1/k)`` of one vertex, exactly
+    (:func:`lurecert.trusted.kyp.popov_kyp_matrix`, the circle/Popov checker's own)."""
+    return popov_kyp_matrix(A, B, C, D, P, q, 1 / k)
 
 
 def vertex_lmi_failure(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat,
-                       q: fmpq, k: fmpq) -> str:
-    """``""`` if ``-M(P, q, 1/k) > 0`` exactly at this vertex, else why not."""
+                       q: fmpq, k: fmpq, *, circle: bool = False) -> str:
+    """``""`` if the admissibility rules hold (:func:`lurecert.trusted.admissible.kyp_failure`
+    on ``[0, k]``) and ``-M(P, q, 1/k) > 0`` exactly at this vertex, else why not."""
+    why = admissible.kyp_failure(D, q, upper=k, circle=circle)
+    if why:
+        return why
     negM = kyp_matrix(A, B, C, D, P, q, k) * fmpq(-1)
     piv = positive_definite(negM)
     return "" if piv is None else f"the KYP matrix is not negative definite (pivot {piv})"
 
 
-def lyapunov_failure(P: fmpq_mat, q: fmpq, k: fmpq, *, circle: bool) -> str:
-    """``""`` if ``P = P' > 0``, ``q >= 0`` (``= 0`` for the circle), ``k > 0``; else why not."""
+def lyapunov_failure(P: fmpq_mat, q: fmpq, k: fmpq, *, circle: bool,
+                     D: fmpq_mat | None = None) -> str:
+    """``""`` if ``P = P' > 0`` and the admissibility rules hold, else why not.
+
+    The rules are :func:`lurecert.trusted.admissible.kyp_failure` on ``[0, k]``: ``q >= 0``
+    (``= 0`` for the circle), ``k > 0`` and, given the feedthrough ``D``, ``q = 0`` when
+    ``D != 0`` and ``1 + k D > 0`` (without ``D``, :func:`vertex_lmi_failure` checks those).
+    """
     if P != P.transpose():
         return "P is not symmetric"
-    if q < 0:
-        return "q < 0"
-    if circle and q != 0:
-        return "the circle criterion needs q = 0"
-    if k <= 0:
-        return "k <= 0"
+    why = (admissible.multiplier_failure(0, q, circle=circle)
+           or admissible.sector_bound_failure(k)) if D is None else admissible.kyp_failure(
+        D, q, upper=k, circle=circle)
+    if why:
+        return why
     piv = positive_definite(P)
     return "" if piv is None else f"P is not positive definite (pivot {piv})"
 
@@ -486,6 +496,18 @@ def _read_model(doc: Mapping[str, Any]) -> _Model:
     return _Model(tuple(names), tuple(maps), tuple(half), tuple(terms), C, D, n)
 
 
+def read_parametrisation(doc: Mapping[str, Any]) -> _Model:
+    """The box's parameters and the multi-affine parametrisation ``system`` of a robust
+    certificate, exactly (what ``verify --case`` compares with the case).
+
+    Raises
+    ------
+    VerificationError
+        Naming the first malformed or missing field.
+    """
+    return _read_model(doc)
+
+
 def _per_parameter(sb: Any, key: str, matrix_key: str, sp: str, p: int,
                    size: int) -> list[tuple[int, fmpq_mat]]:
     """The optional list ``sb[key]`` of ``{parameter, <matrix_key>}`` entries: each a new
@@ -617,7 +639,8 @@ def verify_robust(doc: Any) -> RobustOutcome:
         parameters=tuple(zip(model.names, model.half, strict=True)), proofs=tuple(outs))
 
 
-__all__ = ["CRITERIA", "CRITERION", "KIND", "ProofOutcome", "RobustOutcome", "verify_robust"]
+__all__ = ["CRITERIA", "CRITERION", "KIND", "ProofOutcome", "RobustOutcome",
+           "read_parametrisation", "verify_robust"]
 
 
 # ----------------------------------------------------------------------------

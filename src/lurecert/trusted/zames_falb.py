@@ -21,6 +21,7 @@ from flint import fmpq, fmpq_mat
 from lurecert import exact
 from lurecert.errors import VerificationError
 from lurecert.routh import routh_hurwitz_poly
+from lurecert.trusted import admissible
 from lurecert.trusted.kyp import exact_popov_check
 from lurecert.trusted.schema import (
     CheckFailed,
@@ -180,7 +181,9 @@ def exact_zames_falb_check(
 
     Conditions, in the order reported: sizes; ``P`` symmetric; every pole
     ``> 0``; ``c, a >= 0`` unless ``odd``; ``sum |c| + sum |a| < 1``;
-    ``q >= 0`` and ``q = 0`` if ``D != 0``; ``k > 0``; ``A`` Hurwitz (Routh);
+    the admissibility rules of :func:`lurecert.trusted.admissible.kyp_failure` on
+    ``[0, k]`` (``q >= 0``, ``q = 0`` if ``D != 0``, ``k > 0``, ``1 + k D > 0``);
+    ``A`` Hurwitz (Routh);
     ``-L`` positive definite (exact LDL^T). ``P`` need not be definite.
     ``k = None`` checks the unbounded sector (``delta = 0``).
 
@@ -236,12 +239,9 @@ def exact_zames_falb_check(
     h_l1 = sum((abs(v) for v in list(causal) + list(anticausal)), zero)
     if h_l1 >= 1:
         return ZamesFalbCheck(False, "||h||_1 >= 1", h_l1)
-    if q < zero:
-        return ZamesFalbCheck(False, "q < 0", h_l1)
-    if D[0, 0] != zero and q != zero:
-        return ZamesFalbCheck(False, "q != 0 with a feedthrough D != 0", h_l1)
-    if k is not None and k <= zero:
-        return ZamesFalbCheck(False, "k <= 0", h_l1)
+    why = admissible.kyp_failure(D, q, upper=k, circle=False)
+    if why:
+        return ZamesFalbCheck(False, why, h_l1)
     if not routh_hurwitz(A):
         return ZamesFalbCheck(False, "A is not Hurwitz (exact Routh array)", h_l1)
     Ao, Bo, Co, Do = _obj(A), _obj(B), _obj(C), _obj(D)
@@ -315,6 +315,12 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
             raise CheckFailed("the basis has no poles")
         q = read_rational_parameter(doc, "multiplier", "q")
         h_stored = read_rational_parameter(doc, "multiplier", "h_l1")
+        # The rules on the stored loop and the whole sector [lower, upper] (the check of
+        # the transformed loop repeats them on [0, upper - lower]).
+        why = admissible.kyp_failure(sysx.Dq, fmpq(q.numerator, q.denominator),
+                                     lower=sector.lower, upper=sector.k, circle=False)
+        if why:
+            raise CheckFailed(why)
         nb = len(poles) * order
         P = read_lyapunov(doc, sysx.n_states + (0 if form == FORM_EQUALITY else 2 * nb))
         width = sector.width
