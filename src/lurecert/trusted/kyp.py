@@ -79,9 +79,10 @@ def exact_popov_check(
     ``k = None`` means the unbounded sector ``[0, inf)`` (``delta = 0``).
     Conditions, in the order reported: ``P`` symmetric, the admissibility rules of
     :func:`lurecert.trusted.admissible.kyp_failure` on ``[0, k]`` (``q >= 0``, ``q = 0``
-    with ``D != 0``, ``k > 0``, ``1 + k D > 0``), ``P`` positive definite, then either ``-M`` positive definite (strict form)
-    or ``D = 0``, ``q CB = 0``, ``PB = C' + q A'C'`` and ``-(A'P + PA)``
-    positive definite (equality form, unbounded sectors only).
+    with ``D != 0``, ``k > 0``, ``1 + k D > 0``), ``P`` positive definite, then either
+    ``-M`` positive definite (strict form) or ``D = 0``, ``q CB = 0``,
+    ``PB = C' + q A'C'`` and ``-(A'P + PA)`` positive definite (equality form, unbounded
+    sectors only).
     """
     zero = fmpq(0)
     if not exact.is_symmetric(P):

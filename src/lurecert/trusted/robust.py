@@ -1,8 +1,9 @@
 """Exact re-check of robust (uncertainty-box) certificates. TRUSTED module.
 
 This module imports only the standard library, numpy, flint, :mod:`lurecert.errors`
-and the trusted modules :mod:`lurecert.trusted.admissible` and :mod:`lurecert.trusted.kyp`; it re-derives every object of a robust proof from the
-file and decides it over the rationals. It trusts nothing the file says about
+and the trusted modules :mod:`lurecert.trusted.admissible` and :mod:`lurecert.trusted.kyp`;
+it re-derives every object of a robust proof from the file and decides it over the
+rationals. It trusts nothing the file says about
 itself (statuses, margins, floats beside exact values).
 
 What a robust certificate claims
