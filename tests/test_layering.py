@@ -55,3 +55,29 @@ def test_trusted_modules_never_import_solver_code(path: Path):
            or (m.startswith("lurecert.criteria") and m != "lurecert.criteria.base")
            or m.startswith("lurecert.report") or m in ("lurecert.pipeline", "lurecert.plots")}
     assert not bad, f"{path.name} imports {sorted(bad)}"
+
+
+#: The case machinery (design, assembly, the robust search): ``verify --case`` rebuilds a
+#: case with it in :mod:`lurecert.rebuild`, outside the kernel, which sees only the plain
+#: exact :class:`lurecert.trusted.reference.CaseReference`.
+CASE_MACHINERY = ("lurecert.lure", "lurecert.case", "lurecert.design", "lurecert.rebuild",
+                  "lurecert.robust", "lurecert.uncertainty", "lurecert.orbit",
+                  "lurecert.plant", "lurecert.pipeline", "lurecert.matfile")
+
+
+@pytest.mark.parametrize("path", sorted((SRC / "trusted").glob("*.py")) + [
+    SRC / "verify.py", SRC / "registry.py", SRC / "exact.py"])
+def test_kernel_never_imports_the_case_machinery(path: Path):
+    bad = {m for m in _imports(path) if m in CASE_MACHINERY}
+    assert not bad, f"{path.name} imports {sorted(bad)}"
+
+
+def test_verifying_loads_no_case_machinery(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.chdir(SRC.parent.parent)
+    probe = ("import lurecert.verify as v, pathlib, sys\n"
+             "[v.verify_certificate(v.load_certificate(p)) for p in "
+             "sorted(pathlib.Path('certificates').glob('*.json'))]\n"
+             f"print(' '.join(m for m in {CASE_MACHINERY!r} if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                       timeout=120, check=True)
+    assert p.stdout.split() == []

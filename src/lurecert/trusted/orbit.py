@@ -72,6 +72,8 @@ KNOWN_VERSIONS = frozenset({1})
 MAX_STATES = 64
 MIN_PRECISION, MAX_PRECISION = 53, 1024
 MAX_SUBDIVISIONS = 1 << 17
+#: The modes of the phases, in order (repeated): what ``orbit.phase_modes`` must list.
+PHASE_MODES = ("contact", "free")
 #: Bound on the total sub-intervals over all phases (bounds the checker's work).
 MAX_TOTAL_SUBDIVISIONS = 1 << 17
 #: Longest phase a certificate may claim, s (bounds the exponentials' work).
@@ -627,6 +629,13 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
     phases = _integer(_field(orbit, "phases", "orbit"), "orbit.phases", 2, MAX_PHASES)
     if phases % 2:
         raise _bad("orbit.phases", phases, "even (contact and free phases alternate)")
+    # The proof is of contact and free phases alternating from a contact phase
+    # (check_screen_orbit); the file's description of them must say exactly that.
+    modes = _field(orbit, "phase_modes", "orbit")
+    want = [PHASE_MODES[j % 2] for j in range(phases)]
+    if modes != want:
+        raise _bad("orbit.phase_modes", modes, f"{want!r} (the checked orbit alternates "
+                   "contact and free phases, contact first)")
     durations = _exact_list(orbit, "durations", "orbit", phases)
     for i, t in enumerate(durations):
         if not 0 < t <= MAX_DURATION:
