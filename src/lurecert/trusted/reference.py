@@ -287,6 +287,7 @@ def _check_box(doc: Mapping[str, Any], ref: CaseReference) -> None:
     _same_matrix(_fraction_matrix(model.C), box.C, "parametrisation", "system.C")
     _same_matrix(_fraction_matrix(model.D), box.D, "parametrisation", "system.D")
     mine_terms = {tuple(sorted(mono)): (A, B) for mono, A, B in model.terms}
+    index = {tuple(sorted(mono)): i for i, (mono, _, _) in enumerate(model.terms)}
     theirs_terms = {mono: (A, B) for mono, A, B in box.terms}
     if set(mine_terms) != set(theirs_terms):
         extra = sorted(set(mine_terms) - set(theirs_terms))
@@ -299,8 +300,9 @@ def _check_box(doc: Mapping[str, Any], ref: CaseReference) -> None:
     for mono in sorted(theirs_terms, key=lambda s: (len(s), s)):
         A, B = mine_terms[mono]
         tA, tB = theirs_terms[mono]
-        _same_matrix(_fraction_matrix(A), tA, "parametrisation", f"the A term {list(mono)}")
-        _same_matrix(_fraction_matrix(B), tB, "parametrisation", f"the B term {list(mono)}")
+        at = f"system.terms[{index[mono]}]"  # the term of this monomial in the file
+        _same_matrix(_fraction_matrix(A), tA, "parametrisation", f"{at}.A")
+        _same_matrix(_fraction_matrix(B), tB, "parametrisation", f"{at}.B")
 
 
 def _check_sha(doc: Mapping[str, Any], ref: CaseReference) -> None:
