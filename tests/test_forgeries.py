@@ -211,6 +211,19 @@ def test_item1_zames_falb_applies_the_same_rules():
     assert not chk.passed and "not well posed" in chk.reason
 
 
+@pytest.mark.parametrize("name, D, q, why", [
+    ("third_order", -1.0, None, "q != 0 with a feedthrough D != 0"),
+    ("third_order", -1.0, "0", "not well posed"),  # 1 + 8 D < 0
+    ("iqc_slope_odd", -0.5, "0", "not well posed"),  # the unbounded sector with D < 0
+])
+def test_item1_zames_falb_documents_with_feedthrough_fail(capsys, tmp_path, name, D, q, why):
+    doc = load(CERTS / f"{name}-zames-falb.json")
+    doc["system"]["D"] = [[D]]
+    if q is not None:
+        doc["multiplier"].update(q=float(Fraction(q)), q_exact=q)
+    rejected(capsys, tmp_path, doc, case=None, why=why)
+
+
 @pytest.mark.parametrize("D, q, lower, upper, circle, why", [
     (0, 1, 0, 2, False, ""),
     (-1, 0, 0, Fraction(99, 100), False, ""),
@@ -254,7 +267,7 @@ def uncertain_forgery() -> dict[str, Any]:
            "hi_float": [float(Fraction(v)) for v in hi], "k": k, "k_float": float(Fraction(k)),
            "q": q, "q_float": float(Fraction(q)), "P_exact": P,
            "P": [[float(Fraction(v)) for v in r] for r in P],
-           "vertices": [{"r": list(r), "A": A, "B": B} for r in product(*zip(lo, hi))]}
+           "vertices": [{"r": list(r), "A": A, "B": B} for r in product(*zip(lo, hi, strict=True))]}
     return {
         "meta": {"format": "lurecert-certificate", "version": 1, "kind": "robust",
                  "lurecert_version": "0.1.0"},

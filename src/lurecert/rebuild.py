@@ -19,7 +19,6 @@ import numpy as np
 
 from lurecert.case import Case, ImpedanceCase, LureCase
 from lurecert.design import design_controller
-from lurecert.errors import CaseError
 from lurecert.lure import LureSystem, impedance_lure
 from lurecert.trusted.reference import (
     BIND_BOX,
@@ -50,7 +49,7 @@ def _box(case: ImpedanceCase) -> tuple[BoxReference | None, str]:
 
     try:
         model = multi_affine_loop(case)
-    except CaseError as exc:
+    except ValueError as exc:  # CaseError included: no box can be built from this case
         return None, str(exc)
     params = tuple((p.name, p.mapping, Fraction(p.half_range)) for p in model.parameters)
     terms = tuple((tuple(sorted(mono)), matrix(A), matrix(B)) for mono, A, B in model.terms)
