@@ -355,16 +355,28 @@ def test_item2_robust_file_against_a_case_without_box(capsys, tmp_path, j2k12_ro
 
 
 @pytest.fixture(scope="module")
-def onoff() -> dict[str, Any]:
+def onoff_full() -> dict[str, Any]:
     doc = load(ONOFF_NOTE)
     doc["case"]["sha256"] = load_case(PAPER).sha256
     return doc
 
 
-def test_item3_genuine_onoff_file_matches_its_case(onoff):
+@pytest.fixture(scope="module")
+def onoff(onoff_full: dict[str, Any]) -> dict[str, Any]:
+    """The shipped paper certificate with its flight-time cover cut to 20 cells per map (3 MB
+    less to copy and write per test). The case comparison reads no cell and runs before the
+    checker; every test asserts that the failure names the compared field, so the cut
+    cover cannot be what rejects a file here."""
+    doc = copy.deepcopy(onoff_full)
+    for nm in ("free", "contact"):
+        doc["cover"][nm]["cells"] = doc["cover"][nm]["cells"][:20]
+    return doc
+
+
+def test_item3_genuine_onoff_file_matches_its_case(onoff_full):
     ref = case_reference(load_case(PAPER), binding="impedance-design")
-    check_reference(onoff, ref, binding="impedance-design")  # raises on any difference
-    d = copy.deepcopy(onoff)
+    check_reference(onoff_full, ref, binding="impedance-design")  # raises on any difference
+    d = copy.deepcopy(onoff_full)
     del d["case"]["sha256"]  # as shipped: no sha256, so it cannot be bound to the case
     with pytest.raises(CheckFailed, match="records no case sha256"):
         check_reference(d, ref, binding="impedance-design")
@@ -375,8 +387,8 @@ def _stiffness(doc: dict[str, Any], k: Fraction) -> None:
     doc["sector"]["upper"] = float(k)
 
 
-def test_item3_onoff_for_the_wrong_stiffness_fails(capsys, tmp_path, onoff):
-    doc = copy.deepcopy(onoff)
+def test_item3_onoff_for_the_wrong_stiffness_fails(capsys, tmp_path, onoff_full):
+    doc = copy.deepcopy(onoff_full)  # the issue's file: the whole shipped certificate
     imp = doc["system"]["impedance"]
     imp["c"] = [[fs(Fraction(v) / 2) for v in r] for r in imp["c"]]
     _stiffness(doc, 2 * Fraction(doc["sector"]["upper_exact"]))
