@@ -420,6 +420,28 @@ def test_item3_onoff_unit_and_kind(capsys, tmp_path, onoff):
              why="plain Lur'e loop without a [contact] table")
 
 
+OSC_CASE = ROOT / "tests" / "golden" / "osc_impedance.toml"
+#: Made by ``attempt_onoff(reduce_case(load_case(OSC_CASE)), 1.0, n_cells=20, t_max=60.0,
+#: max_depth=8, rounds=0)`` with the case's name, path and sha256 (about 5 s); regenerate it
+#: so when the on/off certificate format changes.
+OSC_ONOFF = ROOT / "tests" / "golden" / "osc_impedance-on-off.json"
+
+
+def test_item3_small_onoff_end_to_end(capsys, tmp_path):
+    """The whole on/off checker on a small genuine file: it passes with its case; with
+    ``c`` halved and ``k`` doubled it is still a valid proof of the file's own model (the
+    checked loop depends on them only through ``c k``), which ``--case`` rejects."""
+    doc = load(OSC_ONOFF)
+    assert lurecert.verify(doc, case=OSC_CASE).passed
+    forged = copy.deepcopy(doc)
+    imp = forged["system"]["impedance"]
+    imp["c"] = [[fs(Fraction(v) / 2) for v in r] for r in imp["c"]]
+    _stiffness(forged, 2 * Fraction(doc["sector"]["upper_exact"]))
+    assert lurecert.verify(forged).passed
+    rejected(capsys, tmp_path, forged, case=OSC_CASE,
+             why="certificate is for another plant or design (system.impedance.c[0][0]")
+
+
 # ----------------------------------------------------------------------------
 # Item 6: orbits bound to the case
 # ----------------------------------------------------------------------------
