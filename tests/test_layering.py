@@ -29,6 +29,10 @@ def _loaded_after(code: str) -> list[str]:
     "import lurecert.verify as v; import json, pathlib; "
     "[v.verify_certificate(v.load_certificate(p)) for p in "
     "sorted(pathlib.Path('certificates').glob('*.json'))]",
+    # --case rebuilds the loop (design, assembly) without the solver, except for a robust
+    # box, whose parametrisation lives with the robust search (docs/forgery.md)
+    "import lurecert; assert lurecert.verify('certificates/irb2000_joint1-popov.json', "
+    "case='cases/irb2000_joint1.toml').passed",
 ])
 def test_trusted_path_loads_no_solver(code: str, monkeypatch: pytest.MonkeyPatch):
     monkeypatch.chdir(SRC.parent.parent)
