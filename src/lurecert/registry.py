@@ -38,6 +38,12 @@ class Entry:
         is not a sector criterion that ``certify`` runs.
     verifier : str or callable
         ``"module:function"`` in the trusted kernel (or the function itself).
+    case_binding : str
+        What ``verify --case`` compares with the rebuilt case
+        (:data:`lurecert.trusted.reference.BINDINGS`): ``"closed-loop"`` (the default,
+        ``system.A..D``), ``"closed-loop+contact"`` (and the contact location),
+        ``"impedance-design"`` (plant, design and contact), ``"parametrised-box"`` (the
+        uncertainty box and its multi-affine parametrisation).
     """
 
     name: str
@@ -47,6 +53,7 @@ class Entry:
     assumptions: str = ""
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
+    case_binding: str = "closed-loop"
     #: capabilities, read by the tools that would otherwise name criteria:
     #: ``certify`` (and the API) run it when no criteria are named
     default: bool = False
@@ -71,16 +78,17 @@ BUILTIN: tuple[Entry, ...] = (
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA, sweepable=True),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
-          "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
+          "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
+          case_binding="impedance-design"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
-          describe="lurecert.trusted.orbit:describe"),
+          describe="lurecert.trusted.orbit:describe", case_binding="closed-loop+contact"),
     Entry("robust-popov", None, "lurecert.trusted.robust:verify_document",
           "robust Popov", "time-invariant nonlinearity, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", case_binding="parametrised-box"),
     Entry("robust-circle", None, "lurecert.trusted.robust:verify_document",
           "robust circle", "any nonlinearity in the sector, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", case_binding="parametrised-box"),
 )
 
 _entries: dict[str, Entry] = {e.name: e for e in BUILTIN}
@@ -96,7 +104,8 @@ def _resolve(ref: Any) -> Any:
 def register(criterion: Criterion, *, verifier: str | Verifier,
              schema: str | Callable[[Mapping[str, Any]], None] | None = None,
              describe: str | Callable[[Any], str] | None = None,
-             default: bool = False, sweepable: bool = False, replace: bool = False) -> None:
+             default: bool = False, sweepable: bool = False,
+             case_binding: str = "closed-loop", replace: bool = False) -> None:
     """Register a criterion (and its certificate verifier) at run time.
 
     Parameters
@@ -117,6 +126,9 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     default, sweepable : bool
         The capabilities of :class:`Entry`: run when no criteria are named, allowed in
         sweep files.
+    case_binding : str
+        What ``lurecert verify --case`` rebuilds and compares for its certificates, one of
+        :data:`lurecert.trusted.reference.BINDINGS` (default: the closed loop).
     replace : bool
         Allow replacing an existing entry of the same name.
     """
@@ -130,12 +142,17 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     for opt, value in (("schema", schema), ("describe", describe)):
         if value is not None and not (isinstance(value, str) or callable(value)):
             raise ValueError(f"{opt}={value!r} must be 'module:function', a callable or None")
+    from lurecert.trusted.reference import BINDINGS
+
+    if case_binding not in BINDINGS:
+        raise ValueError(f"case_binding={case_binding!r} must be one of {', '.join(BINDINGS)}")
     for opt, flag in (("default", default), ("sweepable", sweepable), ("replace", replace)):
         if not isinstance(flag, bool):
             raise ValueError(f"{opt}={flag!r} must be True or False")
     _entries[name] = Entry(name, criterion, verifier, getattr(criterion, "title", name),
                            getattr(criterion, "assumptions", ""), describe=describe,
-                           schema=schema, default=default, sweepable=sweepable)
+                           schema=schema, case_binding=case_binding, default=default,
+                           sweepable=sweepable)
 
 
 def unregister(name: str) -> None:
@@ -198,6 +215,11 @@ def entry(name: str) -> Entry:
     if e is None:
         raise ValueError(f"name={name!r} must be one of {', '.join(certificate_kinds())}")
     return e
+
+
+def case_binding(name: str) -> str:
+    """What ``verify --case`` compares for kind ``name`` (see :class:`Entry`)."""
+    return entry(name).case_binding
 
 
 def assumptions(name: str) -> str:
