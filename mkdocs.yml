@@ -17,6 +17,7 @@ nav:
   - Python API: api.md
   - Command line: cli.md
   - Verifying certificates: verify.md
+  - The forger's guide: forgery.md
   - Frequency-domain checks: frequency.md
   - Zames-Falb multipliers: zames-falb.md
   - The on/off certificate: impact-maps.md
