@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import __version__, exact
+from lurecert import __version__, exact, registry
 from lurecert._util import atomic_write_text
 from lurecert.lure import LureSystem
 from lurecert.trusted.schema import FORMAT, FORMAT_VERSION
@@ -88,7 +88,14 @@ class Certificate:
         backoff: float | None,
         scaling: Mapping[str, object],
         extra: Mapping[str, Any] | None = None,
+        assumption: str | None = None,
     ) -> Certificate:
+        """The certificate document of a verified KYP-type proof.
+
+        ``assumption`` is what the proof assumes of the nonlinearity (stored as
+        ``assumption`` and checked by ``lurecert verify``); by default the criterion's
+        registered text (:func:`lurecert.registry.assumptions`).
+        """
         mult: dict[str, Any] = {}
         for key, val in multiplier.items():
             mult[key] = _num(val)
@@ -102,6 +109,8 @@ class Certificate:
             },
             "case": dict(case),
             "criterion": criterion,
+            "assumption": (registry.assumptions(criterion) if assumption is None
+                           else assumption),
             "sector": {
                 "lower": 0,
                 "upper": None if k is None else float(k),

@@ -38,6 +38,22 @@ class Entry:
         is not a sector criterion that ``certify`` runs.
     verifier : str or callable
         ``"module:function"`` in the trusted kernel (or the function itself).
+    title : str
+        The display name.
+    assumptions : str
+        What the proof assumes of the nonlinearity (printed by ``verify``, stored as the
+        certificate's ``assumption``).
+    describe : str or callable, optional
+        The PASS claim of a kind that is not a sector.
+    schema : str or callable, optional
+        The kind's own schema check (raises VerificationError).
+    fields : str or Mapping, optional
+        ``"module:attribute"`` of the complete field set of the kind's documents
+        (:mod:`lurecert.trusted.fields`): any other field is rejected. ``None``
+        (run-time registrations) checks no field set.
+    assumptions_odd : str
+        The assumption of a certificate whose multiplier uses the nonlinearity's oddness
+        (``""``: the kind never does).
     """
 
     name: str
@@ -47,33 +63,40 @@ class Entry:
     assumptions: str = ""
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
+    fields: str | Mapping[str, Any] | None = None
+    assumptions_odd: str = ""
 
 
 _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
+_FIELDS = "lurecert.trusted.fields:"
 
 #: The built-in kinds, in display order (weakest sector criterion first). ``title`` and
 #: ``assumptions`` live here so that ``lurecert verify`` can state them without loading
 #: the solver-side module; each criterion's ``DEFINITION`` takes them from its entry.
 BUILTIN: tuple[Entry, ...] = (
     Entry("circle", "lurecert.criteria.circle:DEFINITION", "lurecert.trusted.kyp:verify_circle",
-          "circle", "any nonlinearity in the sector, even time-varying", schema=_KYP_SCHEMA),
+          "circle", "any nonlinearity in the sector, even time-varying", schema=_KYP_SCHEMA,
+          fields=_FIELDS + "KYP"),
     Entry("popov", "lurecert.criteria.popov:DEFINITION", "lurecert.trusted.kyp:verify_popov",
-          "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA),
+          "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA,
+          fields=_FIELDS + "KYP"),
     Entry("zames-falb", "lurecert.criteria.zames_falb:DEFINITION",
           "lurecert.trusted.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
-          schema=_KYP_SCHEMA),
+          schema=_KYP_SCHEMA, fields=_FIELDS + "ZAMES_FALB",
+          assumptions_odd="odd, time-invariant, slope-restricted nonlinearity"),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
-          "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
+          "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
+          fields=_FIELDS + "ONOFF"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
-          describe="lurecert.trusted.orbit:describe"),
+          describe="lurecert.trusted.orbit:describe", fields=_FIELDS + "ORBIT"),
     Entry("robust-popov", None, "lurecert.trusted.robust:verify_document",
           "robust Popov", "time-invariant nonlinearity, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", fields=_FIELDS + "ROBUST"),
     Entry("robust-circle", None, "lurecert.trusted.robust:verify_document",
           "robust circle", "any nonlinearity in the sector, every plant in the box",
-          describe="lurecert.trusted.robust:describe"),
+          describe="lurecert.trusted.robust:describe", fields=_FIELDS + "ROBUST"),
 )
 
 _entries: dict[str, Entry] = {e.name: e for e in BUILTIN}
@@ -161,10 +184,16 @@ def entry(name: str) -> Entry:
     return e
 
 
-def assumptions(name: str) -> str:
-    """What kind ``name``'s proof assumes of the nonlinearity (``""`` if unknown)."""
+def assumptions(name: str, *, odd: bool = False) -> str:
+    """What kind ``name``'s proof assumes of the nonlinearity (``""`` if unknown).
+
+    ``odd=True``: the assumption of a certificate whose multiplier uses the oddness of
+    the nonlinearity (the kind's ``assumptions_odd``; the plain one if it has none).
+    """
     e = _entries.get(name)
-    return "" if e is None else e.assumptions
+    if e is None:
+        return ""
+    return e.assumptions_odd if odd and e.assumptions_odd else e.assumptions
 
 
 def describe(outcome: Any) -> str | None:
@@ -176,7 +205,28 @@ def describe(outcome: Any) -> str | None:
 
 
 def validate_schema(doc: Mapping[str, Any]) -> None:
-    """Run the kind's own schema check, if it registered one (raises VerificationError)."""
-    e = _entries.get(str(doc.get("criterion", "")))
-    if e is not None and e.schema is not None:
+    """Run the kind's checks of its document (each raises VerificationError).
+
+    The kind's field set (:mod:`lurecert.trusted.fields`: every other field is rejected),
+    its ``assumption`` (when present: one of the kind's assumption texts), then the
+    kind's own schema check, if it registered one.
+    """
+    name = str(doc.get("criterion", ""))
+    e = _entries.get(name)
+    if e is None:
+        return
+    if e.fields is not None:
+        from lurecert.trusted.fields import check_fields
+
+        check_fields(doc, _resolve(e.fields), kind=name)
+    if "assumption" in doc:
+        said = doc["assumption"]
+        allowed = [t for t in (e.assumptions, e.assumptions_odd) if t]
+        if said not in allowed:
+            from lurecert.errors import VerificationError
+
+            shown = repr(said) if len(repr(said)) <= 80 else repr(said)[:77] + "..."
+            raise VerificationError(f"assumption={shown} must be "
+                                    + " or ".join(repr(t) for t in allowed))
+    if e.schema is not None:
         _resolve(e.schema)(doc)

@@ -23,6 +23,7 @@ This module and everything it imports are the trusted kernel: no solver, no plot
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import sys
@@ -99,14 +100,58 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     def no_constants(name: str) -> float:
         raise VerificationError(f"{p}: {name} is not a valid JSON number")
 
+    duplicated: list[_Duplicated] = []
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        obj = dict(items)
+        if len(obj) == len(items):
+            return obj
+        seen: set[str] = set()
+        key = ""
+        for key, _ in items:
+            if key in seen:
+                break
+            seen.add(key)
+        dup = _Duplicated(obj, key)
+        duplicated.append(dup)
+        return dup
+
     try:
-        doc = json.loads(text, parse_constant=no_constants, parse_int=_bounded_int)
+        doc = json.loads(text, parse_constant=no_constants, parse_int=_bounded_int,
+                         object_pairs_hook=pairs)
     except json.JSONDecodeError as exc:
         raise VerificationError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
     except RecursionError:
         raise VerificationError(f"{p}: JSON nested too deeply") from None
+    if duplicated:
+        # A reader that keeps the first value would see another document than this one.
+        where = _duplicate_path(doc) or duplicated[0].key
+        raise VerificationError(f"{p}: the key {where} appears twice (duplicated JSON keys "
+                                "are rejected)")
     validate_certificate(doc)
     return doc
+
+
+class _Duplicated(dict):  # type: ignore[type-arg]
+    """A JSON object in which ``key`` appeared more than once."""
+
+    def __init__(self, obj: dict[str, Any], key: str) -> None:
+        super().__init__(obj)
+        self.key = key
+
+
+def _duplicate_path(node: Any, prefix: str = "") -> str | None:
+    """The dotted path of the first duplicated key, depth first (``None`` if none)."""
+    stack: list[tuple[Any, str]] = [(node, prefix)]
+    while stack:
+        value, name = stack.pop()
+        if isinstance(value, _Duplicated):
+            return f"{name}.{value.key}" if name else value.key
+        if isinstance(value, dict):
+            stack.extend((v, f"{name}.{k}" if name else k) for k, v in reversed(value.items()))
+        elif isinstance(value, list):
+            stack.extend((v, f"{name}[{i}]") for i, v in reversed(list(enumerate(value))))
+    return None
 
 
 class _HugeInt:
@@ -182,6 +227,12 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
         # a verifier must check the claim, not another one
         return VerifyOutcome(False, criterion, sector.k, sector.unit,
                              f"the {criterion} verifier checked another sector than the stored one")
+    if out.passed and not out.assumptions:
+        # the stored assumption was checked against the kind's texts by the schema (and,
+        # where the multiplier may use oddness, against it by the verifier)
+        said = doc.get("assumption")
+        out = dataclasses.replace(out, assumptions=said if isinstance(said, str) else
+                                  registry.assumptions(criterion))
     return out
 
 
@@ -239,11 +290,18 @@ def _first_difference(a: np.ndarray, b: np.ndarray) -> tuple[int, int]:
     return int(idx[0][0]), int(idx[0][1])
 
 
+#: ``format_k`` switches to scientific notation outside ``[10^-SCI_BELOW, 10^SCI_ABOVE)``,
+#: so no stored value prints more than ``digits`` digits and an exponent.
+SCI_BELOW, SCI_ABOVE = 6, 16
+
+
 def format_k(k: Fraction | None, *, digits: int = 10, up: bool = False) -> str:
     """``k`` for display, rounded *down* to ``digits`` significant digits (``inf`` if None).
 
     Rounding down keeps a displayed upper bound within what was proven; ``up=True``
-    rounds up instead (for a sector's lower bound).
+    rounds up instead (for a sector's lower bound). Values below ``1e-6`` or from
+    ``1e16`` on are written ``m.mmme-300`` (still rounded in the stated direction), so a
+    stored ``1e-300`` prints a dozen characters, not 300 digits.
     """
     if k is None:
         return "inf"
@@ -262,6 +320,12 @@ def format_k(k: Fraction | None, *, digits: int = 10, up: bool = False) -> str:
     m = scaled.numerator // scaled.denominator
     if up and m * scaled.denominator != scaled.numerator:
         m += 1
+    if e < -SCI_BELOW or e >= SCI_ABOVE:
+        s = str(m)
+        if len(s) > digits:  # rounding up carried to 10^digits
+            s, e = s[:digits], e + 1
+        frac = s[1:].rstrip("0")
+        return f"{s[0]}{'.' + frac if frac else ''}e{e:+d}"
     if shift <= 0:
         return str(m * 10 ** (-shift))
     s = str(m).rjust(shift + 1, "0")

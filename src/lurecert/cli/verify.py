@@ -30,7 +30,7 @@ def outcome_line(path: Path | str, out: VerifyOutcome) -> str:
     unit = f" {out.unit}" if out.unit else ""
     low = "0" if out.lower == 0 else format_k(out.lower, up=True)
     sector = f"[{low}, inf)" if out.k is None else f"[{low}, {format_k(out.k)}]"
-    assumes = registry.assumptions(out.criterion)
+    assumes = out.assumptions or registry.assumptions(out.criterion)
     return (f"PASS {path}: {out.criterion} sector {sector}{unit}"
             + (f" ({assumes})" if assumes else ""))
 

@@ -613,6 +613,7 @@ def certify_zames_falb(
             margin={"max_pivot_L": chk.max_pivot_L, "l1_margin": float(1 - chk.h_l1)},
             k_optimum=None if bracket is None else bracket[0], backoff=backoff,
             scaling=scaling.to_dict(), extra=extra,
+            assumption=registry.assumptions(CRITERION, odd=is_odd),
         )
         return cert, ""
 

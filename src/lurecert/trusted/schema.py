@@ -74,6 +74,10 @@ class VerifyOutcome:
     claim : str
         For kinds whose claim is more than one ``k`` (a robust box proof), what was
         proven, in words; ``""`` otherwise.
+    assumptions : str
+        What the verified proof assumes of the nonlinearity (the certificate's checked
+        ``assumption``, e.g. "odd, ..." for an odd Zames-Falb multiplier); ``""``: the
+        kind's registered text.
     """
 
     passed: bool
@@ -85,6 +89,7 @@ class VerifyOutcome:
     max_pivot_M: float = math.nan
     lower: Fraction = Fraction(0)
     claim: str = ""
+    assumptions: str = ""
 
     @property
     def unbounded(self) -> bool:

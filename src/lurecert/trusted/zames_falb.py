@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
+from lurecert import exact, registry
 from lurecert.errors import VerificationError
 from lurecert.routh import routh_hurwitz_poly
 from lurecert.trusted.kyp import exact_popov_check
@@ -202,6 +202,9 @@ def exact_zames_falb_check(
         return ZamesFalbCheck(False, f"unknown form {form!r}")
     if order < 1 or not poles:
         return ZamesFalbCheck(False, "the basis is empty")
+    for i, p in enumerate(poles):  # both forms: the basis is p/(s + p), p > 0
+        if p <= zero:
+            return ZamesFalbCheck(False, f"pole {i} is not positive")
     if len(causal) != nb or len(anticausal) != nb:
         return ZamesFalbCheck(False, f"expected {nb} causal and {nb} anticausal coefficients, "
                               f"got {len(causal)} and {len(anticausal)}")
@@ -224,9 +227,6 @@ def exact_zames_falb_check(
                               f"has {N} states")
     if not exact.is_symmetric(P):
         return ZamesFalbCheck(False, "P is not symmetric")
-    for i, p in enumerate(poles):
-        if p <= zero:
-            return ZamesFalbCheck(False, f"pole {i} is not positive")
     if not odd:
         for name, vec in (("causal", causal), ("anticausal", anticausal)):
             for i, v in enumerate(vec):
@@ -308,6 +308,16 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
         if odd and sys_odd is not True:
             raise CheckFailed("the certificate assumes an odd nonlinearity but the system "
                               "does not declare one")
+        # The stated assumption is what verify prints: it must be the one the multiplier
+        # is checked under (a negative coefficient is valid only for an odd phi).
+        said = doc.get("assumption")
+        want = registry.assumptions(CRITERION, odd=odd)
+        if not isinstance(said, str):
+            raise VerificationError(f"assumption is missing (a {CRITERION} certificate states "
+                                    f"{want!r})")
+        if said != want:
+            raise CheckFailed(f"assumption={said!r} is not what the multiplier is checked "
+                              f"under (zames_falb.odd = {str(odd).lower()}: {want!r})")
         poles = _rat_list(zf, "poles")
         causal = _rat_list(zf, "causal")
         anticausal = _rat_list(zf, "anticausal")
@@ -341,5 +351,6 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
         return VerifyOutcome(False, CRITERION, sector.k, sector.unit, str(exc),
                              lower=sector.lower)
     return VerifyOutcome(chk.passed, CRITERION, sector.k, sector.unit, chk.reason,
-                         math.nan, chk.max_pivot_L, lower=sector.lower)
+                         math.nan, chk.max_pivot_L, lower=sector.lower,
+                         assumptions=registry.assumptions(CRITERION, odd=odd))
 

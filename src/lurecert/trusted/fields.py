@@ -1,0 +1,236 @@
+"""The exact set of fields of every built-in certificate kind: part of the trusted kernel.
+
+A certificate is a claim, and a field the checker does not read is a place where a
+document can say something nobody checked. So every built-in kind declares here, next to
+its trusted verifier's schema, the complete nested set of fields its documents may have,
+and :func:`check_fields` rejects any other one with a
+:class:`~lurecert.errors.VerificationError` naming it. Each field is one of:
+
+:data:`READ`
+    read by the trusted verifier (or by ``verify --case``), which validates it;
+:data:`INFO`
+    informational, **not read**: provenance and solver diagnostics written for people and
+    tools (``meta.created``, solver status, margins, the back-off, the scaling, the
+    Floquet multipliers...). ``lurecert verify`` never reads, prints or trusts them;
+:class:`FloatOf`
+    a float written beside an exact value for reading: it must be the nearest double of
+    that exact value (entry by entry for lists and matrices), so that it cannot say
+    something other than what is proven;
+a mapping
+    a nested object with exactly these keys;
+:class:`Each`
+    a list whose elements are objects with exactly these keys.
+
+Which fields are required, and what their values must be, is the kind's reader's
+business; this module only closes the set. ``docs/strict-documents.md`` lists the
+informational fields and why each is kept.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any, Union
+
+from lurecert.errors import VerificationError
+from lurecert.trusted.schema import _float, _rational
+
+#: Read (and validated) by the trusted verifier or by ``verify --case``.
+READ = "read"
+#: Informational, never read by ``lurecert verify``.
+INFO = "informational, not read"
+
+
+@dataclass(frozen=True)
+class FloatOf:
+    """A float (or list/matrix of floats) that must round from the exact sibling ``exact``."""
+
+    exact: str
+
+
+@dataclass(frozen=True)
+class Each:
+    """A list of objects, each with exactly the fields ``spec``."""
+
+    spec: Mapping[str, Spec]
+
+
+Spec = Union[str, FloatOf, Each, Mapping[str, "Spec"]]  # noqa: UP007 (a runtime alias)
+
+# ----------------------------------------------------------------------------
+# Shared parts
+# ----------------------------------------------------------------------------
+
+_META: Mapping[str, Spec] = {"format": READ, "version": READ, "lurecert_version": READ,
+                             "created": INFO}
+_CASE: Mapping[str, Spec] = {"name": READ, "sha256": READ, "path": INFO, "kind": INFO}
+_VERIFICATION: Mapping[str, Spec] = {"status": INFO, "method": INFO}
+_SECTOR: Mapping[str, Spec] = {"lower": READ, "lower_exact": READ, "upper": READ,
+                               "upper_exact": READ, "unbounded": READ, "unit": READ}
+#: ``system.odd`` is read by ``verify --case`` (and by the Zames-Falb verifier).
+_LOOP: Mapping[str, Spec] = {"A": READ, "B": READ, "C": READ, "D": READ, "odd": READ,
+                             "kind": INFO, "state_names": INFO}
+_LMI: Mapping[str, Spec] = {"form": READ, "margin": INFO, "k_optimum": INFO, "backoff": INFO,
+                            "scaling": INFO}
+_SOLVER: Mapping[str, Spec] = {"name": INFO, "version": INFO, "cvxpy_version": INFO,
+                               "status": INFO}
+
+# ----------------------------------------------------------------------------
+# The kinds
+# ----------------------------------------------------------------------------
+
+#: Circle and Popov certificates (:mod:`lurecert.trusted.kyp`).
+KYP: Mapping[str, Spec] = {
+    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
+    "multiplier": {"q": READ, "q_exact": READ},
+    "lyapunov": {"P": READ, "P_exact": READ},
+    "system": _LOOP, "lmi": _LMI, "solver": _SOLVER, "verification": _VERIFICATION,
+}
+
+#: Zames-Falb certificates, both LMI forms (:mod:`lurecert.trusted.zames_falb`).
+ZAMES_FALB: Mapping[str, Spec] = {
+    **KYP,
+    "multiplier": {"q": READ, "q_exact": READ, "h_l1": READ, "h_l1_exact": READ},
+    "zames_falb": {
+        "theorem": INFO, "odd": READ, "order": READ, "poles": READ, "poles_exact": READ,
+        "basis": INFO, "causal": READ, "causal_exact": READ, "anticausal": READ,
+        "anticausal_exact": READ, "bracket": INFO,
+        "augmented": {"states": INFO, "A_exact": READ, "B_exact": READ},
+    },
+}
+
+_CELLS: Mapping[str, Spec] = {"t_max": READ, "cells": READ, "tail_tau": READ}
+
+#: On/off (impact map) certificates (:mod:`lurecert.trusted.onoff`).
+ONOFF: Mapping[str, Spec] = {
+    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
+    "system": {
+        "kind": READ,
+        "impedance": {"A": READ, "B": READ, "C": READ, "L": READ, "c": READ, "Kf": READ,
+                      "input": READ, "output": READ, "location": READ},
+        "lure": {"A": READ, "B": READ, "C": READ, "location": READ},
+    },
+    "scaling": {"state": READ, "time": READ},
+    "chart": {"X": READ, "free": READ, "contact": READ},
+    "lyapunov": {"P_plus": READ, "mu": READ, "s_plus": READ, "s_minus": READ},
+    "cover": {"precision_bits": READ, "free": _CELLS, "contact": _CELLS},
+    "sdp": {"status": INFO, "sampled_margin": INFO},
+    "verification": _VERIFICATION,
+}
+
+#: Periodic-orbit certificates (:mod:`lurecert.trusted.orbit`).
+ORBIT: Mapping[str, Spec] = {
+    "meta": _META, "case": _CASE, "criterion": READ, "claim": INFO, "system": _LOOP,
+    "contact": {"stiffness": READ, "stiffness_exact": READ, "location": READ,
+                "location_exact": READ, "unit": READ},
+    "orbit": {
+        "switching_point": READ, "switching_point_exact": READ, "phases": READ,
+        "durations": READ, "durations_exact": READ, "radii": READ, "radii_exact": READ,
+        "phase_modes": INFO, "period": INFO, "floquet_multipliers": INFO, "stable": INFO,
+    },
+    "proof": {"method": READ, "precision_bits": READ, "subdivisions": READ,
+              "contraction": INFO, "sign_margins": INFO},
+    "verification": _VERIFICATION,
+}
+
+#: Robust (box of plants) certificates, Popov and circle (:mod:`lurecert.trusted.robust`).
+ROBUST: Mapping[str, Spec] = {
+    "meta": {**_META, "kind": READ}, "case": _CASE, "criterion": READ, "unit": READ,
+    "parameters": Each({"name": READ, "map": READ, "half_range": READ,
+                        "half_range_float": FloatOf("half_range")}),
+    "system": {"n": READ, "C": READ, "D": READ,
+               "terms": Each({"monomial": READ, "A": READ, "B": READ}),
+               "state_names": INFO},
+    "proofs": Each({
+        "claim": READ, "rho": READ, "rho_float": FloatOf("rho"), "k": READ,
+        "k_float": FloatOf("k"),
+        "sub_boxes": Each({
+            "lo": READ, "hi": READ, "lo_float": FloatOf("lo"), "hi_float": FloatOf("hi"),
+            "k": READ, "k_float": FloatOf("k"), "q": READ, "q_float": FloatOf("q"),
+            "P_exact": READ, "P": FloatOf("P_exact"),
+            "vertices": Each({"r": READ, "A": READ, "B": READ}),
+            "P_terms": Each({"parameter": READ, "P_exact": READ}),
+            "convexity_slack": Each({"parameter": READ, "W_exact": READ}),
+        }),
+    }),
+    "verification": _VERIFICATION,
+}
+
+#: Longest list walked by :class:`Each` or :class:`FloatOf` (the readers bound theirs too).
+MAX_ITEMS = 1_000_000
+
+
+def informational(spec: Mapping[str, Spec], prefix: str = "") -> list[str]:
+    """The dotted paths of the informational (not read) fields of ``spec``."""
+    out: list[str] = []
+    for key, sub in spec.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if sub == INFO:
+            out.append(name)
+        elif isinstance(sub, Each):
+            out.extend(informational(sub.spec, f"{name}[]"))
+        elif isinstance(sub, Mapping):
+            out.extend(informational(sub, name))
+    return out
+
+
+def check_fields(doc: Mapping[str, Any], spec: Mapping[str, Spec], *, kind: str) -> None:
+    """Reject every field of ``doc`` that ``spec`` does not declare.
+
+    Also checks every :class:`FloatOf` field against its exact sibling.
+
+    Raises
+    ------
+    VerificationError
+        Naming the first unknown field (its dotted path) or the first float that is not
+        the nearest double of the exact value beside it.
+    """
+    _check_object(doc, spec, "", kind)
+
+
+def _check_object(obj: Mapping[str, Any], spec: Mapping[str, Spec], prefix: str,
+                  kind: str) -> None:
+    for key, value in obj.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        sub = spec.get(key) if isinstance(key, str) else None
+        if sub is None:
+            raise VerificationError(f"{_shown(name)} is not a field of a {kind} certificate "
+                                    "(unknown fields are rejected)")
+        if isinstance(sub, FloatOf):
+            _check_float_of(value, obj.get(sub.exact), name,
+                            f"{prefix}.{sub.exact}" if prefix else sub.exact)
+        elif isinstance(sub, Each):
+            if not isinstance(value, list):
+                continue  # the reader names a malformed list
+            for i, item in enumerate(value[:MAX_ITEMS]):
+                if isinstance(item, Mapping):
+                    _check_object(item, sub.spec, f"{name}[{i}]", kind)
+        elif isinstance(sub, Mapping) and isinstance(value, Mapping):
+            _check_object(value, sub, name, kind)
+
+
+def _shown(name: str) -> str:
+    return name if len(name) <= 80 else name[:77] + "..."
+
+
+def _check_float_of(value: Any, exact: Any, name: str, exact_name: str) -> None:
+    if isinstance(value, list):
+        if not isinstance(exact, list) or len(exact) != len(value) or len(value) > MAX_ITEMS:
+            raise VerificationError(f"{name} does not have the shape of {exact_name}")
+        for i, (v, e) in enumerate(zip(value, exact, strict=True)):
+            _check_float_of(v, e, f"{name}[{i}]", f"{exact_name}[{i}]")
+        return
+    x = _float(value, name)
+    q = _rational(exact, exact_name) if isinstance(exact, str) else None
+    if q is None:
+        raise VerificationError(f"{name} has no exact value {exact_name} beside it")
+    if not _nearest(q, x):
+        raise VerificationError(f"{name}={x!r} is not the nearest double of {exact_name}")
+
+
+def _nearest(q: Fraction, x: float) -> bool:
+    try:
+        return float(q) == x
+    except OverflowError:
+        return False
