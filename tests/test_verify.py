@@ -201,6 +201,11 @@ def test_circle_certificate_is_a_popov_certificate(paper: dict[str, Any]):
     # q = 0 turns the Popov conditions into the circle conditions: relabelling is sound.
     d = copy.deepcopy(paper["docs"]["circle"])
     d["criterion"] = "popov"
+    # ... once it states the relabelled kind's assumption (a popov file claiming the
+    # circle's "even time-varying" is a field the popov checker does not prove)
+    with pytest.raises(VerificationError, match="assumption"):
+        passes(d)
+    d["assumption"] = registry.assumptions("popov")
     assert passes(d)
 
 
@@ -327,6 +332,7 @@ def test_circle_needs_q_zero(paper: dict[str, Any]):
     d = copy.deepcopy(paper["docs"]["popov"])
     assert d["multiplier"]["q"] > 0
     d["criterion"] = "circle"
+    d["assumption"] = registry.assumptions("circle")
     out = verify_certificate(d)
     assert not out.passed and "q = 0" in out.reason
 

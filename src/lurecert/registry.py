@@ -207,9 +207,10 @@ def describe(outcome: Any) -> str | None:
 def validate_schema(doc: Mapping[str, Any]) -> None:
     """Run the kind's checks of its document (each raises VerificationError).
 
-    The kind's field set (:mod:`lurecert.trusted.fields`: every other field is rejected),
-    its ``assumption`` (when present: one of the kind's assumption texts), then the
-    kind's own schema check, if it registered one.
+    For a kind with a field set (every built-in kind): the field set
+    (:mod:`lurecert.trusted.fields`: every other field is rejected) and its
+    ``assumption`` (when present: one of the kind's assumption texts). Then the kind's
+    own schema check, if it registered one.
     """
     name = str(doc.get("criterion", ""))
     e = _entries.get(name)
@@ -219,7 +220,7 @@ def validate_schema(doc: Mapping[str, Any]) -> None:
         from lurecert.trusted.fields import check_fields
 
         check_fields(doc, _resolve(e.fields), kind=name)
-    if "assumption" in doc:
+    if e.fields is not None and "assumption" in doc:
         said = doc["assumption"]
         allowed = [t for t in (e.assumptions, e.assumptions_odd) if t]
         if said not in allowed:

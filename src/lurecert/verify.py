@@ -231,8 +231,8 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
         # the stored assumption was checked against the kind's texts by the schema (and,
         # where the multiplier may use oddness, against it by the verifier)
         said = doc.get("assumption")
-        out = dataclasses.replace(out, assumptions=said if isinstance(said, str) else
-                                  registry.assumptions(criterion))
+        texts = (registry.assumptions(criterion), registry.assumptions(criterion, odd=True))
+        out = dataclasses.replace(out, assumptions=said if said in texts else texts[0])
     return out
 
 
