@@ -961,10 +961,10 @@ def relabels(b: Base) -> Iterator[Forgery]:
         yield Forgery(b.kind, "relabel", f"{label} -> {other}", d)
 
 
-def transplants(b: Base) -> Iterator[Forgery]:
+def transplants(b: Base, cases: tuple[str, ...]) -> Iterator[Forgery]:
     kind = b.kind
     own = b.case
-    for other in OTHER_CASES:
+    for other in cases:
         if other == own:
             continue
         if same_loop(b.doc, other):
@@ -1040,7 +1040,7 @@ def robust_case_binding(b: Base, rng: random.Random) -> Iterator[Forgery]:
 
 
 def generate(bs: list[Base], rng: random.Random, *, scale: float,
-             onoff_paper: bool) -> list[Forgery]:
+             onoff_paper: bool, cases: tuple[str, ...] = OTHER_CASES) -> list[Forgery]:
     out: list[Forgery] = []
     per = max(1, round(8 * scale))
     for b in bs:
@@ -1059,7 +1059,7 @@ def generate(bs: list[Base], rng: random.Random, *, scale: float,
         out += additions(b, rng, per)
         out += duplicates(b, rng, max(1, per // 2))
         out += relabels(b)
-        out += transplants(b)
+        out += transplants(b, cases)
         out += case_binding(b, rng, max(1, per // 2))
     out += robust_transplants(bs)
     if onoff_paper:
@@ -1094,6 +1094,37 @@ def check(f: Forgery, tmp: Path, idx: int) -> Verdict:
     return Verdict(True, "FAIL", out.reason)
 
 
+def campaign(*, seed: int = 0, scale: float = 1.0, onoff: bool = True,
+             onoff_paper: bool = True, only: tuple[str, ...] = (), size: int = 0,
+             transplant_cases: tuple[str, ...] = OTHER_CASES,
+             on_verdict: Any = None) -> tuple[list[Base], list[tuple[Forgery, Verdict]]]:
+    """Build the bases (each must PASS), generate the forgeries and verify every one.
+
+    ``only``: base names to keep (all if empty); ``size``: a random sample of that many
+    forgeries (all if 0).
+    """
+    from lurecert.verify import verify_certificate
+
+    rng = random.Random(seed)
+    bs = [b for b in bases(onoff=onoff) if not only or b.name in only]
+    for b in bs:  # every base must be a true certificate, or the campaign means nothing
+        out = verify_certificate(b.doc, case=None if b.case is None else case(b.case))
+        if not out.passed:
+            raise SystemExit(f"bench_forgery: base {b.name} does not verify: {out.reason}")
+    forgeries = generate(bs, rng, scale=scale, onoff_paper=onoff and onoff_paper,
+                         cases=tuple(transplant_cases))
+    if size:
+        forgeries = rng.sample(forgeries, min(size, len(forgeries)))
+    results = []
+    with tempfile.TemporaryDirectory() as tmpd:
+        for i, f in enumerate(forgeries):
+            v = check(f, Path(tmpd), i)
+            if on_verdict is not None:
+                on_verdict(f, v)
+            results.append((f, v))
+    return bs, results
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
@@ -1109,46 +1140,35 @@ def main(argv: list[str] | None = None) -> int:
                     help="verify only this many forgeries (a random sample)")
     args = ap.parse_args(argv)
 
-    from lurecert.verify import verify_certificate
+    def show(f: Forgery, v: Verdict) -> None:
+        if args.verbose:
+            case_s = f" --case {f.case}" if f.case else ""
+            print(f"{v.how:9s} {f.kind} / {f.cls}: {f.what}{case_s}: "
+                  f"{' '.join(v.detail.split())[:160]}")
 
     t0 = time.perf_counter()
-    rng = random.Random(args.seed)
-    bs = bases(onoff=not args.no_onoff)
-    for b in bs:  # every base must be a true certificate, or the campaign means nothing
-        out = verify_certificate(b.doc, case=None if b.case is None else case(b.case))
-        if not out.passed:
-            print(f"base {b.name} does not verify: {out.reason}")
-            return 2
-    forgeries = generate(bs, rng, scale=args.per_kind,
-                         onoff_paper=not (args.no_onoff or args.no_paper_onoff))
-    if args.slice:
-        forgeries = rng.sample(forgeries, min(args.slice, len(forgeries)))
-    t_gen = time.perf_counter() - t0
+    bs, results = campaign(seed=args.seed, scale=args.per_kind, onoff=not args.no_onoff,
+                           onoff_paper=not args.no_paper_onoff, size=args.slice,
+                           on_verdict=show)
+    t_all = time.perf_counter() - t0
     by_kind: Counter[str] = Counter()
     rej_kind: Counter[str] = Counter()
     by_cls: Counter[str] = Counter()
     rej_cls: Counter[str] = Counter()
     how: Counter[str] = Counter()
     bad: list[tuple[Forgery, Verdict]] = []
-    with tempfile.TemporaryDirectory() as tmpd:
-        for i, f in enumerate(forgeries):
-            v = check(f, Path(tmpd), i)
-            if args.verbose:
-                case_s = f" --case {f.case}" if f.case else ""
-                print(f"{v.how:9s} {f.kind} / {f.cls}: {f.what}{case_s}: "
-                      f"{' '.join(v.detail.split())[:160]}")
-            by_kind[f.kind] += 1
-            by_cls[f.cls] += 1
-            how[v.how] += 1
-            if v.rejected:
-                rej_kind[f.kind] += 1
-                rej_cls[f.cls] += 1
-            else:
-                bad.append((f, v))
-    t_all = time.perf_counter() - t0
-    total, rejected = len(forgeries), sum(rej_kind.values())
+    for f, v in results:
+        by_kind[f.kind] += 1
+        by_cls[f.cls] += 1
+        how[v.how] += 1
+        if v.rejected:
+            rej_kind[f.kind] += 1
+            rej_cls[f.cls] += 1
+        else:
+            bad.append((f, v))
+    total, rejected = len(results), sum(rej_kind.values())
     print(f"bench_forgery: {total} forgeries, {len(bs)} base documents "
-          f"(seed {args.seed}); generated in {t_gen:.1f} s, all checked in {t_all:.1f} s")
+          f"(seed {args.seed}); generated and checked in {t_all:.1f} s")
     print(f"{'kind':22s} {'rejected/total':>15s}")
     for k in sorted(by_kind):
         print(f"{k:22s} {rej_kind[k]:>7d}/{by_kind[k]:<7d}")
@@ -1158,11 +1178,12 @@ def main(argv: list[str] | None = None) -> int:
     print("verdicts: " + ", ".join(f"{h} {n}" for h, n in sorted(how.items())))
     print(f"TOTAL rejected {rejected}/{total} ({100 * rejected / max(total, 1):.1f} %)")
     if bad:
-        print(f"NOT REJECTED ({len(bad)}):")
+        dep = sum(1 for f, _ in bad if f.depends)
+        print(f"NOT REJECTED ({len(bad)}; {dep} of them wait for the forge branch):")
         for f, v in bad:
-            dep = f"  [depends on {f.depends}]" if f.depends else ""
+            d = f"  [depends on {f.depends}]" if f.depends else ""
             case_s = f" --case {f.case}" if f.case else ""
-            print(f"  {v.how}: {f.kind} / {f.cls}: {f.what}{case_s}: {v.detail}{dep}")
+            print(f"  {v.how}: {f.kind} / {f.cls}: {f.what}{case_s}: {v.detail}{d}")
         return 1
     return 0
 

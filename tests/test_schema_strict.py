@@ -1,0 +1,200 @@
+"""Strict certificate documents (issue 20 items 5 and 7): duplicated keys, unknown fields,
+floats beside exact values, the stated assumption, the equality form's poles, bounded
+printing -- and a slice of the forgery campaign of ``benchmarks/bench_forgery.py``."""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import pytest
+from typer.testing import CliRunner
+
+from lurecert import registry
+from lurecert.cli import app
+from lurecert.errors import VerificationError
+from lurecert.trusted import fields
+from lurecert.verify import format_k, load_certificate, verify_certificate
+
+ROOT = Path(__file__).resolve().parent.parent
+CERTS = ROOT / "certificates"
+ODD_ZF = CERTS / "iqc_slope_odd-zames-falb.json"
+SHIPPED = (sorted(CERTS.glob("*.json")) + sorted((ROOT / "notes").glob("*_certificates/*.json")))
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_forgery  # noqa: E402
+
+
+def write(tmp_path: Path, doc: Any, name: str = "c.json") -> Path:
+    p = tmp_path / name
+    p.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    return p
+
+
+def doc_of(name: str) -> dict[str, Any]:
+    return json.loads((CERTS / name).read_text())
+
+
+# ----------------------------------------------------------------------------
+# Every shipped certificate satisfies the strict schema; every kind declares its fields
+# ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
+def test_shipped_certificates_are_strict(path: Path):
+    doc = load_certificate(path)  # raises on an unknown or duplicated field
+    assert registry.entry(doc["criterion"]).fields is not None
+
+
+def test_every_builtin_kind_declares_its_fields():
+    for e in registry.BUILTIN:
+        assert isinstance(e.fields, str) and e.fields.startswith("lurecert.trusted.fields:")
+
+
+def test_informational_fields_are_documented():
+    text = (ROOT / "docs" / "strict-documents.md").read_text()
+    for spec in (fields.KYP, fields.ZAMES_FALB, fields.ONOFF, fields.ORBIT, fields.ROBUST):
+        for name in fields.informational(spec):
+            assert f"`{name}`" in text, name
+
+
+# ----------------------------------------------------------------------------
+# Duplicated keys and unknown fields
+# ----------------------------------------------------------------------------
+
+
+def test_duplicated_key_names_its_path(tmp_path: Path):
+    text = (CERTS / "third_order-popov.json").read_text()
+    forged = text.replace('"upper_exact": ', '"upper_exact": "1000",\n    "upper_exact": ', 1)
+    with pytest.raises(VerificationError, match=r"sector\.upper_exact appears twice"):
+        load_certificate(write(tmp_path, forged))
+
+
+def test_duplicated_key_inside_a_list(tmp_path: Path):
+    doc = doc_of("irb2000_j2k12-robust-popov.json")
+    k = doc["proofs"][0]["k"]
+    forged = json.dumps(doc).replace(f'"k": "{k}"', f'"k": "99999", "k": "{k}"', 1)
+    with pytest.raises(VerificationError, match=r"proofs\[0\]\.k appears twice"):
+        load_certificate(write(tmp_path, forged))
+
+
+@pytest.mark.parametrize(("name", "where"), [
+    ("third_order-circle.json", ()), ("third_order-popov.json", ("lmi",)),
+    ("third_order-zames-falb.json", ("zames_falb", "augmented")),
+    ("irb2000_kp5-periodic-orbit.json", ("orbit",)),
+    ("irb2000_j2k12-robust-popov.json", ("proofs", 0, "sub_boxes", 0)),
+])
+def test_unknown_field_is_rejected(tmp_path: Path, name: str, where: tuple[Any, ...]):
+    doc = doc_of(name)
+    node = doc
+    for w in where:
+        node = node[w]
+    node["k_proven"] = "1000000"
+    path = "".join(f"[{w}]" if isinstance(w, int) else f".{w}" for w in where).lstrip(".")
+    with pytest.raises(VerificationError, match=r"k_proven is not a field"):
+        load_certificate(write(tmp_path, doc))
+    res = CliRunner().invoke(app, ["verify", str(tmp_path / "c.json")])
+    assert res.exit_code == 1 and "k_proven" in res.stderr and path in res.stderr
+    assert "Traceback" not in res.output
+
+
+def test_float_beside_exact_must_round_from_it(tmp_path: Path):
+    doc = doc_of("irb2000_j2k12-robust-popov.json")
+    doc["proofs"][0]["sub_boxes"][0]["q_float"] *= 3
+    with pytest.raises(VerificationError, match=r"sub_boxes\[0\]\.q_float=.* nearest double"):
+        load_certificate(write(tmp_path, doc))
+
+
+# The KYP writers (Certificate.build, the sector lift) are checked by tests/test_verify.py,
+# whose freshly certified documents go through the same strict validator; the on/off,
+# robust and orbit writers by the bases of benchmarks/bench_forgery.py.
+
+
+# ----------------------------------------------------------------------------
+# Item 5: the odd Zames-Falb assumption
+# ----------------------------------------------------------------------------
+
+
+def test_odd_zames_falb_says_odd():
+    doc = load_certificate(ODD_ZF)
+    assert doc["assumption"].startswith("odd, ")
+    res = CliRunner().invoke(app, ["verify", str(ODD_ZF)])
+    assert res.exit_code == 0
+    assert "(odd, time-invariant, slope-restricted nonlinearity)" in res.stdout
+    plain = CliRunner().invoke(app, ["verify", str(CERTS / "third_order-zames-falb.json")])
+    assert "(time-invariant, slope-restricted nonlinearity)" in plain.stdout
+    assert "odd" not in plain.stdout
+
+
+def test_negative_coefficient_stated_non_odd_fails():
+    doc = load_certificate(ODD_ZF)
+    assert min(Fraction(v) for v in doc["zames_falb"]["causal_exact"]) < 0
+    d = copy.deepcopy(doc)
+    d["assumption"] = registry.assumptions("zames-falb")
+    out = verify_certificate(d)
+    assert not out.passed and "assumption" in out.reason
+    d["zames_falb"]["odd"] = False  # consistent, but the multiplier is not a non-odd one
+    out = verify_certificate(d)
+    assert not out.passed and "coefficient" in out.reason and "< 0" in out.reason
+    d = copy.deepcopy(doc)
+    del d["assumption"]
+    with pytest.raises(VerificationError, match="assumption is missing"):
+        verify_certificate(d)
+    d = copy.deepcopy(doc)
+    d["assumption"] = "any nonlinearity"
+    with pytest.raises(VerificationError, match="assumption="):
+        verify_certificate(d)
+
+
+# ----------------------------------------------------------------------------
+# The equality form's poles; bounded printing
+# ----------------------------------------------------------------------------
+
+
+def test_equality_form_rejects_a_non_positive_pole():
+    base = bench_forgery.zf_equality_base()
+    assert verify_certificate(base).passed
+    for pole in ("-1", "0"):
+        d = copy.deepcopy(base)
+        d["zames_falb"].update(poles=[float(Fraction(pole))], poles_exact=[pole])
+        out = verify_certificate(d)
+        assert not out.passed and "pole 0 is not positive" in out.reason
+
+
+def test_tiny_lower_bound_prints_few_digits(tmp_path: Path):
+    doc = doc_of("third_order-circle.json")
+    low = Fraction(1e-300)
+    doc["sector"].update(lower=1e-300, lower_exact=f"{low.numerator}/{low.denominator}")
+    out = verify_certificate(doc)
+    if out.passed:  # the shifted loop's proof may or may not hold: printing is what counts
+        res = CliRunner().invoke(app, ["verify", str(write(tmp_path, doc))])
+        line = res.stdout.strip()
+        assert "e-300" in line and len(line) < 200, line
+    assert format_k(low, up=True) == "1.000000001e-300"
+    assert format_k(Fraction(10) ** 300 + 1) == "1e+300"
+    assert format_k(Fraction(10) ** 300 - 1, up=True) == "1e+300"
+    assert format_k(Fraction(123456789, 100)) == "1234567.89"
+    assert len(format_k(Fraction(1, 3 * 10 ** 400))) < 20
+    assert format_k(Fraction(1, 3 * 10 ** 400)) == "3.333333333e-401"
+    assert format_k(Fraction(1, 3 * 10 ** 400), up=True) == "3.333333334e-401"
+
+
+# ----------------------------------------------------------------------------
+# A slice of the forgery campaign
+# ----------------------------------------------------------------------------
+
+
+def test_forgery_campaign_slice():
+    bases = ("third_order-circle", "third_order-popov", "third_order-zames-falb",
+             "first_order-zf-equality", "irb2000_kp5-periodic-orbit")
+    _, results = bench_forgery.campaign(seed=1, onoff=False, only=bases, size=30,
+                                        transplant_cases=("third_order", "iqc_slope_odd"))
+    assert len(results) == 30
+    kinds = {f.kind for f, _ in results}
+    assert len(kinds) >= 4
+    passed = [(f.kind, f.cls, f.what, v.detail) for f, v in results if not v.rejected]
+    assert not passed, passed
