@@ -301,7 +301,8 @@ def criterion_entry(res: CertifyResult, name: str, path: Path | None) -> dict[st
     crit = registry.get_criterion(name)
     entry: dict[str, Any] = {
         "title": crit.title,
-        "assumptions": crit.assumptions,
+        "assumptions": registry.stated_assumptions(
+            name, None if r.certificate is None else r.certificate.data),
         "lower": r.lower,
         "k_max": _num_or_none(r.k_max) if r.certificate is not None else None,
         "unbounded": r.unbounded,

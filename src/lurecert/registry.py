@@ -196,6 +196,18 @@ def assumptions(name: str, *, odd: bool = False) -> str:
     return e.assumptions_odd if odd and e.assumptions_odd else e.assumptions
 
 
+def stated_assumptions(name: str, document: Mapping[str, Any] | None) -> str:
+    """What a certificate of kind ``name`` assumes, as its document states it.
+
+    The document's ``assumption`` when it is one of the kind's texts (the odd one for a
+    multiplier that uses oddness), else the kind's registered text (also when there is
+    no document).
+    """
+    said = None if document is None else document.get("assumption")
+    texts = (assumptions(name), assumptions(name, odd=True))
+    return said if isinstance(said, str) and said in texts else texts[0]
+
+
 def describe(outcome: Any) -> str | None:
     """The claim of a verified outcome of a non-sector kind, or ``None`` for sectors."""
     e = _entries.get(getattr(outcome, "criterion", ""))

@@ -230,9 +230,7 @@ def verify_certificate(doc: Mapping[str, Any], *, case: Case | None = None) -> V
     if out.passed and not out.assumptions:
         # the stored assumption was checked against the kind's texts by the schema (and,
         # where the multiplier may use oddness, against it by the verifier)
-        said = doc.get("assumption")
-        texts = (registry.assumptions(criterion), registry.assumptions(criterion, odd=True))
-        out = dataclasses.replace(out, assumptions=said if said in texts else texts[0])
+        out = dataclasses.replace(out, assumptions=registry.stated_assumptions(criterion, doc))
     return out
 
 

@@ -540,7 +540,8 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
     return CriterionRow(
         criterion=name,
         title=crit.title,
-        assumptions=crit.assumptions,
+        assumptions=registry.stated_assumptions(
+            name, r.certificate.data if certified and r.certificate is not None else None),
         lower=float(r.lower),
         certified=certified,
         k_max=float(r.k_max) if (certified and r.k_max is not None) else None,
