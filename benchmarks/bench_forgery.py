@@ -593,6 +593,10 @@ def zf_numeric(b: Base, rng: random.Random) -> Iterator[Forgery]:
     aug = d["zames_falb"]["augmented"]["A_exact"]
     aug[0][0] = q_str(Fraction(aug[0][0]) + 1)
     yield Forgery(b.kind, "inconsistent", "augmented A is not the loop's", d)
+    d = copy.deepcopy(doc0)  # another basis order than the coefficients are for
+    d["zames_falb"]["order"] = int(zf0["order"]) + rng.randint(1, 3)
+    yield Forgery(b.kind, "inconsistent", "basis order changed (coefficients and P are for "
+                  "another basis)", d)
     d = copy.deepcopy(doc0)
     d["zames_falb"]["causal"][0] = d["zames_falb"]["causal"][0] + 0.25
     yield Forgery(b.kind, "inconsistent", "causal float differs from causal_exact", d)
