@@ -1033,8 +1033,9 @@ def robust_case_binding(b: Base, rng: random.Random) -> Iterator[Forgery]:
         for sb in pr["sub_boxes"]:
             for v in sb["vertices"]:
                 v["A"][i][j] = q_str(Fraction(v["A"][i][j]) + delta)
-    yield Forgery(b.kind, "case-binding", "nominal A[1][0] scaled by 1 + 1e-6, vertices "
-                  "consistent, --case own (the proof may still hold for the changed model)",
+    yield Forgery(b.kind, "case-binding", f"nominal A[{i}][{j}] scaled by 1 + {float(eps):.1e}, "
+                  "vertices consistent, --case own (the proof may still hold for the "
+                  "changed model)",
                   d, case=b.case, depends=FORGE)
 
 
