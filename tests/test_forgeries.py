@@ -332,7 +332,8 @@ def test_item2_consistent_box_with_another_parametrisation_fails(capsys, tmp_pat
 
 
 @pytest.mark.parametrize("edit, why", [
-    (lambda d: d["parameters"][0].update(half_range="1/10"), "parameters[0].half_range"),
+    (lambda d: d["parameters"][0].update(half_range="1/10", half_range_float=0.1),
+     "parameters[0].half_range"),
     (lambda d: d["parameters"][0].update(map="linear"), "parameters[0].map"),
     (lambda d: d["parameters"].reverse(), "parameters[0].name"),
     (lambda d: d.update(unit="N/m"), "(unit = 'N/m'"),
