@@ -80,9 +80,10 @@ from lurecert.criteria.popov import (
     round_down_sig,
     sym_upper,
 )
-from lurecert.criteria.scaling import Scaling, choose_scaling
+from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning, choose_scaling
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError
+from lurecert.frequency import FrequencyError, frequency_sector
 from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
 from lurecert.trusted import robust as cr
 from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
@@ -537,7 +538,17 @@ class _Engine:
         self.model, self.criterion = model, criterion
         self.use_q = criterion == "popov" and model.nominal.strictly_proper
         nom = model.nominal
+        # The affine and parameter-dependent searches use the model's diagonal scaling.
         _, _, self.Cs, self.Ds = model.scaling.apply(nom)
+        # The constant-P vertex SDPs use the nominal loop's conditioning similarity (the
+        # one lurecert.certify uses): with only a diagonal scaling, a lightly damped
+        # observer-based loop can make every vertex SDP fail, which read as "no
+        # certificate" (issue 21). P maps back exactly, so only the floats change.
+        self.cond: Conditioning = choose_conditioning(nom)
+        self._T = _to_float(self.cond.conditioned.T)  # type: ignore[arg-type]
+        self._Ti = _to_float(self.cond.conditioned.T_inv)  # type: ignore[arg-type]
+        self.Cc = np.asarray(nom.C) @ self._T
+        self.Dc = self.cond.g * np.asarray(nom.D)
         self._problems: dict[int, _VertexProblems] = {}
         self._affine: dict[tuple[int, ...], _AffineProblems] = {}
         self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
@@ -547,13 +558,22 @@ class _Engine:
 
     def problems(self, nv: int) -> _VertexProblems:
         if nv not in self._problems:
-            self._problems[nv] = _VertexProblems(self.model.nominal.n_states, nv, self.Cs,
-                                                 self.Ds, use_q=self.use_q)
+            self._problems[nv] = _VertexProblems(self.model.nominal.n_states, nv, self.Cc,
+                                                 self.Dc, use_q=self.use_q)
         return self._problems[nv]
 
     def scaled(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         As, Bs, _, _ = self.model.scaling.apply(self.model.lure_at(r))
         return As, Bs
+
+    def conditioned(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """``(T^-1 A T / omega, g T^-1 B / omega)`` of the plant at ``r``: the data of the
+        constant-P vertex SDPs."""
+        lure = self.model.lure_at(r)
+        c = self.cond
+        A = self._Ti @ np.asarray(lure.A) @ self._T / c.omega
+        B = c.g * (self._Ti @ np.asarray(lure.B)) / c.omega
+        return A, B
 
     def exact_vertex(self, r: tuple[Fraction, ...]) -> tuple[fmpq_mat, fmpq_mat]:
         if r not in self._exact:
@@ -562,19 +582,40 @@ class _Engine:
 
     def plant_bound(self, r: Sequence[float]) -> float:
         """Per-plant SDP optimum of the criterion (not proven: an upper bound on what the
-        criterion can prove for this plant; 0 when infeasible)."""
+        criterion can prove for this plant).
+
+        0 only when no sector exists (the loop is unstable at ``k = 0`` or the SDP is
+        infeasible). A solve that fails is not "no certificate": the criterion's
+        frequency-domain bound is used instead, and ``inf`` (no information) if that
+        fails too.
+        """
         key = tuple(float(v) for v in r)
         if key not in self._plant:
-            pr = self.problems(1)
-            pr.set([self.scaled(key)])
-            st = self._solve(pr.min_delta)
-            if st not in LOCATOR_STATUSES or pr.delta.value is None:
-                self._plant[key] = 0.0
-            else:
-                self._plant[key] = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+            self._plant[key] = self._plant_bound(key)
+        return self._plant[key]
+
+    def _plant_bound(self, key: tuple[float, ...]) -> float:
+        lure = self.model.lure_at(key)
+        if not lure.is_stable(0.0):
+            return 0.0
+        pr = self.problems(1)
+        pr.set([self.conditioned(key)])
+        st = self._solve(pr.min_delta)
+        if st in ("infeasible", "infeasible_inaccurate"):
+            return 0.0
+        if st in LOCATOR_STATUSES and pr.delta.value is not None:
+            k = self.cond.g / max(float(pr.delta.value), DELTA_FLOOR)
+            if math.isfinite(k) and k > 0:
                 P = np.asarray(pr.P1.value)
                 self._plant_P[key] = P / max(float(np.linalg.norm(P)), 1e-300)
-        return self._plant[key]
+                return k
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                k = float(frequency_sector(lure, self.criterion).k_max)
+        except (FrequencyError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return math.inf
+        return k if k >= 0 and not math.isnan(k) else math.inf
 
     def plant_lyapunov(self, r: Sequence[float]) -> np.ndarray | None:
         """The per-plant optimum's ``P`` (scaled, unit Frobenius norm), if it was solved."""
@@ -599,6 +640,8 @@ class _Engine:
         """The largest proven ``k`` below ``k_hi`` by bisection on the margin SDP (for
         boxes whose optimum SDP fails, e.g. the common certificate of a wide box)."""
         best: SubBoxCertificate | None = None
+        if not (math.isfinite(k_hi) and k_hi > 0):
+            return None
         lo, hi = 0.0, float(k_hi)
         floor = float(k_hi) * 1e-6  # below this the common certificate is worthless
         while best is None or hi > lo * (1 + rel_tol):
@@ -613,7 +656,7 @@ class _Engine:
         return best
 
     def _targets(self, pr: Any, k_fixed: Fraction | None, backoffs: Sequence[float],
-                 settings: Mapping[str, Any] | None = None,
+                 settings: Mapping[str, Any] | None = None, *, g: float,
                  ) -> tuple[float | None, list[Fraction]] | None:
         """``(k_opt, the k to try)``: ``k_fixed`` alone, or the back-offs below the optimum
         of ``pr.min_delta`` (``None`` when it gives none). The optimum only locates the
@@ -623,7 +666,7 @@ class _Engine:
         st = self._solve(pr.min_delta, settings)
         if st not in LOCATOR_STATUSES or pr.delta.value is None:
             return None
-        k_opt = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+        k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
         if not (math.isfinite(k_opt) and k_opt > 0):
             return None
         return k_opt, [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
@@ -632,9 +675,9 @@ class _Engine:
         """The best exactly verified certificate of one sub-box (at ``k_fixed`` if given)."""
         rs = corners(box)
         pr = self.problems(len(rs))
-        pr.set([self.scaled([float(v) for v in r]) for r in rs])
-        g = self.model.scaling.g
-        targets = self._targets(pr, k_fixed, BACKOFFS)
+        pr.set([self.conditioned([float(v) for v in r]) for r in rs])
+        g = self.cond.g
+        targets = self._targets(pr, k_fixed, BACKOFFS, g=g)
         if targets is None:
             return None
         k_opt, tries = targets
@@ -655,7 +698,7 @@ class _Engine:
                 continue
             ok = True
             for A, B in zip(pr.A, pr.B, strict=True):
-                Mv = popov_matrix_value(A.value, B.value, self.Cs, self.Ds, Ps, q_s or 0.0,
+                Mv = popov_matrix_value(A.value, B.value, self.Cc, self.Dc, Ps, q_s or 0.0,
                                         g / float(k_c))
                 if np.linalg.eigvalsh(Mv).max() > -0.5 * tv:
                     ok = False
@@ -695,7 +738,7 @@ class _Engine:
         pr = self.affine_problems(aff)
         pr.set([self.scaled([float(v) for v in r]) for r in rs])
         g = self.model.scaling.g
-        targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS)
+        targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS, g=g)
         if targets is None:
             return None
         k_opt, tries = targets
@@ -748,8 +791,8 @@ class _Engine:
     def _exact_check(self, box: Box, rs: list[tuple[Fraction, ...]], Ps: np.ndarray,
                      q_s: float | None, k_c: Fraction, k_opt: float | None,
                      ) -> SubBoxCertificate | None:
-        P = _exact_lyapunov(Ps, self.model.scaling)
-        q = _q_exact(q_s, self.model.scaling)
+        P = self.cond.lyapunov_to_original(sym_upper(Ps))
+        q = _q_exact(q_s, self.cond)  # type: ignore[arg-type]  # uses omega only
         kq = cr.fq(k_c)
         if cr.lyapunov_failure(P, q, kq, circle=self.criterion == "circle"):
             return None
@@ -1271,16 +1314,23 @@ class WorstPlant:
     seconds: float
 
 
+def _not_nan(v: float) -> float:
+    return math.inf if math.isnan(v) else float(v)
+
+
 def _pattern_search(f: Callable[[np.ndarray], float], starts: Iterable[np.ndarray],
                     lo: np.ndarray, hi: np.ndarray, *, budget: int) -> tuple[np.ndarray, float, int]:
-    best_x, best_f = None, math.inf
+    best_x: np.ndarray | None = None
+    best_f = math.inf
     evals = 0
     for x0 in starts:
-        fx = f(x0)
+        fx = _not_nan(f(x0))
         evals += 1
-        if fx < best_f:
+        # the first start is kept even when every value is +inf (an infinite Hurwitz limit)
+        if best_x is None or fx < best_f:
             best_x, best_f = x0, fx
-    assert best_x is not None
+    if best_x is None:
+        raise ValueError("starts must not be empty")
     x, fx = best_x.copy(), best_f
     step = (hi - lo) / 4
     while evals < budget and np.max(step / np.maximum(hi - lo, 1e-300)) > 1 / 128:
@@ -1291,7 +1341,7 @@ def _pattern_search(f: Callable[[np.ndarray], float], starts: Iterable[np.ndarra
                 y[i] = min(hi[i], max(lo[i], x[i] + sgn * step[i]))
                 if y[i] == x[i]:
                     continue
-                fy = f(y)
+                fy = _not_nan(f(y))
                 evals += 1
                 if fy < fx:
                     x, fx, improved = y, fy, True

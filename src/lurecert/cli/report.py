@@ -105,6 +105,8 @@ def report(
                        sweep=sweep, robust=ropts)
     print(f"report: {'total':<22} {time.perf_counter() - t0:6.1f} s", file=sys.stderr,
           flush=True)
+    for line in res.data.warnings:
+        print(f"report: warning: {line}", file=sys.stderr, flush=True)
     for p in (*res.reports, *res.certificates):
         print(p)
     if res.data.certify.solve_failed:

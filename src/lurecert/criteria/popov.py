@@ -239,6 +239,17 @@ def _solve(problem: cp.Problem) -> str:
 
 
 def round_down_sig(k: float, digits: int = K_DIGITS) -> Fraction:
+    """``k`` rounded down to ``digits`` significant digits (0 stays 0).
+
+    Raises
+    ------
+    ValueError
+        If ``k`` is negative, infinite or NaN.
+    """
+    if not (math.isfinite(k) and k >= 0):
+        raise ValueError(f"k={k!r} must be finite and >= 0")
+    if k == 0:
+        return Fraction(0)
     e = math.floor(math.log10(k)) - (digits - 1)
     if e >= 0:
         return Fraction(math.floor(k / 10**e) * 10**e)

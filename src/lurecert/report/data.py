@@ -387,6 +387,8 @@ class ReportData:
     falsified: float | None = None
     examples: int = DEFAULT_EXAMPLES
     robust: RobustSection | None = None
+    #: one line per optional stage that failed and was left out of the report
+    warnings: tuple[str, ...] = ()
 
     @property
     def kind(self) -> str:
@@ -698,7 +700,13 @@ def build_report(
     # Optional stages: each runs only when its module exists (other issues add them).
     frequency = _frequency_section(res, progress)
     simulations = _simulations(case, best_certified(rows), progress)
-    robust_sec = _robust_section(case, ropts, progress)
+    warned: list[str] = []
+    try:
+        robust_sec = _robust_section(case, ropts, progress)
+    except StageError as exc:
+        # an optional section: the rest of the report stands without it
+        robust_sec = None
+        warned.append(f"{exc}; the robust section is left out of the report")
     campaign = _campaign(case, res, rows, examples, progress, robust_sec)
     sections = _criterion_sections(res, rows, progress)
     if sweep is not None:
@@ -733,6 +741,7 @@ def build_report(
         falsified=falsified,
         examples=examples,
         robust=robust_sec,
+        warnings=tuple(warned),
     )
 
 
