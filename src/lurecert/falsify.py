@@ -1,7 +1,11 @@
 """Falsification: the smallest stiffness with a trajectory that does not converge.
 
 A certificate gives a lower bound ``k_max`` on the true stability limit of the
-contact; a simulated trajectory that does not converge gives an upper bound.
+contact; a trajectory that does not converge gives an upper bound when a periodic
+orbit there is proven, or (as a simulation, not a proof) when the counterexample is
+confirmed over a longer horizon. An unconfirmed simulation is no upper bound: then
+the upper end is the exact Hurwitz limit (:func:`upper_end`, the one rule the CLI and
+the report use).
 Together with the Hurwitz limit ``k_H`` (a linear spring ``k_H`` lies in the
 sector, so no certificate can exceed it):
 
@@ -49,7 +53,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -138,6 +142,10 @@ class FalsifyResult:
     orbit: Any = None
     orbit_reason: str = ""
 
+    def upper_end(self) -> UpperEnd:
+        """The upper end of the sandwich by the one rule of :func:`upper_end`."""
+        return upper_end(self)
+
     def sandwich(self) -> str:
         def f(v: float | None) -> str:
             if v is None:
@@ -145,9 +153,15 @@ class FalsifyResult:
             return "inf" if math.isinf(v) else f"{v:.7g}"
 
         by = f" ({self.certified_by})" if self.certified_by else ""
-        how = "proven periodic orbit at" if self.proven else "falsified (simulated) k"
-        return (f"certified k_max {f(self.certified_k_max)}{by} <= true limit <= {how} "
-                f"{f(self.falsified_k)} <= Hurwitz limit {f(self.hurwitz_limit)}")
+        up = upper_end(self)
+        head = f"certified k_max {f(self.certified_k_max)}{by} <= true limit"
+        if up.source == "hurwitz":
+            tail = f" <= Hurwitz limit {f(self.hurwitz_limit)}"
+            if self.falsified_k is not None:
+                tail += (f" (the simulated k {f(self.falsified_k)} was not confirmed over a "
+                         "longer horizon: not an upper bound)")
+            return head + tail
+        return (f"{head} <= {up.label} {f(up.k)} <= Hurwitz limit {f(self.hurwitz_limit)}")
 
     def to_json(self) -> dict[str, Any]:
         def num(v: float | None) -> float | None:
@@ -172,8 +186,64 @@ class FalsifyResult:
             "seconds": self.seconds,
             "proven": self.proven,
             "orbit_reason": self.orbit_reason or None,
+            # the upper end of the sandwich (falsified only when proven or confirmed)
+            "upper_bound": num(upper_end(self).k),
+            "upper_bound_source": upper_end(self).source,
             "sandwich": self.sandwich(),
         }
+
+
+#: Where the upper end of the sandwich comes from.
+UpperSource = Literal["orbit", "simulation", "hurwitz"]
+
+
+@dataclass(frozen=True)
+class UpperEnd:
+    """The upper end of the stability sandwich ``certified <= true limit <= k``.
+
+    Attributes
+    ----------
+    k : float
+        The bound (``inf`` when none is known: an infinite Hurwitz limit and no
+        falsification that counts).
+    source : {"orbit", "simulation", "hurwitz"}
+        ``"orbit"``: a periodic orbit at ``k`` is proven in interval arithmetic (a
+        theorem); ``"simulation"``: a trajectory at ``k`` neither converges nor decays,
+        confirmed over a four times longer horizon (evidence, not a proof);
+        ``"hurwitz"``: the exact Hurwitz limit (a linear spring ``k`` is in the sector).
+    """
+
+    k: float
+    source: UpperSource
+
+    @property
+    def falsified(self) -> bool:
+        """Whether the end is the falsified stiffness (an orbit or a confirmed simulation)."""
+        return self.source != "hurwitz"
+
+    @property
+    def label(self) -> str:
+        return {"orbit": "proven periodic orbit at",
+                "simulation": "falsified (simulated, confirmed) k",
+                "hurwitz": "Hurwitz limit"}[self.source]
+
+
+def upper_end(result: FalsifyResult) -> UpperEnd:
+    """The one rule for the upper end of the sandwich (``falsify``, the CLI and the report).
+
+    A falsified stiffness is an upper end only when a periodic orbit there is proven, or
+    when its simulated counterexample was confirmed over the longer horizon (then it is
+    labelled a simulation). An unconfirmed simulation is no upper bound: the end is the
+    exact Hurwitz limit. The end never exceeds the Hurwitz limit.
+    """
+    kh = float(result.hurwitz_limit)
+    k = result.falsified_k
+    if k is not None and math.isfinite(k) and k <= kh:
+        if result.proven:
+            return UpperEnd(float(k), "orbit")
+        if result.confirmed is True:
+            return UpperEnd(float(k), "simulation")
+    return UpperEnd(kh, "hurwitz")
 
 
 def decay_ratio(sim: SimulationResult) -> float:

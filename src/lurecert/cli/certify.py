@@ -152,7 +152,9 @@ def certify(
 
         assert isinstance(c, ImpedanceCase)
         fres = falsify(c, proven=res.results)
-        falsified, falsified_proven = fres.falsified_k, fres.proven
+        up = fres.upper_end()  # the one rule: an unconfirmed simulation is no upper bound
+        falsified = up.k if up.falsified else None
+        falsified_proven = up.source == "orbit"
     paths = default_cert_paths(res, out)
     if any(p is not None for p in paths.values()):
         if out.exists() and not out.is_dir():
@@ -173,7 +175,8 @@ def certify(
         width = shutil.get_terminal_size((100, 24)).columns if sys.stdout.isatty() else 100
         print_table(res, paths, Console(width=width, highlight=False))
         if with_falsify:
-            print("falsified: " + ("no non-converging trajectory found" if falsified is None
+            print("falsified: " + ("no confirmed non-converging trajectory found"
+                                   if falsified is None
                                    else f"a trajectory does not converge at k = {falsified:.7g}"
                                    + (" (periodic orbit proven)" if falsified_proven
                                       else " (simulated)")))

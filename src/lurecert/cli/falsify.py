@@ -120,7 +120,9 @@ def falsify_cmd(
                       f"arithmetic): {doc['certificate']}", highlight=False)
         elif res.counterexample is not None and prove:
             con.print(f"periodic orbit not proven ({res.orbit_reason or 'no orbit located'}); "
-                      "the upper bound stays a simulation", highlight=False)
+                      + ("the upper bound stays a simulation" if res.upper_end().falsified
+                         else "the simulation was not confirmed, so it is no upper bound"),
+                      highlight=False)
         if "lowest_proven" in doc:
             lp = doc["lowest_proven"]
             con.print(f"lowest proven periodic orbit: k = {lp['stiffness']:.10g}: "

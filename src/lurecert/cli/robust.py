@@ -124,8 +124,8 @@ def robust_cmd(
                   f"{_fmt(w['hurwitz_limit'])}; smallest Hurwitz limit {_fmt(w['min_hurwitz'])}")
         if fals is not None:
             unit_s = f" {unit}" if unit else ""
-            if fals.falsified_k is None:
-                con.print("worst plant: falsify found no destabilising stiffness in "
+            if not fals.upper_end().falsified:  # an unconfirmed simulation proves nothing
+                con.print("worst plant: falsify found no confirmed destabilising stiffness in "
                           f"[{_fmt(fals.stiffness_range[0])}, {_fmt(fals.stiffness_range[1])}]"
                           f"{unit_s}", markup=False)
             else:
@@ -134,8 +134,7 @@ def robust_cmd(
                 by = (registry.get_criterion(fals.certified_by).title if fals.certified_by
                       else "no criterion")
                 what = ("a periodic orbit, PROVEN in interval arithmetic" if fals.proven
-                        else "a simulated counterexample" + (
-                            "" if fals.confirmed else " (NOT confirmed over a longer horizon)"))
+                        else "a simulated counterexample, confirmed over a longer horizon")
                 con.print(f"worst plant: not absolutely stable at k = {_fmt(fals.falsified_k)}"
                           f"{unit_s} ({what}); its own best bound {_fmt(fals.certified_k_max)}"
                           f"{unit_s} ({by}): the robust k_max is below both",

@@ -964,10 +964,10 @@ def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],
         r = mod.falsify(case, proven=_proven(res, rows))
         replay = None
         cx = r.counterexample
-        if r.falsified_k is not None and cx is not None:
+        if mod.upper_end(r).falsified and cx is not None:
             replay = sim.simulate(case, stiffness=float(r.falsified_k), location=cx.location,
                                   x0=list(cx.x0),
                                   xhat0=None if cx.xhat0 is None else list(cx.xhat0),
                                   t_end=r.t_end)
-    return FalsifySection(result=r, replay=replay,
-                          used=r.falsified_k is not None and r.confirmed is True)
+    # one rule (lurecert.falsify.upper_end): proven orbit or confirmed simulation only
+    return FalsifySection(result=r, replay=replay, used=mod.upper_end(r).falsified)

@@ -172,7 +172,9 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
                      "simulation"])
     if r.linear_unstable is not None:
         rows.append(["mechanism", "the in-contact linear loop is unstable" if r.linear_unstable
-                     else "a bouncing limit cycle (the in-contact linear loop is stable)"])
+                     else "a bouncing limit cycle (the in-contact linear loop is stable)"
+                     if data.falsify.used else "none shown: a bouncing trajectory that was not "
+                     "confirmed over a longer horizon (it may still decay)"])
     best = best_certified(data.rows)
     if data.falsify.used and r.falsified_k < best:
         rows.append(["CONTRADICTION", f"falsified k {fmt.num(r.falsified_k, 7)} is below the "
