@@ -109,6 +109,22 @@ def check_cmd(
         err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
                   f"{budget}) ...", markup=False)
         robust = campaign_robust(c, max_sub_boxes=budget)
+        from lurecert.properties import robust_choice
+
+        try:
+            robust_choice(robust)
+        except CaseError as exc:
+            # nothing proven on the box: the box itself is not certified (exit 3); by
+            # default the draws are still checked against the nominal bound, each
+            # re-certified, with a warning
+            if bound == "robust":
+                err.print(f"NOT CERTIFIED: {str(exc).removesuffix('; nothing to check')}",
+                          markup=False, soft_wrap=True)
+                raise typer.Exit(EXIT_NOT_CERTIFIED) from None
+            err.print(f"warning: {str(exc).removesuffix('; nothing to check')}; checking "
+                      "against the nominal bound instead (every draw re-certified)",
+                      markup=False, soft_wrap=True)
+            kind, robust = "nominal", None
     with Progress(TextColumn("checking"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task("examples", total=examples)
