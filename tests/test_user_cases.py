@@ -252,6 +252,15 @@ def test_every_command_on_the_corpus(tmp_path: Path, name: str, command: str):
     assert_no_crash(res, f"{command} {name}")
 
 
+@pytest.mark.skipif(not FULL, reason="LURECERT_USER_CORPUS=full only")
+@pytest.mark.xfail(strict=False, reason="issue 21 item 2 (the on-off engineer's): the first "
+                   "bisection probe at the Hurwitz limit is reported as an internal error, and "
+                   "there is no --k-hi or time budget yet to keep this test cheap")
+def test_on_off_on_the_user_joint(tmp_path: Path):
+    res = run("certify", USER / "user_joint.toml", "-c", "on-off", "--json", "--out", tmp_path)
+    assert_no_crash(res, "certify -c on-off")
+
+
 # ----------------------------------------------------------------------------
 # Random two-mass joints and designs
 # ----------------------------------------------------------------------------
