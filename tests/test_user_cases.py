@@ -214,10 +214,11 @@ def test_report_does_not_call_an_unconfirmed_cycle_a_limit_cycle():
     from lurecert.report.data import FalsifySection
     from lurecert.report.view import _falsify_summary
 
-    r = _falsify_result(confirmed=False)
+    r = _falsify_result(confirmed=False, orbit_reason="Newton's method did not converge")
     data = SimpleNamespace(falsify=FalsifySection(result=r, replay=None, used=False), rows=())
     text = json.dumps(_falsify_summary(data, ""))
     assert "bouncing limit cycle" not in text and "not used on the sandwich" in text
+    assert "the bound is a simulation" not in text and "no upper bound" in text
     data = SimpleNamespace(falsify=FalsifySection(result=_falsify_result(confirmed=True),
                                                   replay=None, used=True), rows=())
     assert "bouncing limit cycle" in json.dumps(_falsify_summary(data, ""))

@@ -1493,9 +1493,14 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
         return ParameterDependentBound(criterion, None, None, time.perf_counter() - t0,
                                        f"SDP status {st!r}")
     k_opt = sc.g / max(float(delta.value), DELTA_FLOOR)
+    if not (math.isfinite(k_opt) and k_opt > 0):
+        return ParameterDependentBound(criterion, None, None, time.perf_counter() - t0,
+                                       f"no positive optimum ({k_opt!r})")
     marg = cp.Problem(cp.Maximize(t), constraints(dpar, t))
     for b in BACKOFFS:
         k_c = round_down_sig(k_opt / (1 + b))
+        if k_c <= 0:
+            continue
         dpar.value = sc.g / float(k_c)
         st = eng._solve(marg)
         if st not in LOCATOR_STATUSES or t.value is None or float(t.value) <= 0:

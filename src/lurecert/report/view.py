@@ -168,8 +168,9 @@ def _falsify_summary(data: ReportData, unit: str) -> list[list[str]]:
                      "(Krawczyk test in ball arithmetic, with every phase enclosed in its "
                      "cell); the loop is not globally asymptotically stable at this stiffness"])
     elif r.orbit_reason:
-        rows.append(["periodic orbit", f"not proven ({r.orbit_reason}); the bound is a "
-                     "simulation"])
+        rows.append(["periodic orbit", f"not proven ({r.orbit_reason}); " + (
+            "the bound is a simulation" if data.falsify.used
+            else "the simulation was not confirmed either, so it is no upper bound")])
     if r.linear_unstable is not None:
         rows.append(["mechanism", "the in-contact linear loop is unstable" if r.linear_unstable
                      else "a bouncing limit cycle (the in-contact linear loop is stable)"
