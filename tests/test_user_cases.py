@@ -150,6 +150,18 @@ def test_check_with_nothing_proven_on_the_box_exits_3(tmp_path: Path):
     assert res.exit_code == 3 and "NOT CERTIFIED" in res.output
 
 
+def test_a_failed_robust_search_in_check_is_not_an_internal_error(monkeypatch):
+    import lurecert.properties as props
+
+    def broken(*args, **kwargs):
+        raise ArithmeticError("the search diverged")
+
+    monkeypatch.setattr(props, "campaign_robust", broken)
+    res = run("check", USER / "user_joint.toml", "-n", "1", "--bound", "robust")
+    assert_no_crash(res, "check with a failing robust search")
+    assert res.exit_code == 3 and "robust failed: the search diverged" in res.output
+
+
 def test_a_failed_robust_stage_leaves_the_rest_of_the_report(monkeypatch):
     from lurecert.errors import StageError
     from lurecert.report import data as rd

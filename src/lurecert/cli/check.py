@@ -13,7 +13,7 @@ from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, TAIL_TOLERANCE
-from lurecert.errors import CaseError
+from lurecert.errors import CaseError, LurecertError, one_line_message
 
 if TYPE_CHECKING:
     from lurecert.properties import CampaignResult
@@ -108,20 +108,31 @@ def check_cmd(
                   else robust_sub_boxes(uncertain_parameters(c)))
         err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
                   f"{budget}) ...", markup=False)
-        robust = campaign_robust(c, max_sub_boxes=budget)
+        from lurecert.errors import StageError
         from lurecert.properties import robust_choice
 
+        failure: LurecertError | None = None
         try:
-            robust_choice(robust)
-        except CaseError as exc:
+            robust = campaign_robust(c, max_sub_boxes=budget)
+        except LurecertError:
+            raise  # bad input (a case error) stays exit 1
+        except (ValueError, ArithmeticError) as exc:
+            # as in the report: a failed robust search does not take the check down
+            failure = StageError("robust", one_line_message(exc))
+        if failure is None:
+            try:
+                robust_choice(robust)
+            except CaseError as exc:  # nothing proven on the box
+                failure = exc
+        if failure is not None:
             # nothing proven on the box: the box itself is not certified (exit 3); by
             # default the draws are still checked against the nominal bound, each
             # re-certified, with a warning
+            why = str(failure).removesuffix("; nothing to check")
             if bound == "robust":
-                err.print(f"NOT CERTIFIED: {str(exc).removesuffix('; nothing to check')}",
-                          markup=False, soft_wrap=True)
-                raise typer.Exit(EXIT_NOT_CERTIFIED) from None
-            err.print(f"warning: {str(exc).removesuffix('; nothing to check')}; checking "
+                err.print(f"NOT CERTIFIED: {why}", markup=False, soft_wrap=True)
+                raise typer.Exit(EXIT_NOT_CERTIFIED)
+            err.print(f"warning: {why}; checking "
                       "against the nominal bound instead (every draw re-certified)",
                       markup=False, soft_wrap=True)
             kind, robust = "nominal", None
