@@ -106,6 +106,29 @@ def test_plant_bound_matches_the_frequency_route_at_every_vertex(user_model):
     assert eng.plant_bound([-0.1, 0.1]) > 2500 and eng.plant_bound([0.1, 0.1]) > 2400
 
 
+def test_a_failed_optimum_sdp_bisects_the_sub_box(user_model):
+    # Regression: with P(theta) affine, the optimum SDP of the user's whole box fails
+    # (solver error) and the box was given up, though the margin SDP at k = 1000 solves
+    # and verifies; now the box is bisected on the margin SDP. With it, `lurecert robust
+    # --lyapunov affine --max-sub-boxes 16` proves 2366.771 on the whole box (the case's
+    # 2000 certified; per-plant bound 2424.5), which `lurecert verify --case` accepts.
+    from lurecert import robust
+    from lurecert.trusted import robust as cr
+
+    eng = robust._Engine(user_model, "popov")
+    full = user_model.box(1)
+    cert = eng.certify_with(full, lyapunov="affine")
+    assert eng.locator_failed and cert is not None
+    corner_bound = min(eng.plant_bound([float(v) for v in r]) for r in robust.corners(full))
+    assert 500 <= float(cert.k) <= corner_bound
+    # the certificate holds exactly (trusted checker, independent of the search)
+    systems = {r: eng.exact_vertex(r) for r in robust.corners(full)}
+    assert not cr.sub_box_failure(systems, user_model.C, user_model.D, *full,
+                                  [p.mapping for p in user_model.parameters], cert.P,
+                                  list(cert.P_terms), list(cert.slacks), cert.q, cr.fq(cert.k),
+                                  circle=False)
+
+
 def test_round_down_sig_is_safe():
     from lurecert.criteria.popov import round_down_sig
 

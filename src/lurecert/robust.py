@@ -108,6 +108,8 @@ AFFINE_SOLVER_SETTINGS: dict[str, float | int | bool] = {
 #: Solver statuses whose solution is used: to locate an optimum, or as a candidate that the
 #: exact check then proves or rejects (a status never proves anything).
 LOCATOR_STATUSES = ("optimal", "optimal_inaccurate")
+#: Relative resolution of the margin bisection of a sub-box whose optimum SDP failed.
+SUB_BOX_BISECT_RTOL = 1e-2
 #: Lyapunov matrix of a sub-box: one constant ``P``, or ``P(theta)`` affine in the parameters.
 LYAPUNOV_FORMS = ("constant", "affine")
 
@@ -555,6 +557,8 @@ class _Engine:
         self._plant: dict[tuple[float, ...], float] = {}
         self._plant_P: dict[tuple[float, ...], np.ndarray] = {}
         self.sdp_solves = 0
+        #: whether the last optimum SDP of :meth:`_targets` gave no usable optimum
+        self.locator_failed = False
 
     def problems(self, nv: int) -> _VertexProblems:
         if nv not in self._problems:
@@ -636,6 +640,7 @@ class _Engine:
         return str(prob.status)
 
     def certify_bisect(self, box: Box, *, k_hi: float, rel_tol: float = 1e-3,
+                       lyapunov: str = "constant", affine: Sequence[int] | None = None,
                        ) -> SubBoxCertificate | None:
         """The largest proven ``k`` below ``k_hi`` by bisection on the margin SDP (for
         boxes whose optimum SDP fails, e.g. the common certificate of a wide box)."""
@@ -648,7 +653,8 @@ class _Engine:
             mid = math.sqrt(lo * hi) if lo > 0 else hi / 8
             if mid < floor:
                 break
-            cert = self.certify(box, k_fixed=round_down_sig(mid))
+            cert = self.certify_with(box, k_fixed=round_down_sig(mid), lyapunov=lyapunov,
+                                     affine=affine)
             if cert is None:
                 hi = mid
             else:
@@ -665,9 +671,11 @@ class _Engine:
             return None, [Fraction(k_fixed)]
         st = self._solve(pr.min_delta, settings)
         if st not in LOCATOR_STATUSES or pr.delta.value is None:
+            self.locator_failed = True
             return None
         k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
         if not (math.isfinite(k_opt) and k_opt > 0):
+            self.locator_failed = True
             return None
         return k_opt, [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
 
@@ -714,15 +722,29 @@ class _Engine:
                      lyapunov: str = "constant", affine: Sequence[int] | None = None,
                      ) -> SubBoxCertificate | None:
         """:meth:`certify` (``lyapunov="constant"``) or :meth:`certify_affine`
-        (``"affine"``)."""
+        (``"affine"``).
+
+        When the optimum SDP that locates the back-offs fails (it sits on the boundary of
+        the feasible set: a nearly lossless loop makes it fail where the margin SDP at a
+        fixed ``k`` still solves), the sub-box is bisected on the margin SDP below its
+        corners' smallest per-plant bound instead of being given up.
+        """
+        self.locator_failed = False
         if lyapunov == "affine":
-            return self.certify_affine(box, k_fixed=k_fixed, affine=affine)
-        return self.certify(box, k_fixed=k_fixed)
+            cert = self.certify_affine(box, k_fixed=k_fixed, affine=affine)
+        else:
+            cert = self.certify(box, k_fixed=k_fixed)
+        if cert is None and k_fixed is None and self.locator_failed:
+            k_hi = min(self.plant_bound([float(v) for v in r]) for r in corners(box))
+            cert = self.certify_bisect(box, k_hi=k_hi, rel_tol=SUB_BOX_BISECT_RTOL,
+                                       lyapunov=lyapunov, affine=affine)
+            self.locator_failed = True  # of this box (the bisection's solves reset it)
+        return cert
 
     def affine_problems(self, affine: tuple[int, ...]) -> _AffineProblems:
         if affine not in self._affine:
             self._affine[affine] = _AffineProblems(
-                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cs, self.Ds,
+                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cc, self.Dc,
                 use_q=self.use_q)
         return self._affine[affine]
 
@@ -736,8 +758,8 @@ class _Engine:
         aff = tuple(sorted(set(range(p) if affine is None else affine)))
         rs = corners(box)
         pr = self.affine_problems(aff)
-        pr.set([self.scaled([float(v) for v in r]) for r in rs])
-        g = self.model.scaling.g
+        pr.set([self.conditioned([float(v) for v in r]) for r in rs])
+        g = self.cond.g
         targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS, g=g)
         if targets is None:
             return None
@@ -761,22 +783,22 @@ class _Engine:
         """Round the solution, map it to ``theta`` and original coordinates exactly
         (``P_i^theta = P_i^s / h_i``, ``P0^theta = P0^s - sum c_i P_i^s / h_i``,
         ``W_i^theta = W_i^s / h_i^2``) and check it with the trusted checker."""
-        sc = self.model.scaling
+        sc = self.cond
         params = self.model.parameters
         th_lo = [cr.theta_of(v, m.mapping) for v, m in zip(box[0], params, strict=True)]
         th_hi = [cr.theta_of(v, m.mapping) for v, m in zip(box[1], params, strict=True)]
-        P0 = _exact_lyapunov(np.asarray(pr.P0.value), sc)
+        P0 = sc.lyapunov_to_original(sym_upper(np.asarray(pr.P0.value)))
         Pterms, slacks = [], []
         for i in pr.affine:
             h = (th_hi[i] - th_lo[i]) / 2
             c = (th_hi[i] + th_lo[i]) / 2
-            Pis = _exact_lyapunov(np.asarray(pr.Pi[i].value), sc)
+            Pis = sc.lyapunov_to_original(sym_upper(np.asarray(pr.Pi[i].value)))
             Pth = Pis * cr.fq(1 / h)
             P0 = P0 - Pth * cr.fq(c)
             Pterms.append((i, Pth))
             slacks.append((i, _slack_to_original(np.asarray(pr.W[i].value), sc)
                            * cr.fq(1 / (h * h))))
-        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)
+        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)  # type: ignore[arg-type]
         kq = cr.fq(k_c)
         systems = {r: self.exact_vertex(r) for r in rs}
         why = cr.sub_box_failure(systems, self.model.C, self.model.D, box[0], box[1],
@@ -869,18 +891,21 @@ class _AffineProblems:
             pa.value, pb.value = A, B
 
 
-def _slack_to_original(Ws: np.ndarray, sc: Scaling) -> fmpq_mat:
-    """A scaled KYP-space matrix to original coordinates, exactly: the scaled KYP matrix
-    is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)``, so ``W = S' W_s S / g``
-    (powers of two only: exact in floating point)."""
-    n = len(sc.t)
-    d = np.concatenate([sc.g / np.asarray(sc.t), [1.0]])
-    W = sym_upper(Ws) * d[:, None] * d[None, :] / sc.g
-    R = exact.rational_matrix(W)
-    if not exact.is_symmetric(R):
-        R = exact.symmetrize(R)
-    assert R.nrows() == n + 1
-    return R
+def _slack_to_original(Ws: np.ndarray, sc: Conditioning) -> fmpq_mat:
+    """A conditioned KYP-space matrix to original coordinates, exactly: the conditioned
+    KYP matrix is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)`` (``T`` the
+    conditioning similarity), so ``W = S' W_s S / g`` over the rationals."""
+    Ti = sc.conditioned.T_inv
+    n = Ti.nrows()  # type: ignore[attr-defined]
+    g = exact.to_rational(sc.g)
+    rows = [[fmpq(0)] * (n + 1) for _ in range(n + 1)]
+    for i in range(n):
+        for j in range(n):
+            rows[i][j] = Ti[i, j] * g  # type: ignore[index]
+    rows[n][n] = fmpq(1)
+    S = fmpq_mat(rows)
+    R = S.transpose() * exact.rational_matrix(sym_upper(Ws)) * S * (fmpq(1) / g)
+    return exact.symmetrize(R)
 
 
 SPLIT_RULES = ("sensitivity", "lyapunov", "widest")
