@@ -265,10 +265,11 @@ class FalsifySection:
     ----------
     result : lurecert.falsify.FalsifyResult
     replay : lurecert.simulate.SimulationResult or None
-        The counterexample re-simulated (``None`` when nothing was falsified).
+        The counterexample re-simulated (``None`` unless it is ``used``).
     used : bool
-        Whether ``result.falsified_k`` is on the sandwich chart (only when the
-        counterexample was confirmed over the longer horizon).
+        Whether ``result.falsified_k`` is on the sandwich chart: only when a periodic
+        orbit there is proven or the counterexample was confirmed over the longer
+        horizon (:func:`lurecert.falsify.upper_end`, the one rule).
     """
 
     result: Any
