@@ -80,9 +80,10 @@ from lurecert.criteria.popov import (
     round_down_sig,
     sym_upper,
 )
-from lurecert.criteria.scaling import Scaling, choose_scaling
+from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning, choose_scaling
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError
+from lurecert.frequency import FrequencyError, frequency_sector
 from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
 from lurecert.trusted import robust as cr
 from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
@@ -107,6 +108,8 @@ AFFINE_SOLVER_SETTINGS: dict[str, float | int | bool] = {
 #: Solver statuses whose solution is used: to locate an optimum, or as a candidate that the
 #: exact check then proves or rejects (a status never proves anything).
 LOCATOR_STATUSES = ("optimal", "optimal_inaccurate")
+#: Relative resolution of the margin bisection of a sub-box whose optimum SDP failed.
+SUB_BOX_BISECT_RTOL = 1e-2
 #: Lyapunov matrix of a sub-box: one constant ``P``, or ``P(theta)`` affine in the parameters.
 LYAPUNOV_FORMS = ("constant", "affine")
 
@@ -537,23 +540,44 @@ class _Engine:
         self.model, self.criterion = model, criterion
         self.use_q = criterion == "popov" and model.nominal.strictly_proper
         nom = model.nominal
+        # The affine and parameter-dependent searches use the model's diagonal scaling.
         _, _, self.Cs, self.Ds = model.scaling.apply(nom)
+        # The constant-P vertex SDPs use the nominal loop's conditioning similarity (the
+        # one lurecert.certify uses): with only a diagonal scaling, a lightly damped
+        # observer-based loop can make every vertex SDP fail, which read as "no
+        # certificate" (issue 21). P maps back exactly, so only the floats change.
+        self.cond: Conditioning = choose_conditioning(nom)
+        self._T = _to_float(self.cond.conditioned.T)  # type: ignore[arg-type]
+        self._Ti = _to_float(self.cond.conditioned.T_inv)  # type: ignore[arg-type]
+        self.Cc = np.asarray(nom.C) @ self._T
+        self.Dc = self.cond.g * np.asarray(nom.D)
         self._problems: dict[int, _VertexProblems] = {}
         self._affine: dict[tuple[int, ...], _AffineProblems] = {}
         self._exact: dict[tuple[Fraction, ...], tuple[fmpq_mat, fmpq_mat]] = {}
         self._plant: dict[tuple[float, ...], float] = {}
         self._plant_P: dict[tuple[float, ...], np.ndarray] = {}
         self.sdp_solves = 0
+        #: whether the last optimum SDP of :meth:`_targets` gave no usable optimum
+        self.locator_failed = False
 
     def problems(self, nv: int) -> _VertexProblems:
         if nv not in self._problems:
-            self._problems[nv] = _VertexProblems(self.model.nominal.n_states, nv, self.Cs,
-                                                 self.Ds, use_q=self.use_q)
+            self._problems[nv] = _VertexProblems(self.model.nominal.n_states, nv, self.Cc,
+                                                 self.Dc, use_q=self.use_q)
         return self._problems[nv]
 
     def scaled(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         As, Bs, _, _ = self.model.scaling.apply(self.model.lure_at(r))
         return As, Bs
+
+    def conditioned(self, r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """``(T^-1 A T / omega, g T^-1 B / omega)`` of the plant at ``r``: the data of the
+        constant-P vertex SDPs."""
+        lure = self.model.lure_at(r)
+        c = self.cond
+        A = self._Ti @ np.asarray(lure.A) @ self._T / c.omega
+        B = c.g * (self._Ti @ np.asarray(lure.B)) / c.omega
+        return A, B
 
     def exact_vertex(self, r: tuple[Fraction, ...]) -> tuple[fmpq_mat, fmpq_mat]:
         if r not in self._exact:
@@ -562,19 +586,40 @@ class _Engine:
 
     def plant_bound(self, r: Sequence[float]) -> float:
         """Per-plant SDP optimum of the criterion (not proven: an upper bound on what the
-        criterion can prove for this plant; 0 when infeasible)."""
+        criterion can prove for this plant).
+
+        0 only when no sector exists (the loop is unstable at ``k = 0`` or the SDP is
+        infeasible). A solve that fails is not "no certificate": the criterion's
+        frequency-domain bound is used instead, and ``inf`` (no information) if that
+        fails too.
+        """
         key = tuple(float(v) for v in r)
         if key not in self._plant:
-            pr = self.problems(1)
-            pr.set([self.scaled(key)])
-            st = self._solve(pr.min_delta)
-            if st not in LOCATOR_STATUSES or pr.delta.value is None:
-                self._plant[key] = 0.0
-            else:
-                self._plant[key] = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+            self._plant[key] = self._plant_bound(key)
+        return self._plant[key]
+
+    def _plant_bound(self, key: tuple[float, ...]) -> float:
+        lure = self.model.lure_at(key)
+        if not lure.is_stable(0.0):
+            return 0.0
+        pr = self.problems(1)
+        pr.set([self.conditioned(key)])
+        st = self._solve(pr.min_delta)
+        if st in ("infeasible", "infeasible_inaccurate"):
+            return 0.0
+        if st in LOCATOR_STATUSES and pr.delta.value is not None:
+            k = self.cond.g / max(float(pr.delta.value), DELTA_FLOOR)
+            if math.isfinite(k) and k > 0:
                 P = np.asarray(pr.P1.value)
                 self._plant_P[key] = P / max(float(np.linalg.norm(P)), 1e-300)
-        return self._plant[key]
+                return k
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                k = float(frequency_sector(lure, self.criterion).k_max)
+        except (FrequencyError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return math.inf
+        return k if k >= 0 and not math.isnan(k) else math.inf
 
     def plant_lyapunov(self, r: Sequence[float]) -> np.ndarray | None:
         """The per-plant optimum's ``P`` (scaled, unit Frobenius norm), if it was solved."""
@@ -595,17 +640,21 @@ class _Engine:
         return str(prob.status)
 
     def certify_bisect(self, box: Box, *, k_hi: float, rel_tol: float = 1e-3,
+                       lyapunov: str = "constant", affine: Sequence[int] | None = None,
                        ) -> SubBoxCertificate | None:
         """The largest proven ``k`` below ``k_hi`` by bisection on the margin SDP (for
         boxes whose optimum SDP fails, e.g. the common certificate of a wide box)."""
         best: SubBoxCertificate | None = None
+        if not (math.isfinite(k_hi) and k_hi > 0):
+            return None
         lo, hi = 0.0, float(k_hi)
         floor = float(k_hi) * 1e-6  # below this the common certificate is worthless
         while best is None or hi > lo * (1 + rel_tol):
             mid = math.sqrt(lo * hi) if lo > 0 else hi / 8
             if mid < floor:
                 break
-            cert = self.certify(box, k_fixed=round_down_sig(mid))
+            cert = self.certify_with(box, k_fixed=round_down_sig(mid), lyapunov=lyapunov,
+                                     affine=affine)
             if cert is None:
                 hi = mid
             else:
@@ -613,7 +662,7 @@ class _Engine:
         return best
 
     def _targets(self, pr: Any, k_fixed: Fraction | None, backoffs: Sequence[float],
-                 settings: Mapping[str, Any] | None = None,
+                 settings: Mapping[str, Any] | None = None, *, g: float,
                  ) -> tuple[float | None, list[Fraction]] | None:
         """``(k_opt, the k to try)``: ``k_fixed`` alone, or the back-offs below the optimum
         of ``pr.min_delta`` (``None`` when it gives none). The optimum only locates the
@@ -622,9 +671,11 @@ class _Engine:
             return None, [Fraction(k_fixed)]
         st = self._solve(pr.min_delta, settings)
         if st not in LOCATOR_STATUSES or pr.delta.value is None:
+            self.locator_failed = True
             return None
-        k_opt = self.model.scaling.g / max(float(pr.delta.value), DELTA_FLOOR)
+        k_opt = g / max(float(pr.delta.value), DELTA_FLOOR)
         if not (math.isfinite(k_opt) and k_opt > 0):
+            self.locator_failed = True
             return None
         return k_opt, [round_down_sig(k_opt / (1.0 + b)) for b in backoffs]
 
@@ -632,9 +683,9 @@ class _Engine:
         """The best exactly verified certificate of one sub-box (at ``k_fixed`` if given)."""
         rs = corners(box)
         pr = self.problems(len(rs))
-        pr.set([self.scaled([float(v) for v in r]) for r in rs])
-        g = self.model.scaling.g
-        targets = self._targets(pr, k_fixed, BACKOFFS)
+        pr.set([self.conditioned([float(v) for v in r]) for r in rs])
+        g = self.cond.g
+        targets = self._targets(pr, k_fixed, BACKOFFS, g=g)
         if targets is None:
             return None
         k_opt, tries = targets
@@ -655,7 +706,7 @@ class _Engine:
                 continue
             ok = True
             for A, B in zip(pr.A, pr.B, strict=True):
-                Mv = popov_matrix_value(A.value, B.value, self.Cs, self.Ds, Ps, q_s or 0.0,
+                Mv = popov_matrix_value(A.value, B.value, self.Cc, self.Dc, Ps, q_s or 0.0,
                                         g / float(k_c))
                 if np.linalg.eigvalsh(Mv).max() > -0.5 * tv:
                     ok = False
@@ -671,15 +722,29 @@ class _Engine:
                      lyapunov: str = "constant", affine: Sequence[int] | None = None,
                      ) -> SubBoxCertificate | None:
         """:meth:`certify` (``lyapunov="constant"``) or :meth:`certify_affine`
-        (``"affine"``)."""
+        (``"affine"``).
+
+        When the optimum SDP that locates the back-offs fails (it sits on the boundary of
+        the feasible set: a nearly lossless loop makes it fail where the margin SDP at a
+        fixed ``k`` still solves), the sub-box is bisected on the margin SDP below its
+        corners' smallest per-plant bound instead of being given up.
+        """
+        self.locator_failed = False
         if lyapunov == "affine":
-            return self.certify_affine(box, k_fixed=k_fixed, affine=affine)
-        return self.certify(box, k_fixed=k_fixed)
+            cert = self.certify_affine(box, k_fixed=k_fixed, affine=affine)
+        else:
+            cert = self.certify(box, k_fixed=k_fixed)
+        if cert is None and k_fixed is None and self.locator_failed:
+            k_hi = min(self.plant_bound([float(v) for v in r]) for r in corners(box))
+            cert = self.certify_bisect(box, k_hi=k_hi, rel_tol=SUB_BOX_BISECT_RTOL,
+                                       lyapunov=lyapunov, affine=affine)
+            self.locator_failed = True  # of this box (the bisection's solves reset it)
+        return cert
 
     def affine_problems(self, affine: tuple[int, ...]) -> _AffineProblems:
         if affine not in self._affine:
             self._affine[affine] = _AffineProblems(
-                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cs, self.Ds,
+                self.model.nominal.n_states, self.model.n_parameters, affine, self.Cc, self.Dc,
                 use_q=self.use_q)
         return self._affine[affine]
 
@@ -693,9 +758,9 @@ class _Engine:
         aff = tuple(sorted(set(range(p) if affine is None else affine)))
         rs = corners(box)
         pr = self.affine_problems(aff)
-        pr.set([self.scaled([float(v) for v in r]) for r in rs])
-        g = self.model.scaling.g
-        targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS)
+        pr.set([self.conditioned([float(v) for v in r]) for r in rs])
+        g = self.cond.g
+        targets = self._targets(pr, k_fixed, backoffs, AFFINE_SOLVER_SETTINGS, g=g)
         if targets is None:
             return None
         k_opt, tries = targets
@@ -718,22 +783,22 @@ class _Engine:
         """Round the solution, map it to ``theta`` and original coordinates exactly
         (``P_i^theta = P_i^s / h_i``, ``P0^theta = P0^s - sum c_i P_i^s / h_i``,
         ``W_i^theta = W_i^s / h_i^2``) and check it with the trusted checker."""
-        sc = self.model.scaling
+        sc = self.cond
         params = self.model.parameters
         th_lo = [cr.theta_of(v, m.mapping) for v, m in zip(box[0], params, strict=True)]
         th_hi = [cr.theta_of(v, m.mapping) for v, m in zip(box[1], params, strict=True)]
-        P0 = _exact_lyapunov(np.asarray(pr.P0.value), sc)
+        P0 = sc.lyapunov_to_original(sym_upper(np.asarray(pr.P0.value)))
         Pterms, slacks = [], []
         for i in pr.affine:
             h = (th_hi[i] - th_lo[i]) / 2
             c = (th_hi[i] + th_lo[i]) / 2
-            Pis = _exact_lyapunov(np.asarray(pr.Pi[i].value), sc)
+            Pis = sc.lyapunov_to_original(sym_upper(np.asarray(pr.Pi[i].value)))
             Pth = Pis * cr.fq(1 / h)
             P0 = P0 - Pth * cr.fq(c)
             Pterms.append((i, Pth))
             slacks.append((i, _slack_to_original(np.asarray(pr.W[i].value), sc)
                            * cr.fq(1 / (h * h))))
-        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)
+        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)  # type: ignore[arg-type]
         kq = cr.fq(k_c)
         systems = {r: self.exact_vertex(r) for r in rs}
         why = cr.sub_box_failure(systems, self.model.C, self.model.D, box[0], box[1],
@@ -748,8 +813,8 @@ class _Engine:
     def _exact_check(self, box: Box, rs: list[tuple[Fraction, ...]], Ps: np.ndarray,
                      q_s: float | None, k_c: Fraction, k_opt: float | None,
                      ) -> SubBoxCertificate | None:
-        P = _exact_lyapunov(Ps, self.model.scaling)
-        q = _q_exact(q_s, self.model.scaling)
+        P = self.cond.lyapunov_to_original(sym_upper(Ps))
+        q = _q_exact(q_s, self.cond)  # type: ignore[arg-type]  # uses omega only
         kq = cr.fq(k_c)
         if cr.lyapunov_failure(P, q, kq, circle=self.criterion == "circle"):
             return None
@@ -826,18 +891,21 @@ class _AffineProblems:
             pa.value, pb.value = A, B
 
 
-def _slack_to_original(Ws: np.ndarray, sc: Scaling) -> fmpq_mat:
-    """A scaled KYP-space matrix to original coordinates, exactly: the scaled KYP matrix
-    is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)``, so ``W = S' W_s S / g``
-    (powers of two only: exact in floating point)."""
-    n = len(sc.t)
-    d = np.concatenate([sc.g / np.asarray(sc.t), [1.0]])
-    W = sym_upper(Ws) * d[:, None] * d[None, :] / sc.g
-    R = exact.rational_matrix(W)
-    if not exact.is_symmetric(R):
-        R = exact.symmetrize(R)
-    assert R.nrows() == n + 1
-    return R
+def _slack_to_original(Ws: np.ndarray, sc: Conditioning) -> fmpq_mat:
+    """A conditioned KYP-space matrix to original coordinates, exactly: the conditioned
+    KYP matrix is ``M_s = g S^-T M S^-1`` with ``S = diag(g T^-1, 1)`` (``T`` the
+    conditioning similarity), so ``W = S' W_s S / g`` over the rationals."""
+    Ti = sc.conditioned.T_inv
+    n = Ti.nrows()  # type: ignore[attr-defined]
+    g = exact.to_rational(sc.g)
+    rows = [[fmpq(0)] * (n + 1) for _ in range(n + 1)]
+    for i in range(n):
+        for j in range(n):
+            rows[i][j] = Ti[i, j] * g  # type: ignore[index]
+    rows[n][n] = fmpq(1)
+    S = fmpq_mat(rows)
+    R = S.transpose() * exact.rational_matrix(sym_upper(Ws)) * S * (fmpq(1) / g)
+    return exact.symmetrize(R)
 
 
 SPLIT_RULES = ("sensitivity", "lyapunov", "widest")
@@ -1271,16 +1339,23 @@ class WorstPlant:
     seconds: float
 
 
+def _not_nan(v: float) -> float:
+    return math.inf if math.isnan(v) else float(v)
+
+
 def _pattern_search(f: Callable[[np.ndarray], float], starts: Iterable[np.ndarray],
                     lo: np.ndarray, hi: np.ndarray, *, budget: int) -> tuple[np.ndarray, float, int]:
-    best_x, best_f = None, math.inf
+    best_x: np.ndarray | None = None
+    best_f = math.inf
     evals = 0
     for x0 in starts:
-        fx = f(x0)
+        fx = _not_nan(f(x0))
         evals += 1
-        if fx < best_f:
+        # the first start is kept even when every value is +inf (an infinite Hurwitz limit)
+        if best_x is None or fx < best_f:
             best_x, best_f = x0, fx
-    assert best_x is not None
+    if best_x is None:
+        raise ValueError("starts must not be empty")
     x, fx = best_x.copy(), best_f
     step = (hi - lo) / 4
     while evals < budget and np.max(step / np.maximum(hi - lo, 1e-300)) > 1 / 128:
@@ -1291,7 +1366,7 @@ def _pattern_search(f: Callable[[np.ndarray], float], starts: Iterable[np.ndarra
                 y[i] = min(hi[i], max(lo[i], x[i] + sgn * step[i]))
                 if y[i] == x[i]:
                     continue
-                fy = f(y)
+                fy = _not_nan(f(y))
                 evals += 1
                 if fy < fx:
                     x, fx, improved = y, fy, True
@@ -1443,9 +1518,14 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
         return ParameterDependentBound(criterion, None, None, time.perf_counter() - t0,
                                        f"SDP status {st!r}")
     k_opt = sc.g / max(float(delta.value), DELTA_FLOOR)
+    if not (math.isfinite(k_opt) and k_opt > 0):
+        return ParameterDependentBound(criterion, None, None, time.perf_counter() - t0,
+                                       f"no positive optimum ({k_opt!r})")
     marg = cp.Problem(cp.Maximize(t), constraints(dpar, t))
     for b in BACKOFFS:
         k_c = round_down_sig(k_opt / (1 + b))
+        if k_c <= 0:
+            continue
         dpar.value = sc.g / float(k_c)
         st = eng._solve(marg)
         if st not in LOCATOR_STATUSES or t.value is None or float(t.value) <= 0:

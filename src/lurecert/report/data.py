@@ -265,10 +265,11 @@ class FalsifySection:
     ----------
     result : lurecert.falsify.FalsifyResult
     replay : lurecert.simulate.SimulationResult or None
-        The counterexample re-simulated (``None`` when nothing was falsified).
+        The counterexample re-simulated (``None`` unless it is ``used``).
     used : bool
-        Whether ``result.falsified_k`` is on the sandwich chart (only when the
-        counterexample was confirmed over the longer horizon).
+        Whether ``result.falsified_k`` is on the sandwich chart: only when a periodic
+        orbit there is proven or the counterexample was confirmed over the longer
+        horizon (:func:`lurecert.falsify.upper_end`, the one rule).
     """
 
     result: Any
@@ -387,6 +388,8 @@ class ReportData:
     falsified: float | None = None
     examples: int = DEFAULT_EXAMPLES
     robust: RobustSection | None = None
+    #: one line per optional stage that failed and was left out of the report
+    warnings: tuple[str, ...] = ()
 
     @property
     def kind(self) -> str:
@@ -700,7 +703,13 @@ def build_report(
     # Optional stages: each runs only when its module exists (other issues add them).
     frequency = _frequency_section(res, progress)
     simulations = _simulations(case, best_certified(rows), progress)
-    robust_sec = _robust_section(case, ropts, progress)
+    warned: list[str] = []
+    try:
+        robust_sec = _robust_section(case, ropts, progress)
+    except StageError as exc:
+        # an optional section: the rest of the report stands without it
+        robust_sec = None
+        warned.append(f"{exc}; the robust section is left out of the report")
     campaign = _campaign(case, res, rows, examples, progress, robust_sec)
     sections = _criterion_sections(res, rows, progress)
     if sweep is not None:
@@ -735,6 +744,7 @@ def build_report(
         falsified=falsified,
         examples=examples,
         robust=robust_sec,
+        warnings=tuple(warned),
     )
 
 
@@ -957,10 +967,10 @@ def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],
         r = mod.falsify(case, proven=_proven(res, rows))
         replay = None
         cx = r.counterexample
-        if r.falsified_k is not None and cx is not None:
+        if mod.upper_end(r).falsified and cx is not None:
             replay = sim.simulate(case, stiffness=float(r.falsified_k), location=cx.location,
                                   x0=list(cx.x0),
                                   xhat0=None if cx.xhat0 is None else list(cx.xhat0),
                                   t_end=r.t_end)
-    return FalsifySection(result=r, replay=replay,
-                          used=r.falsified_k is not None and r.confirmed is True)
+    # one rule (lurecert.falsify.upper_end): proven orbit or confirmed simulation only
+    return FalsifySection(result=r, replay=replay, used=mod.upper_end(r).falsified)
