@@ -18,10 +18,10 @@ from pathlib import Path
 import cvxpy as cp
 import numpy as np
 
-from lurecert import exact
 from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.criteria.popov import exact_popov_check
+from lurecert.kernel import exact
 from lurecert.lure import LureSystem, assemble
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"

@@ -175,7 +175,7 @@ def get(doc: Any, path: tuple[Any, ...]) -> Any:
 
 
 def spec_at(spec: Any, path: tuple[Any, ...]) -> Any:
-    from lurecert.trusted.fields import Each
+    from lurecert.kernel.fields import Each
 
     for p in path:
         if isinstance(p, int):
@@ -252,14 +252,14 @@ def zf_equality_base() -> dict[str, Any]:
     sector ``[0, inf)``."""
     from flint import fmpq
 
-    from lurecert import registry
-    from lurecert.trusted.zames_falb import FORM_EQUALITY, _obj, augmented_system
+    from lurecert.kernel import registry
+    from lurecert.kernel.zames_falb import FORM_EQUALITY, augmented_system, object_matrix
 
     base = load(CERTS / "third_order-zames-falb.json")
     A, B, C, D = [[-1.0]], [[1.0]], [[1.0]], [[0.0]]
-    from lurecert.exact import rational_matrix, rational_str
+    from lurecert.kernel.exact import rational_matrix, rational_str
 
-    Aa, Ba = augmented_system(*(_obj(rational_matrix(np.array(m))) for m in (A, B, C, D)),
+    Aa, Ba = augmented_system(*(object_matrix(rational_matrix(np.array(m))) for m in (A, B, C, D)),
                               [fmpq(1)], 1)
     doc = copy.deepcopy(base)
     doc["case"] = {"name": "first_order"}
@@ -454,11 +454,11 @@ def sector_numeric(b: Base, rng: random.Random) -> Iterator[Forgery]:
 def _rebuild_augmented(d: dict[str, Any]) -> None:
     from flint import fmpq
 
-    from lurecert.exact import rational_matrix, rational_str
-    from lurecert.trusted.zames_falb import _obj, augmented_system
+    from lurecert.kernel.exact import rational_matrix, rational_str
+    from lurecert.kernel.zames_falb import augmented_system, object_matrix
 
     zf = d["zames_falb"]
-    mats = [_obj(rational_matrix(np.array(d["system"][k], dtype=float)))
+    mats = [object_matrix(rational_matrix(np.array(d["system"][k], dtype=float)))
             for k in ("A", "B", "C", "D")]
     poles = [fmpq(Fraction(p).numerator, Fraction(p).denominator) for p in zf["poles_exact"]]
     Aa, Ba = augmented_system(*mats, poles, int(zf["order"]))
@@ -470,7 +470,7 @@ def _zf_L(doc: dict[str, Any], A: np.ndarray, B: np.ndarray, C: np.ndarray, D: n
           P: np.ndarray, q: float) -> np.ndarray:
     # The float evaluation of the Zames-Falb KYP matrix (formula shared with the kernel's
     # float path; the decision here is a numpy eigenvalue with a margin).
-    from lurecert.trusted.zames_falb import augmented_system, kyp_matrix_value, sigma_pieces
+    from lurecert.kernel.zames_falb import augmented_system, kyp_matrix_value, sigma_pieces
 
     zf = doc["zames_falb"]
     poles = [float(Fraction(p)) for p in zf["poles_exact"]]
@@ -564,8 +564,7 @@ def zf_numeric(b: Base, rng: random.Random) -> Iterator[Forgery]:
             d["multiplier"].update(h_l1=float(nh), h_l1_exact=q_str(nh))
             yield Forgery(b.kind, "broken-proof", "negative causal coefficient, non-odd", d)
     else:  # item 5: the odd multiplier claimed for a non-odd nonlinearity
-        from lurecert import registry
-
+        from lurecert.kernel import registry
         d = copy.deepcopy(doc0)
         d["assumption"] = registry.assumptions("zames-falb")
         yield Forgery(b.kind, "broken-proof", "odd multiplier stated as non-odd", d)
@@ -603,7 +602,7 @@ def zf_numeric(b: Base, rng: random.Random) -> Iterator[Forgery]:
 
 
 def orbit_numeric(b: Base, rng: random.Random) -> Iterator[Forgery]:
-    from lurecert.verify import load_certificate, verify_certificate
+    from lurecert.kernel.verify import load_certificate, verify_certificate
 
     doc0 = b.doc
     # A verified Zames-Falb certificate of the same loop proves GAS below its bound.
@@ -853,8 +852,7 @@ def robust_transplants(bs: list[Base]) -> Iterator[Forgery]:
 
 
 def spec_of(doc: dict[str, Any]) -> Any:
-    from lurecert import registry
-
+    from lurecert.kernel import registry
     ref = registry.entry(doc["criterion"]).fields
     mod, _, attr = str(ref).partition(":")
     import importlib
@@ -886,7 +884,7 @@ def deletions(b: Base, rng: random.Random, n: int) -> Iterator[Forgery]:
 def needed(s: Any) -> bool:
     """Whether a spec node holds a field the proof reads (floats beside exact values are
     for reading: without them the document is still complete)."""
-    from lurecert.trusted.fields import READ, Each
+    from lurecert.kernel.fields import READ, Each
 
     if s == READ:
         return True
@@ -898,13 +896,13 @@ def needed(s: Any) -> bool:
 
 
 def _under_info(spec: Any, p: tuple[Any, ...]) -> bool:
-    from lurecert.trusted.fields import INFO
+    from lurecert.kernel.fields import INFO
 
     return any(spec_at(spec, p[:i]) == INFO for i in range(1, len(p)))
 
 
 def additions(b: Base, rng: random.Random, n: int) -> Iterator[Forgery]:
-    from lurecert.trusted.fields import INFO, Each
+    from lurecert.kernel.fields import INFO, Each
 
     spec = spec_of(b.doc)
     objects: list[tuple[Any, ...]] = [()]
@@ -947,8 +945,7 @@ def duplicates(b: Base, rng: random.Random, n: int) -> Iterator[Forgery]:
 
 
 def relabels(b: Base) -> Iterator[Forgery]:
-    from lurecert import registry
-
+    from lurecert.kernel import registry
     label = b.doc["criterion"]
     for other in registry.certificate_kinds():
         if other == label or (label, other) in SOUND_RELABEL:
@@ -1080,14 +1077,15 @@ class Verdict:
 
 
 def check(f: Forgery, tmp: Path, idx: int) -> Verdict:
-    from lurecert.errors import LurecertError, VerificationError
-    from lurecert.verify import load_certificate, verify_certificate
+    from lurecert.api import verify as _api_verify
+    from lurecert.kernel.errors import LurecertError, VerificationError
+    from lurecert.kernel.verify import load_certificate
 
     path = tmp / f"forgery-{idx}.json"
     path.write_text(f.text if f.text is not None else json.dumps(f.doc, allow_nan=False))
     try:
         doc = load_certificate(path)
-        out = verify_certificate(doc, case=None if f.case is None else case(f.case))
+        out = _api_verify(doc, case=None if f.case is None else case(f.case))
     except VerificationError as exc:
         return Verdict(True, "malformed", str(exc))
     except LurecertError as exc:
@@ -1108,12 +1106,12 @@ def campaign(*, seed: int = 0, scale: float = 1.0, onoff: bool = True,
     ``only``: base names to keep (all if empty); ``size``: a random sample of that many
     forgeries (all if 0).
     """
-    from lurecert.verify import verify_certificate
+    from lurecert.api import verify as _api_verify
 
     rng = random.Random(seed)
     bs = [b for b in bases(onoff=onoff) if not only or b.name in only]
     for b in bs:  # every base must be a true certificate, or the campaign means nothing
-        out = verify_certificate(b.doc, case=None if b.case is None else case(b.case))
+        out = _api_verify(b.doc, case=None if b.case is None else case(b.case))
         if not out.passed:
             raise SystemExit(f"bench_forgery: base {b.name} does not verify: {out.reason}")
     forgeries = generate(bs, rng, scale=scale, onoff_paper=onoff and onoff_paper,

@@ -23,8 +23,8 @@ from flint import ctx, fmpq
 
 from lurecert.case import load_case
 from lurecert.criteria import onoff
+from lurecert.kernel.onoff import check_cell, check_cell_taylor, prepare_maps
 from lurecert.lure import LureSystem
-from lurecert.trusted.onoff import check_cell, check_cell_taylor, prepare_maps
 
 
 def _doc(red: onoff.ReducedLoop, k: float, n_cells: int) -> tuple[dict, onoff._Setup]:

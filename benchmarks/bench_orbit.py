@@ -6,7 +6,7 @@ All in one process on the same machine:
   from a state on the cycle, as ``falsify`` leaves it);
 - ``prove``: the interval proof from the located orbit (polish in ``arb``, Krawczyk,
   cell checks; :func:`lurecert.orbit.prove_periodic_orbit` minus locating);
-- ``verify``: :func:`lurecert.trusted.orbit.verify_periodic_orbit` of the certificate (the whole
+- ``verify``: :func:`lurecert.kernel.orbit.verify_periodic_orbit` of the certificate (the whole
   proof redone from the file);
 - baselines: one ``simulate`` of the loop over ``falsify``'s 5 s horizon (exact integrator; the
   falsification needs dozens of them and proves nothing), and one float matrix exponential of
@@ -30,10 +30,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from lurecert.case import load_case
+from lurecert.kernel.orbit import verify_periodic_orbit
 from lurecert.lure import assemble
 from lurecert.orbit import locate_periodic_orbit, prove_periodic_orbit
 from lurecert.simulate import expm_small, simulate
-from lurecert.trusted.orbit import verify_periodic_orbit
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

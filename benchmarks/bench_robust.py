@@ -39,8 +39,8 @@ from lurecert import robust as R
 from lurecert.case import load_case
 from lurecert.criteria.popov import certify_criterion
 from lurecert.design import design_controller
+from lurecert.kernel.robust import verify_robust
 from lurecert.lure import assemble, impedance_lure
-from lurecert.trusted.robust import verify_robust
 from lurecert.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -3,7 +3,7 @@
 Both run in the same process on the same certificate. The baseline is what a
 floating-point toolbox does to re-check an LMI: ``numpy.linalg.eigvalsh`` of ``P``
 and of the KYP matrix ``M`` built from the stored floats (proves nothing). The
-exact check is ``lurecert.verify.verify_certificate``: parse every ``"p/q"``,
+exact check is ``lurecert.kernel.verify.verify_certificate``: parse every ``"p/q"``,
 check consistency with the floats, build ``M`` over the rationals and decide
 ``P > 0``, ``-M > 0`` by exact LDL^T pivots. We also time the bare
 ``exact_popov_check`` on prebuilt rationals.
@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 from flint import fmpq
 
-from lurecert import exact
 from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.criteria.popov import exact_popov_check, popov_matrix_value
+from lurecert.kernel import exact
+from lurecert.kernel.verify import read_lyapunov, read_sector, read_system, verify_certificate
 from lurecert.lure import assemble
-from lurecert.verify import read_lyapunov, read_sector, read_system, verify_certificate
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

@@ -18,8 +18,8 @@ import numpy as np
 
 from lurecert.case import load_case
 from lurecert.falsify import falsify
+from lurecert.kernel.orbit import verify_periodic_orbit
 from lurecert.orbit import lowest_proven_orbit, prove_periodic_orbit
-from lurecert.trusted.orbit import verify_periodic_orbit
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = [ROOT / "cases" / f"{n}.toml" for n in ("irb2000_joint1", "irb2000_kp5",

@@ -17,7 +17,7 @@ import scipy.io
 from scipy.optimize import minimize_scalar
 
 import lurecert
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import LureSystem
 
 THIRD = ([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3: circle 4, Popov 8 = Hurwitz (textbook)
@@ -190,7 +190,7 @@ def test_zames_falb_from_python_is_at_least_popov():
 
 def test_from_statespace_and_mat(tmp_path: Path):
     sys_ = control.ss(control.tf(*THIRD))
-    lure = LureSystem.from_statespace(sys_)
+    lure = lurecert.as_lure_system(sys_)
     assert lure.n_states == 3 and lure.strictly_proper
     p = tmp_path / "plant.mat"
     scipy.io.savemat(p, {"Ap": sys_.A, "Bp": sys_.B, "Cp": sys_.C})
@@ -245,4 +245,4 @@ def test_import_is_lazy_and_public_names_exist():
     for name in ("certify", "certify_case", "hurwitz_limit", "load_case", "verify",
                  "LureSystem", "CertifyResult", "Criterion", "register"):
         assert hasattr(lurecert, name), name
-    assert callable(lurecert.verify)
+    assert callable(lurecert.verify)  # the API function; the module is lurecert.kernel.verify

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from lurecert.case import ImpedanceCase, LureCase, load_case, parse_case
 from lurecert.cli import app
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 
 PAPER_CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 

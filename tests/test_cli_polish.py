@@ -17,11 +17,11 @@ import pytest
 import scipy.io
 
 import lurecert
-from lurecert import registry
 from lurecert.case import load_case, parse_case
 from lurecert.cli import app, main
 from lurecert.cli._common import resolve_criteria
-from lurecert.errors import CaseError
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import assemble
 
 ROOT = Path(__file__).resolve().parent.parent

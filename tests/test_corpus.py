@@ -22,9 +22,9 @@ from corpus import (
     reference_hurwitz,
     reference_popov,
 )
-from lurecert import exact, routh
 from lurecert.criteria.popov import certify_criterion
 from lurecert.criteria.zames_falb import certify_zames_falb
+from lurecert.kernel import exact, routh
 from lurecert.lure import LureSystem, condition, hurwitz_limit
 
 #: A deterministic slice: every 26th system (every kind and most orders occur).
@@ -101,7 +101,7 @@ def test_conditioning_maps_back_exactly() -> None:
 
 
 # ----------------------------------------------------------------------------
-# Exact Hurwitz limit (lurecert.routh) against closed forms
+# Exact Hurwitz limit (lurecert.kernel.routh) against closed forms
 # ----------------------------------------------------------------------------
 
 

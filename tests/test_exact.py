@@ -1,4 +1,4 @@
-"""lurecert.exact: exact conversion of floats and an exact positive-definiteness test,
+"""lurecert.kernel.exact: exact conversion of floats and an exact positive-definiteness test,
 checked against independent arithmetic (Python fractions, a Bareiss determinant)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from flint import fmpq, fmpq_mat
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lurecert import exact
+from lurecert.kernel import exact
 
 
 def _minor(rows: list[list[Fraction]], k: int) -> Fraction:

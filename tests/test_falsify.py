@@ -46,7 +46,7 @@ def test_the_bouncing_cycle_is_proven_and_reverifies(result):
     # re-checked here from its certificate document alone by the trusted verifier
     import json
 
-    from lurecert.verify import verify_certificate
+    from lurecert.kernel.verify import verify_certificate
 
     assert result.proven and result.orbit.certificate is not None
     out = verify_certificate(json.loads(result.orbit.certificate.to_json()))

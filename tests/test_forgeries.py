@@ -22,16 +22,15 @@ import numpy as np
 import pytest
 
 import lurecert
-from lurecert import exact
 from lurecert.api import case_reference
 from lurecert.case import load_case
 from lurecert.cli import main
-from lurecert.errors import VerificationError
-from lurecert.trusted import admissible
-from lurecert.trusted import robust as cr
-from lurecert.trusted.reference import check_reference
-from lurecert.trusted.schema import CheckFailed
-from lurecert.trusted.zames_falb import exact_zames_falb_check
+from lurecert.kernel import admissible, exact
+from lurecert.kernel import robust as cr
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.reference import check_reference
+from lurecert.kernel.schema import CheckFailed
+from lurecert.kernel.zames_falb import exact_zames_falb_check
 
 ROOT = Path(__file__).resolve().parent.parent
 CERTS = ROOT / "certificates"

@@ -22,11 +22,11 @@ def _loaded_after(code: str) -> list[str]:
 
 
 @pytest.mark.parametrize("code", [
-    "import lurecert.verify",
+    "import lurecert.kernel.verify",
     "import lurecert",
-    "import lurecert.trusted.kyp, lurecert.trusted.zames_falb, lurecert.registry",
+    "import lurecert.kernel.kyp, lurecert.kernel.zames_falb, lurecert.kernel.registry",
     "from lurecert.cli import app",
-    "import lurecert.verify as v; import json, pathlib; "
+    "import lurecert.kernel.verify as v; import json, pathlib; "
     "[v.verify_certificate(v.load_certificate(p)) for p in "
     "sorted(pathlib.Path('certificates').glob('*.json'))]",
     # --case rebuilds the loop (design, assembly) without the solver, except for a robust
@@ -50,35 +50,105 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize("path", sorted((SRC / "trusted").glob("*.py")) + [
-    SRC / "verify.py", SRC / "registry.py", SRC / "exact.py", SRC / "criteria" / "base.py"])
-def test_trusted_modules_never_import_solver_code(path: Path):
-    # statically too: not even inside functions
+KERNEL = sorted((SRC / "kernel").glob("*.py"))
+#: What a kernel module may import: the standard library, numpy, python-flint and other
+#: kernel modules. Nothing above the kernel, no solver, no plotting, not even inside a
+#: function or under TYPE_CHECKING.
+KERNEL_THIRD_PARTY = ("numpy", "flint")
+
+
+def _is_stdlib(name: str) -> bool:
+    return name.split(".")[0] in sys.stdlib_module_names or name == "__future__"
+
+
+@pytest.mark.parametrize("path", KERNEL, ids=lambda p: p.name)
+def test_kernel_imports_only_the_kernel_stdlib_numpy_and_flint(path: Path):
     bad = {m for m in _imports(path)
+           if not (_is_stdlib(m) or m.split(".")[0] in KERNEL_THIRD_PARTY
+                   or m == "lurecert.kernel" or m.startswith("lurecert.kernel."))}
+    assert not bad, f"kernel/{path.name} imports {sorted(bad)}"
+
+
+def test_criteria_base_imports_no_solver():
+    bad = {m for m in _imports(SRC / "criteria" / "base.py")
            if m.split(".")[0] in FORBIDDEN
            or (m.startswith("lurecert.criteria") and m != "lurecert.criteria.base")
            or m.startswith("lurecert.report") or m in ("lurecert.pipeline", "lurecert.plots")}
-    assert not bad, f"{path.name} imports {sorted(bad)}"
+    assert not bad, f"criteria/base.py imports {sorted(bad)}"
 
 
 #: The case machinery (design, assembly, the robust search): ``verify --case`` rebuilds a
 #: case with it in :mod:`lurecert.rebuild`, outside the kernel, which sees only the plain
-#: exact :class:`lurecert.trusted.reference.CaseReference`.
+#: exact :class:`lurecert.kernel.reference.CaseReference`.
 CASE_MACHINERY = ("lurecert.lure", "lurecert.case", "lurecert.design", "lurecert.rebuild",
                   "lurecert.robust", "lurecert.uncertainty", "lurecert.orbit",
                   "lurecert.plant", "lurecert.pipeline", "lurecert.matfile")
 
 
-@pytest.mark.parametrize("path", sorted((SRC / "trusted").glob("*.py")) + [
-    SRC / "verify.py", SRC / "registry.py", SRC / "exact.py"])
-def test_kernel_never_imports_the_case_machinery(path: Path):
-    bad = {m for m in _imports(path) if m in CASE_MACHINERY}
-    assert not bad, f"{path.name} imports {sorted(bad)}"
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(SRC.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imported_names(path: Path) -> list[tuple[str, str]]:
+    """``(module, name)`` of every ``from module import name`` in ``path``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.extend((node.module, a.name) for a in node.names)
+    return out
+
+
+def test_no_module_imports_a_private_name_of_another():
+    bad = []
+    for path in sorted(SRC.rglob("*.py")):
+        for module, name in _imported_names(path):
+            if (module.startswith("lurecert") and name.startswith("_")
+                    and not name.startswith("__") and module != _module_name(path)):
+                bad.append(f"{path.relative_to(SRC)}: {module}.{name}")
+    assert not bad, "private names imported across modules: " + "; ".join(bad)
+
+
+def test_no_import_cycles():
+    """The import graph of lurecert's modules is acyclic (function-local and TYPE_CHECKING
+    imports count)."""
+    mods = {_module_name(p): p for p in SRC.rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for name, path in mods.items():
+        deps = set()
+        for m in _imports(path) | {f"{mod}.{n}" for mod, n in _imported_names(path)}:
+            while m and m not in mods:
+                m = m.rpartition(".")[0]
+            # a package's own children are not a cycle through the package
+            if m and m != name and not m.startswith(name + "."):
+                deps.add(m)
+        graph[name] = deps
+    seen: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(v: str) -> None:
+        seen[v] = 1
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if seen.get(w) == 1:
+                cycle = stack[stack.index(w):] + [w]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if w not in seen:
+                visit(w)
+        stack.pop()
+        seen[v] = 2
+
+    for v in sorted(graph):
+        if v not in seen:
+            visit(v)
 
 
 def test_verifying_loads_no_case_machinery(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.chdir(SRC.parent.parent)
-    probe = ("import lurecert.verify as v, pathlib, sys\n"
+    probe = ("import lurecert.kernel.verify as v, pathlib, sys\n"
              "[v.verify_certificate(v.load_certificate(p)) for p in "
              "sorted(pathlib.Path('certificates').glob('*.json'))]\n"
              f"print(' '.join(m for m in {CASE_MACHINERY!r} if m in sys.modules))")

@@ -12,9 +12,9 @@ import pytest
 
 from lurecert.case import load_case
 from lurecert.criteria.onoff import attempt_onoff, certify_onoff, reduce_case
-from lurecert.errors import CaseError, VerificationError
+from lurecert.kernel.errors import CaseError, VerificationError
+from lurecert.kernel.onoff import ASSUMPTION, CRITERION, verify_onoff
 from lurecert.lure import LureSystem
-from lurecert.trusted.onoff import ASSUMPTION, CRITERION, verify_onoff
 
 # x'' + 0.5 x' + x = -F, F = k max(0, x - xc): the energy
 # V = v^2/2 + x^2/2 + (k/2) max(0, x - xc)^2 has V' = -0.5 v^2, so by LaSalle the
@@ -110,7 +110,7 @@ def test_above_the_bouncing_cycle_never_verifies() -> None:
 def _jets_at(doc: dict, j: int, t: Fraction):
     from flint import arb, ctx, fmpq
 
-    from lurecert.trusted.onoff import _rhat_jet, prepare_maps
+    from lurecert.kernel.onoff import _rhat_jet, prepare_maps
 
     mds, n = prepare_maps(doc)
     old = ctx.prec

@@ -16,16 +16,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lurecert.case import load_case
-from lurecert.errors import VerificationError
-from lurecert.exact import to_rational
-from lurecert.orbit import prove_periodic_orbit
-from lurecert.simulate import simulate
-from lurecert.trusted.orbit import (
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.exact import to_rational
+from lurecert.kernel.orbit import (
     CRITERION,
     AffineMode,
     prove_orbit_box,
     verify_periodic_orbit,
 )
+from lurecert.orbit import prove_periodic_orbit
+from lurecert.simulate import simulate
 
 PAPER = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 
@@ -269,16 +269,16 @@ def test_checker_is_trusted_code():
     import subprocess
     import sys
 
-    code = ("import sys, lurecert.trusted.orbit; "
+    code = ("import sys, lurecert.kernel.orbit; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & "
             "{'cvxpy', 'clarabel', 'matplotlib', 'hypothesis', 'typst', 'scipy'})); "
             "print(sorted(m for m in sys.modules if m.startswith('lurecert')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out[0] == "[]"
-    assert set(eval(out[1])) == {"lurecert", "lurecert.trusted", "lurecert.trusted.orbit",
-                                 "lurecert.trusted.schema", "lurecert.errors",
-                                 "lurecert.exact"}
+    assert set(eval(out[1])) == {"lurecert", "lurecert.kernel", "lurecert.kernel.orbit",
+                                 "lurecert.kernel.schema", "lurecert.kernel.errors",
+                                 "lurecert.kernel.exact"}
 
 
 def test_bare_loop_with_a_start_state(paper_result):

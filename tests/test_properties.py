@@ -16,8 +16,8 @@ from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion
 from lurecert.lure import assemble
-from lurecert.properties import Draw, lyapunov_values, replay, run_campaign
-from lurecert.simulate import contact_loop, simulate
+from lurecert.properties import Draw, replay, run_campaign
+from lurecert.simulate import contact_loop, lyapunov_values, simulate
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 PAPER = CASES / "irb2000_joint1.toml"

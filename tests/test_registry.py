@@ -16,11 +16,11 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from lurecert import registry
 from lurecert.certificate import Certificate
 from lurecert.cli import app
 from lurecert.criteria.base import Criterion, CriterionResult
-from lurecert.trusted.kyp import verify_circle
+from lurecert.kernel import registry
+from lurecert.kernel.kyp import verify_circle
 
 ROOT = Path(__file__).resolve().parent.parent
 THIRD = ROOT / "cases" / "third_order.toml"
@@ -57,7 +57,7 @@ TWIN = Criterion(name=NAME, title="Circle twin", assumptions="any sector nonline
 @pytest.fixture
 def twin():
     registry.register(TWIN, verifier=_verify_twin,
-                      schema="lurecert.trusted.schema:validate_kyp_document")
+                      schema="lurecert.kernel.schema:validate_kyp_document")
     yield TWIN
     registry.reset()
 

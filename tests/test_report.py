@@ -21,9 +21,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from lurecert.api import verify as _api_verify
 from lurecert.case import load_case, parse_case
 from lurecert.cli import app
-from lurecert.errors import StageError
+from lurecert.kernel.errors import StageError
 from lurecert.report import writer
 from lurecert.report.data import build_report
 from lurecert.report.html import render_html
@@ -730,7 +731,7 @@ def test_cli_errors(tmp_path, write_case):
 
 
 def test_cli_certificates_option_writes_verifiable_certificates(tmp_path, write_case):
-    from lurecert.verify import load_certificate, verify_certificate
+    from lurecert.kernel.verify import load_certificate
 
     case = write_case(THIRD_ORDER)
     certs = tmp_path / "certs"
@@ -740,7 +741,7 @@ def test_cli_certificates_option_writes_verifiable_certificates(tmp_path, write_
     files = sorted(certs.iterdir())
     assert [p.name for p in files] == ["third_order-circle.json", "third_order-popov.json"]
     for p in files:
-        assert verify_certificate(load_certificate(p), case=load_case(case)).passed
+        assert _api_verify(load_certificate(p), case=load_case(case)).passed
         assert str(p) in res.stdout
     html = (tmp_path / "o" / "third_order.html").read_text()
     assert str(certs / "third_order-popov.json") in html

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 from matplotlib.transforms import Bbox
 
-from lurecert import registry
 from lurecert.case import load_case
+from lurecert.kernel import registry
 from lurecert.lure import assemble
 from lurecert.properties import run_campaign
 from lurecert.report.figures import campaign_figure, svg_text

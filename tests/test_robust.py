@@ -1,4 +1,4 @@
-"""Robust certificates over an uncertainty box (lurecert.robust, lurecert.trusted.robust).
+"""Robust certificates over an uncertainty box (lurecert.robust, lurecert.kernel.robust).
 
 Independent references: the per-plant loops are built with
 ``uncertainty.perturbed_plant`` + ``lure.impedance_lure`` (not the multi-affine
@@ -22,9 +22,9 @@ from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion, popov_matrix_value
 from lurecert.design import design_controller
-from lurecert.errors import VerificationError
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.robust import verify_robust
 from lurecert.lure import hurwitz_limit, impedance_lure
-from lurecert.trusted.robust import verify_robust
 from lurecert.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -354,7 +354,7 @@ def test_box_scale_on_the_small_system():
     out = verify_robust(doc)
     assert out.passed and out.rho == bs.rho and out.k is None
     # what `lurecert verify` prints names the proven box claim (not "sector none")
-    from lurecert.trusted.robust import describe, verify_document
+    from lurecert.kernel.robust import describe, verify_document
 
     line = describe(verify_document(doc))
     assert "sector [0, 3.5]" in line and f"{float(bs.rho):g} x the box" in line

@@ -142,11 +142,11 @@ def small_report(small_case):
 
 
 def test_report_robust_section_has_proven_numbers(small_case, small_report):
+    from lurecert.kernel.robust import verify_robust
     from lurecert.report import format as fmt
     from lurecert.report.figures import report_figures
     from lurecert.report.html import render_html
     from lurecert.report.pdf import render_pdf
-    from lurecert.trusted.robust import verify_robust
 
     rs = small_report.robust
     assert rs is not None and rs.best == "popov"

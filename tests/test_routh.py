@@ -1,4 +1,4 @@
-"""lurecert.routh: exact Routh-Hurwitz and the validated Hurwitz limit, against limits
+"""lurecert.kernel.routh: exact Routh-Hurwitz and the validated Hurwitz limit, against limits
 known in closed form and against polynomials built from known roots."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from flint import fmpq, fmpq_mat, fmpq_poly
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lurecert import routh
+from lurecert.kernel import routh
 
 
 def _poly_from_roots(roots: list[Fraction], pairs: list[tuple[Fraction, Fraction]]) -> fmpq_poly:

@@ -14,11 +14,11 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from lurecert import registry
 from lurecert.cli import app
-from lurecert.errors import VerificationError
-from lurecert.trusted import fields
-from lurecert.verify import format_k, load_certificate, verify_certificate
+from lurecert.kernel import fields, registry
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.formatting import format_k
+from lurecert.kernel.verify import load_certificate, verify_certificate
 
 ROOT = Path(__file__).resolve().parent.parent
 CERTS = ROOT / "certificates"
@@ -52,7 +52,7 @@ def test_shipped_certificates_are_strict(path: Path):
 
 def test_every_builtin_kind_declares_its_fields():
     for e in registry.BUILTIN:
-        assert isinstance(e.fields, str) and e.fields.startswith("lurecert.trusted.fields:")
+        assert isinstance(e.fields, str) and e.fields.startswith("lurecert.kernel.fields:")
 
 
 def test_informational_fields_are_documented():

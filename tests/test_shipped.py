@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from lurecert.api import verify as _api_verify
 from lurecert.case import load_case
-from lurecert.verify import load_certificate, verify_certificate
+from lurecert.kernel.verify import load_certificate
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = sorted((ROOT / "cases").glob("*.toml"))
@@ -25,7 +26,7 @@ def test_each_case_has_current_certificates(case_path: Path):
     criteria = {load_certificate(p)["criterion"] for p in certs}
     assert {"circle", "popov"} <= criteria, f"{case.name}: certificates missing, regenerate"
     for p in certs:
-        out = verify_certificate(load_certificate(p), case=case)
+        out = _api_verify(load_certificate(p), case=case)
         assert out.passed, f"{p.name}: {out.reason}"
 
 

@@ -10,7 +10,7 @@ import pytest
 import scipy.linalg as sla
 
 from lurecert.case import load_case, parse_case
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import assemble
 from lurecert.simulate import simulate
 from lurecert.uncertainty import perturbed_plant, physical_parameters

@@ -9,7 +9,7 @@ import pytest
 
 from lurecert.case import load_case
 from lurecert.cli import main
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import assemble
 from lurecert.simulate import simulate
 

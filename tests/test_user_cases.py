@@ -113,7 +113,7 @@ def test_a_failed_optimum_sdp_bisects_the_sub_box(user_model):
     # --lyapunov affine --max-sub-boxes 16` proves 2366.771 on the whole box (the case's
     # 2000 certified; per-plant bound 2424.5), which `lurecert verify --case` accepts.
     from lurecert import robust
-    from lurecert.trusted import robust as cr
+    from lurecert.kernel import robust as cr
 
     eng = robust._Engine(user_model, "popov")
     full = user_model.box(1)
@@ -186,7 +186,7 @@ def test_a_failed_robust_search_in_check_is_not_an_internal_error(monkeypatch):
 
 
 def test_a_failed_robust_stage_leaves_the_rest_of_the_report(monkeypatch):
-    from lurecert.errors import StageError
+    from lurecert.kernel.errors import StageError
     from lurecert.report import data as rd
 
     def broken(*args, **kwargs):
@@ -208,7 +208,8 @@ def test_a_failed_robust_stage_leaves_the_rest_of_the_report(monkeypatch):
 
 
 def _falsify_result(**kw):
-    from lurecert.falsify import FalsifyResult, Scenario
+    from lurecert.falsify import FalsifyResult
+    from lurecert.simulate import Scenario
 
     base = dict(case_name="x", certified_k_max=100.0, certified_by="popov",
                 hurwitz_limit=1000.0, hurwitz_frequency=5.0, df_guess=1000.0,

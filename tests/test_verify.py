@@ -22,19 +22,20 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from lurecert import registry
+from lurecert.api import verify as _api_verify
 from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria import certify_criterion
-from lurecert.errors import VerificationError
-from lurecert.lure import LureSystem, hurwitz_limit
-from lurecert.pipeline import certify_case
-from lurecert.verify import (
+from lurecert.kernel import registry
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.formatting import format_k
+from lurecert.kernel.verify import (
     VerifyOutcome,
-    format_k,
     load_certificate,
     verify_certificate,
 )
+from lurecert.lure import LureSystem, hurwitz_limit
+from lurecert.pipeline import certify_case
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "cases" / "irb2000_joint1.toml"
@@ -158,7 +159,7 @@ def second_order_unbounded() -> dict[str, Any]:
 
 def test_paper_certificates_pass(paper: dict[str, Any]):
     for name, doc in paper["docs"].items():
-        out = verify_certificate(doc, case=load_case(PAPER))
+        out = _api_verify(doc, case=load_case(PAPER))
         assert out.passed, out.reason
         assert out.criterion == name and out.unit == "N/rad"
         assert out.k == Fraction(doc["sector"]["upper_exact"])
@@ -178,7 +179,7 @@ def test_shipped_certificates_pass():
     # the recorded sha256 stale, which `verify --case` reports; the loop must match.
     paper_case = load_case(PAPER)
     for f in SHIPPED.glob("irb2000_joint1-*.json"):
-        out = verify_certificate(load_certificate(f), case=paper_case)
+        out = _api_verify(load_certificate(f), case=paper_case)
         assert out.passed or out.reason.startswith("case file changed"), (f.name, out.reason)
 
 
@@ -323,7 +324,7 @@ def test_edited_matrix_fails(paper: dict[str, Any], name: str, i: int, j: int, d
     if name == "A":  # independent: the stored P no longer satisfies the float LMI
         assert kyp_max_eig(d) > 1e-6
     assert not passes(d)
-    out = verify_certificate(d, case=load_case(PAPER))
+    out = _api_verify(d, case=load_case(PAPER))
     assert not out.passed and out.reason.startswith("certificate is for another system")
     assert f"{name}[{i}][{j}]" in out.reason
 
@@ -481,7 +482,7 @@ def test_another_system_is_rejected(paper: dict[str, Any], tmp_path: Path):
     case = load_case(_case_variant(tmp_path, "Kf = [270, 16700, 78, -1190]",
                                    "Kf = [270, 16700, 79, -1190]"))
     for doc in paper["docs"].values():
-        out = verify_certificate(doc, case=case)
+        out = _api_verify(doc, case=case)
         assert not out.passed and out.reason.startswith("certificate is for another system")
 
 
@@ -490,19 +491,19 @@ def test_changed_case_file_is_rejected(paper: dict[str, Any], tmp_path: Path):
     case = load_case(_case_variant(tmp_path, "stiffness = 5.0", "stiffness = 6.0"))
     doc = paper["docs"]["popov"]
     assert passes(doc)
-    out = verify_certificate(doc, case=case)
+    out = _api_verify(doc, case=case)
     assert not out.passed
     assert out.reason.startswith("case file changed since the certificate was made (sha256")
     d = copy.deepcopy(doc)
     del d["case"]["sha256"]
-    out = verify_certificate(d, case=load_case(PAPER))
+    out = _api_verify(d, case=load_case(PAPER))
     assert not out.passed and "sha256" in out.reason
 
 
 def test_plain_case_against_impedance_certificate(paper: dict[str, Any], tmp_path: Path):
     p = tmp_path / "third.toml"
     p.write_text('name = "third"\n[lure]\nnum = [1]\nden = [1, 3, 3, 1]\n')
-    out = verify_certificate(paper["docs"]["circle"], case=load_case(p))
+    out = _api_verify(paper["docs"]["circle"], case=load_case(p))
     assert not out.passed and out.reason.startswith("certificate is for another system")
 
 
@@ -673,10 +674,10 @@ def test_odd_flag_must_match_the_case(tmp_path: Path):
     odd_case.write_text('name = "o"\n[lure]\nnum = [1]\nden = [1, 3, 3, 1]\nodd = true\n')
     res = certify_case(load_case(odd_case), ("circle",))
     doc = roundtrip(res.results["circle"].certificate.data)
-    assert verify_certificate(doc, case=load_case(odd_case)).passed
+    assert _api_verify(doc, case=load_case(odd_case)).passed
     plain = tmp_path / "plain.toml"
     plain.write_text(odd_case.read_text().replace("odd = true\n", ""))
-    out = verify_certificate(doc, case=load_case(plain))
+    out = _api_verify(doc, case=load_case(plain))
     assert not out.passed and "odd" in out.reason
 
 
@@ -691,7 +692,7 @@ def test_compressed_certificate_is_read_directly(tmp_path: Path, suffix: str, op
     import gzip
     import lzma
 
-    import lurecert.verify as v
+    import lurecert.kernel.verify as v
 
     src = SHIPPED / "third_order-popov.json"
     path = tmp_path / f"third_order-popov.json{suffix}"

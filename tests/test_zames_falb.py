@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
-from lurecert import exact
+from lurecert.api import verify as _api_verify
 from lurecert.case import load_case, parse_case
 from lurecert.criteria import CRITERIA
 from lurecert.criteria.zames_falb import (
@@ -32,10 +32,11 @@ from lurecert.criteria.zames_falb import (
     routh_hurwitz,
     sigma_pieces,
 )
-from lurecert.errors import VerificationError
+from lurecert.kernel import exact
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.verify import verify_certificate
 from lurecert.lure import LureSystem, assemble, hurwitz_limit
 from lurecert.pipeline import certify_case
-from lurecert.verify import verify_certificate
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 PAPER = CASES / "irb2000_joint1.toml"
@@ -215,7 +216,7 @@ def test_paper_case_much_larger_than_popov_below_hurwitz(paper):
 def test_paper_certificate_passes_verify_with_the_case(paper):
     asm, res = paper
     doc = json.loads(res.certificate.to_json())
-    out = verify_certificate(doc, case=asm.case)
+    out = _api_verify(doc, case=asm.case)
     assert out.passed, out.reason
     assert out.k == Fraction(doc["sector"]["upper_exact"])
 
@@ -235,7 +236,7 @@ def test_iqcbeta_example_popov_cannot_zames_falb_can():
     assert pure.certified and (pure.unbounded or (pure.k_max or 0) >= 100), pure.reason
     assert pure.multiplier["q"] == 0.0
     doc = json.loads(pure.certificate.to_json())
-    assert verify_certificate(doc, case=case).passed
+    assert _api_verify(doc, case=case).passed
     w = np.concatenate([[0.0], np.logspace(-3, 5, 30001)])
     assert grid_min(res.assembly.lure, doc, w) > 0
 
@@ -407,7 +408,7 @@ def test_exact_check_does_not_require_P_positive_definite(paper):
                   for row in doc["lyapunov"]["P_exact"]])
     if exact.ldl_positive_definite(P).positive_definite:
         pytest.skip("this solver run returned a positive definite P")
-    assert verify_certificate(doc, case=asm.case).passed
+    assert _api_verify(doc, case=asm.case).passed
     w = np.concatenate([[0.0], np.logspace(-2, 5, 30001)])
     assert grid_min(asm.lure, doc, w) > 0
 

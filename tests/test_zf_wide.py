@@ -16,8 +16,8 @@ from lurecert.criteria.zf_wide import (
     certify_zames_falb_wide,
     frequency_grid,
 )
+from lurecert.kernel.verify import verify_certificate
 from lurecert.lure import LureSystem, hurwitz_limit
-from lurecert.verify import verify_certificate
 
 
 def tf_lure(num: list[float], den: list[float], *, odd: bool = False) -> LureSystem:

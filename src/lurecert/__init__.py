@@ -6,13 +6,14 @@ dataclass::
     system (python-control, matrices, case file) -> LureSystem (+ sector)
         -> criterion -> Certificate -> cross-checks -> files / report
 
-Public API (imported lazily, so ``import lurecert`` and ``lurecert.verify`` load no
-solver)::
+Public API (imported lazily, so ``import lurecert`` and ``lurecert.kernel.verify`` load no
+solver). The trusted kernel, which alone decides whether a certificate holds, is the
+package :mod:`lurecert.kernel`::
 
     certify(system, *, criteria=None, lower=0.0, odd=False, **options)
     certify_case(case, *, criteria=...)        load_case(path)
     hurwitz_limit(system, *, lower=0.0)        verify(certificate_or_path, *, case=None)
-    LureSystem.from_statespace(...), LureSystem.from_mat(path, ...)
+    as_lure_system(system, *, odd=False), LureSystem.from_mat(path, ...)
     register(criterion, verifier=...)          criterion_names()
     sweep(spec, *, client=None, workers=None)  (Dask; returns a SweepResult of rows)
 """
@@ -27,45 +28,43 @@ try:
 except PackageNotFoundError:  # running from a source tree without install
     __version__ = "0.0.0+unknown"
 
-from lurecert.errors import CaseError, LurecertError, SolverError, VerificationError
+from lurecert.kernel.errors import CaseError, LurecertError, SolverError, VerificationError
 
 if TYPE_CHECKING:
-    from lurecert.api import certify, certify_case, hurwitz_limit, load_case, verify
+    from lurecert.api import as_lure_system, certify, certify_case, hurwitz_limit, load_case, verify
     from lurecert.criteria.base import Criterion, CriterionResult
+    from lurecert.kernel.registry import register
+    from lurecert.kernel.schema import VerifyOutcome
     from lurecert.lure import HurwitzLimit, LureSystem
     from lurecert.pipeline import CertifyResult
-    from lurecert.registry import register
-    from lurecert.trusted.schema import VerifyOutcome
 
 _LAZY = {
     "certify": "lurecert.api",
     "certify_case": "lurecert.api",
     "hurwitz_limit": "lurecert.api",
     "load_case": "lurecert.api",
+    "as_lure_system": "lurecert.api",
+    "verify": "lurecert.api",
     "LureSystem": "lurecert.lure",
     "HurwitzLimit": "lurecert.lure",
     "CertifyResult": "lurecert.pipeline",
     "Criterion": "lurecert.criteria.base",
     "CriterionResult": "lurecert.criteria.base",
-    "VerifyOutcome": "lurecert.trusted.schema",
-    "register": "lurecert.registry",
+    "VerifyOutcome": "lurecert.kernel.schema",
+    "register": "lurecert.kernel.registry",
 }
 
 
 def __getattr__(name: str) -> Any:
     import importlib
 
-    if name == "verify":
-        # ``lurecert.verify`` is the trusted verifier module, and the module is callable:
-        # ``lurecert.verify(certificate_or_path, case=...)`` is :func:`lurecert.api.verify`.
-        return importlib.import_module("lurecert.verify")
     if name == "sweep":
         # the sweep module, callable as ``lurecert.sweep(spec, *, client=None, ...)``
         return importlib.import_module("lurecert.sweep")
     if name == "criterion_names":
         # not ``lurecert.criteria``: that name is the criteria package, and importing
         # ``lurecert.criteria.x`` would shadow a function of that name
-        from lurecert.registry import criterion_names
+        from lurecert.kernel.registry import criterion_names
 
         return criterion_names
     mod = _LAZY.get(name)
@@ -86,6 +85,7 @@ __all__ = [
     "VerificationError",
     "VerifyOutcome",
     "__version__",
+    "as_lure_system",
     "certify",
     "certify_case",
     "criterion_names",

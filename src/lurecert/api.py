@@ -18,14 +18,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 
 if TYPE_CHECKING:
     from lurecert.case import Case
+    from lurecert.kernel.reference import CaseReference
+    from lurecert.kernel.schema import VerifyOutcome
     from lurecert.lure import HurwitzLimit, LureSystem
     from lurecert.pipeline import CertifyResult
-    from lurecert.trusted.reference import CaseReference
-    from lurecert.trusted.schema import VerifyOutcome
 
 
 def _bad(name: str, value: Any, must: str) -> CaseError:
@@ -206,7 +206,7 @@ def certify(
     system : control.StateSpace, control.TransferFunction, tuple or LureSystem
         See :func:`as_lure_system`. SISO and continuous-time.
     criteria : sequence of str
-        Registered criteria (:func:`lurecert.registry.criterion_names`):
+        Registered criteria (:func:`lurecert.kernel.registry.criterion_names`):
         ``"circle"``, ``"popov"``, ``"zames-falb"`` and any registered plug-in.
     lower : float
         The sector's lower bound ``k1`` (any sign); the loop closed with the gain ``k1``
@@ -311,14 +311,14 @@ def case_reference(case: Case | str | Path, *, binding: str = "closed-loop") -> 
     case : Case, str or Path
         A loaded case or a case file.
     binding : str
-        What the certificate kind depends on (:func:`lurecert.registry.case_binding`);
+        What the certificate kind depends on (:func:`lurecert.kernel.registry.case_binding`);
         ``"parametrised-box"`` also rebuilds the uncertainty box and its parametrisation.
 
     Returns
     -------
     CaseReference
-        Plain exact data (:mod:`lurecert.trusted.reference`), for
-        :func:`lurecert.verify.verify_certificate`'s ``reference=``.
+        Plain exact data (:mod:`lurecert.kernel.reference`), for
+        :func:`lurecert.kernel.verify.verify_certificate`'s ``reference=``.
 
     Raises
     ------
@@ -363,8 +363,8 @@ def verify(certificate: Any, *, case: Case | str | Path | None = None) -> Verify
     """
     import json
 
-    from lurecert import registry
-    from lurecert.verify import load_certificate, validate_certificate, verify_certificate
+    from lurecert.kernel import registry
+    from lurecert.kernel.verify import load_certificate, validate_certificate, verify_certificate
 
     if isinstance(case, str | Path):
         case = load_case(case)

@@ -7,7 +7,7 @@ Two kinds of case exist (see docs/cases.md for the format):
 * a *plain Lur'e* case with a ``[lure]`` table: a SISO linear system in negative
   feedback with a sector nonlinearity.
 
-Every validation failure raises :class:`~lurecert.errors.CaseError` whose
+Every validation failure raises :class:`~lurecert.kernel.errors.CaseError` whose
 message starts with the dotted key that is wrong.
 """
 
@@ -24,10 +24,10 @@ from typing import Any, Literal
 import numpy as np
 
 from lurecert._util import FloatArray, frozen_array, sha256_bytes
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.plant import Plant
 
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 
 
 # ----------------------------------------------------------------------------
@@ -386,7 +386,7 @@ def parse_case_dict(doc: dict[str, Any], *, path: str = "<dict>", sha256: str | 
 
 def _parse_doc(doc: dict[str, Any], *, path: str, digest: str) -> Case:
     name = _require(doc, "name", "")
-    if not isinstance(name, str) or not _NAME_RE.match(name):
+    if not isinstance(name, str) or not NAME_RE.match(name):
         raise CaseError(
             "name", "must be a string of letters, digits, '_', '.', '-' (used in file names)"
         )

@@ -20,10 +20,11 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import __version__, exact, registry
+from lurecert import __version__
 from lurecert._util import atomic_write_text
+from lurecert.kernel import exact, registry
+from lurecert.kernel.schema import FORMAT, FORMAT_VERSION
 from lurecert.lure import LureSystem
-from lurecert.trusted.schema import FORMAT, FORMAT_VERSION
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,7 @@ class Certificate:
 
         ``assumption`` is what the proof assumes of the nonlinearity (stored as
         ``assumption`` and checked by ``lurecert verify``); by default the criterion's
-        registered text (:func:`lurecert.registry.assumptions`).
+        registered text (:func:`lurecert.kernel.registry.assumptions`).
         """
         mult: dict[str, Any] = {}
         for key, val in multiplier.items():

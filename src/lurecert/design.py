@@ -10,7 +10,7 @@ import scipy.linalg as sla
 
 from lurecert._util import FloatArray, frozen_array
 from lurecert.case import ControllerSpec, ImpedanceCase, ObserverSpec
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.plant import Plant
 
 

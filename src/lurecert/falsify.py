@@ -57,31 +57,25 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_RTOL
 from lurecert.design import design_controller
-from lurecert.errors import CaseError, one_line_message
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError, one_line_message
 from lurecert.lure import assemble, hurwitz_limit, impedance_lure
-from lurecert.simulate import DEFAULT_T_END, SimulationResult, contact_equilibrium, simulate
+from lurecert.simulate import (
+    DEFAULT_T_END,
+    Scenario,
+    SimulationResult,
+    contact_equilibrium,
+    default_scenarios,
+    simulate,
+    still_bouncing,
+)
 
 #: A falsifying trajectory's late peak deviation is at least (1 - this) times the earlier one.
 DECAY_TOLERANCE = 1e-3
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A screen location and an initial plant state (the observer starts there)."""
-
-    location: float
-    x0: tuple[float, ...]
-    label: str
-    xhat0: tuple[float, ...] | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"location": self.location, "x0": list(self.x0),
-                "xhat0": list(self.x0 if self.xhat0 is None else self.xhat0), "label": self.label}
 
 
 @dataclass(frozen=True)
@@ -259,37 +253,9 @@ def decay_ratio(sim: SimulationResult) -> float:
     return a_late / a_early if a_early > 0 else (math.inf if a_late > 0 else 1.0)
 
 
-def _bounces(sim: SimulationResult) -> bool:
-    """Whether the contact still switches in the last quarter of the horizon."""
-    t_end = float(sim.t[-1])
-    return any(t >= 0.75 * t_end for t in sim.switch_times)
-
-
 def is_falsifying(sim: SimulationResult) -> bool:
     """Not converged and not decaying (see the module docstring)."""
     return (not sim.converged) and decay_ratio(sim) >= 1.0 - DECAY_TOLERANCE
-
-
-#: Multiples of the case's ``x0`` tried as starts (harder and softer impacts).
-X0_SCALES = (0.75, 1.0, 1.5, 2.0, 3.0)
-
-
-def default_scenarios(case: ImpedanceCase, stiffness: float) -> list[Scenario]:
-    """Starts ``s x0`` for ``s`` in :data:`X0_SCALES`, with the case's screen location.
-
-    The loop is homogeneous in ``(z, xc)`` (scaling both scales the trajectory),
-    so scaling ``x0`` at a fixed ``xc`` covers the ratios of start to screen.
-    """
-    xc = case.contact.location
-    if xc >= 0:
-        raise CaseError("contact.location", f"location={xc!r}: falsification needs the robot "
-                        "to rest against the screen (xc < 0, behind the screen lies x_r = 0)")
-    n = case.plant.n_states
-    x0 = (np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0, float))
-    if not np.any(x0):
-        x0 = np.zeros(n)
-        x0[np.argmax(np.abs(np.asarray(case.contact.output)))] = 2.0 * xc  # start off the screen
-    return [Scenario(xc, tuple(float(v) for v in sc * x0), f"{sc:g} x0") for sc in X0_SCALES]
 
 
 def falsify(
@@ -418,7 +384,7 @@ def falsify(
             continue
         if found is None:
             found = (k, *r)
-        if seed is None and _bounces(r[1]):
+        if seed is None and still_bouncing(r[1]):
             seed = (k, *r)
             break  # the lowest bouncing cycle of the scan seeds the continuation
     if seed is not None:
@@ -434,7 +400,7 @@ def falsify(
             sc = Scenario(loc, tuple(float(v) for v in z[:n]),
                           f"on the cycle at k = {k_cur:.7g}", tuple(float(v) for v in z[n:]))
             sim = run(k_try, sc)
-            ok = is_falsifying(sim) and _bounces(sim)
+            ok = is_falsifying(sim) and still_bouncing(sim)
             say(f"continuation k = {k_try:.7g}: {'falsified' if ok else 'not falsified'}")
             if ok:
                 k_cur, sim_cur, h = k_try, sim, min(2.0 * h, 0.1)

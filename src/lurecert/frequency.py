@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
 from lurecert._util import FloatArray, frozen_array
-from lurecert.errors import LurecertError
+from lurecert.kernel.errors import LurecertError
 from lurecert.lure import HurwitzLimit, LureSystem, condition, hurwitz_limit
 
 if TYPE_CHECKING:

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ContactSpec, ImpedanceCase, LureCase
 from lurecert.design import Design, design_controller
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.plant import Plant
 
 
@@ -66,14 +66,6 @@ class LureSystem:
     @property
     def n_states(self) -> int:
         return int(self.A.shape[0])
-
-    @classmethod
-    def from_statespace(cls, system: object, *, odd: bool = False, name: str = "") -> LureSystem:
-        """From a python-control ``StateSpace`` or ``TransferFunction``, a tuple
-        ``(A, B, C, D)`` or ``(num, den)`` (see :func:`lurecert.api.as_lure_system`)."""
-        from lurecert.api import as_lure_system
-
-        return as_lure_system(system, odd=odd, name=name)
 
     @classmethod
     def from_mat(cls, path: str, *, A: str = "A", B: str = "B", C: str = "C", D: str = "D",
@@ -153,14 +145,16 @@ def hurwitz_limit(lure: LureSystem) -> HurwitzLimit:
     ``G = num/den``, both computed exactly from the stored matrices. A root can reach
     the imaginary axis at ``jw`` only where ``Im[num(jw) conj(den(jw))] = 0``; its
     positive real roots are isolated with validated (arb) arithmetic and the crossing
-    gains ``k = -den(jw)/num(jw)`` enclosed (see :mod:`lurecert.routh`). ``inf`` is
+    gains ``k = -den(jw)/num(jw)`` enclosed (see :mod:`lurecert.kernel.routh`). ``inf`` is
     returned only when no positive crossing gain exists. The bracket is confirmed by
     the exact Routh array at rationals just below the limit. When the exact route
     cannot decide, the floating-point crossover method gives an estimate
     (``proven=False``), capped at the largest float instead of ``inf``.
     """
-    from lurecert import exact, routh  # flint only: keeps this module light
-
+    from lurecert.kernel import (
+        exact,
+        routh,  # flint only: keeps this module light
+    )
     mats = [exact.rational_matrix(np.asarray(m)) for m in (lure.A, lure.B, lure.C, lure.D)]
     polys = routh.loop_polynomials(*mats)
     res = routh.exact_hurwitz_limit(polys)
@@ -435,7 +429,7 @@ def condition(lure: LureSystem, *, canonical: bool = False) -> Conditioned:
     """
     if not isinstance(canonical, bool):
         raise ValueError(f"canonical={canonical!r} must be True or False")
-    from lurecert import exact  # flint only
+    from lurecert.kernel import exact  # flint only
 
     A, B, C = (np.asarray(m, dtype=float) for m in (lure.A, lure.B, lure.C))
     n = A.shape[0]
@@ -604,7 +598,7 @@ def shift_sector(lure: LureSystem, lower: float) -> LureSystem:
 
     ``G / (1 + lower G)``: ``A - lower/(1 + lower D) B C``, ``B/(1 + lower D)``,
     ``C/(1 + lower D)``, ``D/(1 + lower D)`` in the same state coordinates. Certificates
-    are checked on the exact rational version (:func:`lurecert.trusted.sector.shift_exact`).
+    are checked on the exact rational version (:func:`lurecert.kernel.sector.shift_exact`).
 
     Raises
     ------

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from lurecert._util import FloatArray, frozen_array
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 
 
 @dataclass(frozen=True)
@@ -187,8 +187,7 @@ def loop_variables(res: Any) -> dict[str, object]:
         names in field order; ``state_names``; ``case``, ``case_sha256``, ``unit`` and
         ``stiffness`` (``NaN`` when the case gives none); ``convention``, one line.
     """
-    from lurecert import registry
-
+    from lurecert.kernel import registry
     sys_ = res.system
     k_max: dict[str, float] = {}
     k_exact: dict[str, str] = {}

@@ -3,7 +3,7 @@
 :func:`lurecert.falsify.falsify` finds a bouncing cycle by simulation. Here the
 cycle is located as the zero of the periodicity map (Newton on the switching
 point on the surface ``Cc x = xc`` and the phase durations, see
-:mod:`lurecert.trusted.orbit`), polished in high-precision ball arithmetic, and
+:mod:`lurecert.kernel.orbit`), polished in high-precision ball arithmetic, and
 proven by a Krawczyk test plus an enclosure of ``Cc x(t) - xc`` over each whole
 phase. A proven orbit at stiffness ``k`` proves that the loop is not globally
 asymptotically stable at ``k``.
@@ -33,14 +33,13 @@ from typing import Any
 import numpy as np
 from flint import arb, arb_mat, ctx, fmpq
 
-from lurecert import __version__, exact
+from lurecert import __version__
 from lurecert._util import FloatArray, frozen_array
 from lurecert.case import ImpedanceCase
 from lurecert.certificate import FORMAT, FORMAT_VERSION, Certificate, system_dict
-from lurecert.errors import LurecertError
-from lurecert.lure import LureSystem, assemble
-from lurecert.simulate import expm_small
-from lurecert.trusted.orbit import (
+from lurecert.kernel import exact
+from lurecert.kernel.errors import LurecertError
+from lurecert.kernel.orbit import (
     CRITERION,
     MAX_NUMBER_CHARS,
     MAX_PRECISION,
@@ -51,6 +50,8 @@ from lurecert.trusted.orbit import (
     prove_orbit_box,
     screen_modes,
 )
+from lurecert.lure import LureSystem, assemble
+from lurecert.simulate import expm_small
 
 #: Default ball-arithmetic precision of the proof, bits.
 DEFAULT_PRECISION = 128
@@ -95,7 +96,7 @@ def _flow(M: np.ndarray, b: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarra
 
 
 def _residual(md: _FloatModes, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.trusted.orbit`)."""
+    """``f(u)`` and ``f'(u)`` of the periodicity system (see :mod:`lurecert.kernel.orbit`)."""
     n = md.M1.shape[0]
     p = len(u) - n
     N = n + p
@@ -338,7 +339,7 @@ class PeriodicOrbit:
 
 #: A periodic-orbit certificate is the shared :class:`~lurecert.certificate.Certificate`
 #: (``criterion = "periodic-orbit"``, ``k`` the stiffness of the proven orbit); re-check its
-#: document with :func:`lurecert.trusted.orbit.verify_periodic_orbit`.
+#: document with :func:`lurecert.kernel.orbit.verify_periodic_orbit`.
 OrbitCertificate = Certificate
 
 
@@ -541,8 +542,13 @@ def _through_graze(md: _FloatModes, u0: np.ndarray, k: float, xc: float
 
 
 def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> PeriodicOrbit:
-    from lurecert.falsify import _bounces, default_scenarios
-    from lurecert.simulate import SimulationError, contact_equilibrium, simulate
+    from lurecert.simulate import (
+        SimulationError,
+        contact_equilibrium,
+        default_scenarios,
+        simulate,
+        still_bouncing,
+    )
 
     n = case.plant.n_states
     k_h = assemble(case).hurwitz.k
@@ -560,7 +566,7 @@ def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> Pe
             pass
         for x0, xhat0 in starts:
             sim = simulate(case, stiffness=kk, location=xc, x0=x0, xhat0=xhat0)
-            if sim.converged or not _bounces(sim):
+            if sim.converged or not still_bouncing(sim):
                 continue
             md = _float_modes(lure, kk, xc)
             dt, tmax = _time_step(lure, kk)

@@ -2,7 +2,7 @@
 
 ``loop -> (shift to [0, k2 - k1]) -> each registered criterion -> certificate lifted back
 to the sector [k1, k2] of the given loop and re-verified by the trusted kernel``.
-No criterion name appears here: everything goes through :mod:`lurecert.registry`.
+No criterion name appears here: everything goes through :mod:`lurecert.kernel.registry`.
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from lurecert import registry
 from lurecert._util import parse_choices
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename, system_dict
 from lurecert.criteria.base import Criterion, CriterionResult
-from lurecert.errors import LurecertError, debug_enabled, one_line_message
+from lurecert.kernel import registry
+from lurecert.kernel.errors import LurecertError, debug_enabled, one_line_message
 from lurecert.lure import Assembly, HurwitzLimit, LureSystem, assemble, check_stable_at, hurwitz_limit
 
 #: Name and version of the ``certify --json`` document.
@@ -145,7 +145,7 @@ class CertifyResult:
 
 def parse_criteria(spec: str | Sequence[str] | None) -> tuple[str, ...]:
     """Validate a comma-separated list (or a sequence) of registered criterion names;
-    ``None`` gives the registry's default criteria (:func:`lurecert.registry.default_criteria`)."""
+    ``None`` gives the registry's default criteria (:func:`lurecert.kernel.registry.default_criteria`)."""
     if spec is None:
         return registry.default_criteria()
     return parse_choices(spec, registry.criterion_names(), name="criterion")
@@ -194,8 +194,8 @@ def _lift(crit: Criterion, r: CriterionResult, system: LureSystem, lower: float
     k_opt = None if r.k_optimum is None else r.k_optimum + lower
     if r.certificate is None:
         return dataclasses.replace(r, lower=lower, k_optimum=k_opt)
-    from lurecert import exact
-    from lurecert.trusted.sector import shift_exact
+    from lurecert.kernel import exact
+    from lurecert.kernel.sector import shift_exact
 
     low = Fraction(lower)  # the float's exact value
     width = r.certificate.k
@@ -244,7 +244,7 @@ def certify_loop(
     ----------
     system : LureSystem
     criteria : sequence of str, optional
-        Registered criterion names (:func:`lurecert.registry.criterion_names`); by default
+        Registered criterion names (:func:`lurecert.kernel.registry.criterion_names`); by default
         the registry's default criteria.
     lower : float
         The sector's lower bound; the loop closed with it must be stable.

@@ -13,7 +13,7 @@ the range ends depends on the stiffness bound (``stiffness_bound``):
 * ``"nominal"`` (the default without an ``[uncertainty]`` table): the best bound
   **proven** for the nominal loop by the requested criteria; each draw's perturbed loop
   (true plant perturbed, controller and observer nominal) is re-certified with that
-  criterion, through :mod:`lurecert.registry`;
+  criterion, through :mod:`lurecert.kernel.registry`;
 * ``"robust"`` (the default with an ``[uncertainty]`` table): the robust ``k_max``
   proven once for **every** plant of the box (:func:`lurecert.robust.robust_case`); no
   draw is re-certified: each draw is checked against the certificate of the sub-box that
@@ -63,20 +63,20 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings
 from hypothesis import seed as hseed
 from hypothesis import strategies as st
 
-from lurecert import registry
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_TOLERANCE, robust_sub_boxes
 from lurecert.design import design_controller
-from lurecert.errors import CaseError
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import assemble, hurwitz_limit
 from lurecert.simulate import (
     DEFAULT_T_END,
     TAIL_TOLERANCE,
-    ContactLoop,
     SimulationResult,
     contact_loop,
     decay_horizon,
+    lyapunov_values,
     simulate,
 )
 from lurecert.uncertainty import parameter_ranges, perturbed_plant
@@ -211,37 +211,6 @@ class CampaignResult:
             "examples_per_second": self.examples / self.seconds if self.seconds > 0 else None,
             "passed": self.passed,
         }
-
-
-def lyapunov_values(loop: ContactLoop, sim: SimulationResult, P: np.ndarray, q: float,
-                    ) -> np.ndarray:
-    """``V(t) = e'Pe + 2 q Integral_0^sigma phi_s`` along a simulated trajectory.
-
-    Parameters
-    ----------
-    loop : ContactLoop
-        The loop that was simulated (gives ``k``, ``xc`` and the equilibrium).
-    sim : SimulationResult
-    P : ndarray, shape (2n, 2n)
-        The certificate's ``P`` in the loop's original coordinates.
-    q : float
-        The multiplier's Popov term (0 for a quadratic Lyapunov function).
-    """
-    eq = loop.equilibrium
-    e = sim.z - np.asarray(eq.z)
-    quad = np.einsum("ij,jk,ik->i", e, P, e)
-    k, xc = loop.stiffness, loop.location
-    # Integral_{u_eq}^{u} k (max(0, v) - max(0, u_eq)) dv with u = y - xc, in closed forms
-    # free of cancellation (the naive difference of primitives loses V entirely when
-    # e'Pe is small against k (y - xc)^2).
-    u = np.asarray(sim.y) - xc
-    u_eq = eq.position - xc
-    sigma = np.asarray(sim.y) - eq.position  # not u - u_eq: that rounds away a small sigma
-    if u_eq > 0:
-        integral = np.where(u >= 0, 0.5 * k * sigma**2, k * u_eq * (0.5 * u_eq - u))
-    else:
-        integral = 0.5 * k * np.maximum(0.0, u) ** 2
-    return np.asarray(quad + 2.0 * q * integral)
 
 
 #: Fraction of the stiffness range, at its top, that half of the draws stratify.
@@ -683,7 +652,7 @@ def _run_dask(setup: CampaignSetup, plan: Sequence[Draw], *, client: Any, worker
               progress: Callable[[int, int], None] | None) -> list[Outcome]:
     """The Dask executor: chunks of draws on the cluster, read back in draw order, so the
     result is that of :func:`_run_serial` for any worker count and completion order."""
-    from lurecert.sweep import _open_client, warm_workers
+    from lurecert.sweep import open_client, warm_workers
 
     examples = len(plan)
     outcomes: dict[int, Outcome] = {}
@@ -691,7 +660,7 @@ def _run_dask(setup: CampaignSetup, plan: Sequence[Draw], *, client: Any, worker
     close: Callable[[], None] | None = None
     try:
         if client is None:
-            client, close = _open_client(workers, scheduler)
+            client, close = open_client(workers, scheduler)
         from distributed import as_completed
 
         n_workers = max(1, sum(client.nthreads().values()))
@@ -884,14 +853,14 @@ def run_campaign(
         draw order); ``violations`` holds that one and the violating shrink steps;
         ``counterexample`` is the shrunk draw.
     """
-    from lurecert.sweep import _check_positive_int
+    from lurecert.sweep import check_positive_int
 
-    _check_positive_int(chunk_size, "chunk_size")
+    check_positive_int(chunk_size, "chunk_size")
     if shrink_budget is not None and not (isinstance(shrink_budget, int)
                                           and not isinstance(shrink_budget, bool)
                                           and shrink_budget >= 0):
         raise ValueError(f"shrink_budget={shrink_budget!r} must be an integer >= 0")
-    _check_positive_int(workers, "workers")
+    check_positive_int(workers, "workers")
     given_ = [n for n, v in (("client", client), ("workers", workers), ("scheduler", scheduler))
               if v is not None]
     if len(given_) > 1:
@@ -1018,6 +987,6 @@ def _shrink(first: Outcome, evaluate: Callable[[Draw], Outcome], violations: lis
 __all__ = ["STIFFNESS_BOUNDS", "CampaignResult", "CampaignSetup", "Draw", "Outcome",
            "PreparedCampaign", "RobustChoice", "prepare_campaign",
            "campaign_criterion", "campaign_robust", "campaign_stiffness_bound",
-           "draw_horizon", "evaluate_chunk", "evaluate_draw", "lyapunov_values", "plan_draws",
+           "draw_horizon", "evaluate_chunk", "evaluate_draw", "plan_draws",
            "replay", "robust_choice",
            "robust_criteria", "run_campaign"]

@@ -2,11 +2,11 @@
 
 ``lurecert verify --case CASE`` must decide whether a certificate is about ``CASE``. This
 module (not trusted code: it runs the controller and observer design of the case) turns
-a loaded case into a :class:`~lurecert.trusted.reference.CaseReference` of exact
+a loaded case into a :class:`~lurecert.kernel.reference.CaseReference` of exact
 rationals: the closed loop, the plant, the designed ``L``, ``Kf`` and ``c``, the contact
 ``output``, ``input``, ``location`` and unit, and (for an ``[uncertainty]`` table) the
 box and the exact multi-affine parametrisation of the loop over it. The trusted kernel
-(:func:`lurecert.trusted.reference.check_reference`) compares that data with the
+(:func:`lurecert.kernel.reference.check_reference`) compares that data with the
 certificate; it never imports this module.
 """
 
@@ -19,8 +19,7 @@ import numpy as np
 
 from lurecert.case import Case, ImpedanceCase, LureCase
 from lurecert.design import design_controller
-from lurecert.lure import LureSystem, impedance_lure
-from lurecert.trusted.reference import (
+from lurecert.kernel.reference import (
     BIND_BOX,
     BINDINGS,
     BoxReference,
@@ -30,6 +29,7 @@ from lurecert.trusted.reference import (
     matrix,
     vector,
 )
+from lurecert.lure import LureSystem, impedance_lure
 
 #: The last few references built, by case object (the CLI verifies many files per case).
 _CACHE: dict[tuple[int, bool], tuple[Case, CaseReference]] = {}

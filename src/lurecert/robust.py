@@ -30,7 +30,7 @@ Both maps are monotone, so the box in ``r`` is exactly a box in ``theta``. The
 construction refuses (``ValueError``) a product of two terms sharing a parameter,
 so nothing that is not multi-affine can slip through.
 
-Why vertices suffice (see also :mod:`lurecert.trusted.robust`)
+Why vertices suffice (see also :mod:`lurecert.kernel.robust`)
 ------------------------------------------------------------
 For fixed ``(P, q, delta)`` the Popov KYP matrix ``M`` is affine in ``(A, B)``,
 hence multi-affine in ``theta``; ``lambda_max`` of an affine matrix function is
@@ -68,24 +68,24 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
 from lurecert.case import ImpedanceCase
 from lurecert.criteria.popov import (
     BACKOFFS,
     DELTA_FLOOR,
-    _exact_lyapunov,
-    _q_exact,
     certify_criterion,
+    exact_lyapunov,
+    exact_q,
     popov_matrix_value,
     round_down_sig,
     sym_upper,
 )
 from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning, choose_scaling
 from lurecert.design import Design, design_controller
-from lurecert.errors import CaseError
 from lurecert.frequency import FrequencyError, frequency_sector
+from lurecert.kernel import exact
+from lurecert.kernel import robust as cr
+from lurecert.kernel.errors import CaseError
 from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
-from lurecert.trusted import robust as cr
 from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
 
 #: Criteria with a robust (vertex) form.
@@ -515,7 +515,7 @@ class SubBoxCertificate:
     #: ``(i, P_i)``: a parameter-dependent ``P(theta) = P + sum theta_i P_i`` (empty: constant)
     P_terms: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
     #: ``(i, W_i)``: slacks of the relaxed multi-convexity condition (see
-    #: :func:`lurecert.trusted.robust.sub_box_failure`; empty: exact multi-convexity)
+    #: :func:`lurecert.kernel.robust.sub_box_failure`; empty: exact multi-convexity)
     slacks: tuple[tuple[int, fmpq_mat], ...] = field(default=(), repr=False)
 
     def lyapunov_at(self, theta: Sequence[float]) -> np.ndarray:
@@ -798,7 +798,7 @@ class _Engine:
             Pterms.append((i, Pth))
             slacks.append((i, _slack_to_original(np.asarray(pr.W[i].value), sc)
                            * cr.fq(1 / (h * h))))
-        q = _q_exact(None if pr.q is None else float(pr.q.value), sc)  # type: ignore[arg-type]
+        q = exact_q(None if pr.q is None else float(pr.q.value), sc)  # type: ignore[arg-type]
         kq = cr.fq(k_c)
         systems = {r: self.exact_vertex(r) for r in rs}
         why = cr.sub_box_failure(systems, self.model.C, self.model.D, box[0], box[1],
@@ -814,7 +814,7 @@ class _Engine:
                      q_s: float | None, k_c: Fraction, k_opt: float | None,
                      ) -> SubBoxCertificate | None:
         P = self.cond.lyapunov_to_original(sym_upper(Ps))
-        q = _q_exact(q_s, self.cond)  # type: ignore[arg-type]  # uses omega only
+        q = exact_q(q_s, self.cond)  # type: ignore[arg-type]  # uses omega only
         kq = cr.fq(k_c)
         if cr.lyapunov_failure(P, q, kq, circle=self.criterion == "circle"):
             return None
@@ -1530,10 +1530,10 @@ def parameter_dependent_bound(model: MultiAffineLoop, *, criterion: str = "popov
         st = eng._solve(marg)
         if st not in LOCATOR_STATUSES or t.value is None or float(t.value) <= 0:
             continue
-        P0x = _exact_lyapunov(np.asarray(P0.value), sc)
+        P0x = exact_lyapunov(np.asarray(P0.value), sc)
         Pix = [_structured(model, eng, box, rs, structure[i], i, np.asarray(v.value), sc)
                for i, v in enumerate(Pi)]
-        qx = _q_exact(None if q is None else float(q.value), sc)
+        qx = exact_q(None if q is None else float(q.value), sc)
         if _pd_exact_check(model, eng, box, rs, thetas, P0x, Pix, qx, cr.fq(k_c)):
             cert = SubBoxCertificate(
                 lo=box[0], hi=box[1], k=k_c, P=P0x, q=qx,
@@ -1552,7 +1552,7 @@ def _structured(model: MultiAffineLoop, eng: _Engine, box: Box, rs: list[tuple[F
     (and rows) ``j`` in ``R_i`` zero, or, in the one-direction case, ``c a`` (``c >= 0``)."""
     n = model.nominal.n_states
     rows_i, a0 = st
-    P = _exact_lyapunov(Ps, sc)
+    P = exact_lyapunov(Ps, sc)
     rows = [[P[x, y] for y in range(n)] for x in range(n)]
     if a0 is None:
         for j in rows_i:
@@ -1808,8 +1808,7 @@ def check_draw(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, 
     The simulated plant is :func:`lurecert.uncertainty.perturbed_plant` (the campaign's
     plant), so the check also ties the parametrisation to the campaign's model.
     """
-    from lurecert.properties import lyapunov_values
-    from lurecert.simulate import contact_loop, simulate
+    from lurecert.simulate import contact_loop, lyapunov_values, simulate
     from lurecert.uncertainty import perturbed_plant
 
     if bound.k_max is None:

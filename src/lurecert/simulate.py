@@ -48,7 +48,7 @@ from lurecert._util import FloatArray, frozen_array
 from lurecert.case import Case, ImpedanceCase
 from lurecert.defaults import TAIL_TOLERANCE
 from lurecert.design import Design, design_controller
-from lurecert.errors import CaseError, LurecertError
+from lurecert.kernel.errors import CaseError, LurecertError
 from lurecert.lure import LureSystem, impedance_lure
 from lurecert.plant import Plant
 
@@ -840,3 +840,76 @@ def _finish(case: ImpedanceCase, loop: ContactLoop, t: np.ndarray, Z: np.ndarray
         gear_ratio=loop.gear_ratio, case_name=case.name, deviation=frozen_array(dev),
         requested_t_end=requested, unit=loop.lure.unit,
     )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A screen location and an initial plant state (the observer starts there)."""
+
+    location: float
+    x0: tuple[float, ...]
+    label: str
+    xhat0: tuple[float, ...] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"location": self.location, "x0": list(self.x0),
+                "xhat0": list(self.x0 if self.xhat0 is None else self.xhat0), "label": self.label}
+
+
+def still_bouncing(sim: SimulationResult) -> bool:
+    """Whether the contact still switches in the last quarter of the horizon."""
+    t_end = float(sim.t[-1])
+    return any(t >= 0.75 * t_end for t in sim.switch_times)
+
+
+#: Multiples of the case's ``x0`` tried as starts (harder and softer impacts).
+X0_SCALES = (0.75, 1.0, 1.5, 2.0, 3.0)
+
+
+def default_scenarios(case: ImpedanceCase, stiffness: float) -> list[Scenario]:
+    """Starts ``s x0`` for ``s`` in :data:`X0_SCALES`, with the case's screen location.
+
+    The loop is homogeneous in ``(z, xc)`` (scaling both scales the trajectory),
+    so scaling ``x0`` at a fixed ``xc`` covers the ratios of start to screen.
+    """
+    xc = case.contact.location
+    if xc >= 0:
+        raise CaseError("contact.location", f"location={xc!r}: falsification needs the robot "
+                        "to rest against the screen (xc < 0, behind the screen lies x_r = 0)")
+    n = case.plant.n_states
+    x0 = (np.zeros(n) if case.simulation.x0 is None else np.asarray(case.simulation.x0, float))
+    if not np.any(x0):
+        x0 = np.zeros(n)
+        x0[np.argmax(np.abs(np.asarray(case.contact.output)))] = 2.0 * xc  # start off the screen
+    return [Scenario(xc, tuple(float(v) for v in sc * x0), f"{sc:g} x0") for sc in X0_SCALES]
+
+
+def lyapunov_values(loop: ContactLoop, sim: SimulationResult, P: np.ndarray, q: float,
+                    ) -> np.ndarray:
+    """``V(t) = e'Pe + 2 q Integral_0^sigma phi_s`` along a simulated trajectory.
+
+    Parameters
+    ----------
+    loop : ContactLoop
+        The loop that was simulated (gives ``k``, ``xc`` and the equilibrium).
+    sim : SimulationResult
+    P : ndarray, shape (2n, 2n)
+        The certificate's ``P`` in the loop's original coordinates.
+    q : float
+        The multiplier's Popov term (0 for a quadratic Lyapunov function).
+    """
+    eq = loop.equilibrium
+    e = sim.z - np.asarray(eq.z)
+    quad = np.einsum("ij,jk,ik->i", e, P, e)
+    k, xc = loop.stiffness, loop.location
+    # Integral_{u_eq}^{u} k (max(0, v) - max(0, u_eq)) dv with u = y - xc, in closed forms
+    # free of cancellation (the naive difference of primitives loses V entirely when
+    # e'Pe is small against k (y - xc)^2).
+    u = np.asarray(sim.y) - xc
+    u_eq = eq.position - xc
+    sigma = np.asarray(sim.y) - eq.position  # not u - u_eq: that rounds away a small sigma
+    if u_eq > 0:
+        integral = np.where(u >= 0, 0.5 * k * sigma**2, k * u_eq * (0.5 * u_eq - u))
+    else:
+        integral = 0.5 * k * np.maximum(0.0, u) ** 2
+    return np.asarray(quad + 2.0 * q * integral)

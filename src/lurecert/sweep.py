@@ -52,10 +52,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lurecert import registry
 from lurecert._util import atomic_write_text, parse_choices
-from lurecert.case import _NAME_RE, ImpedanceCase, parse_case_dict
-from lurecert.errors import CaseError, LurecertError
+from lurecert.case import NAME_RE, ImpedanceCase, parse_case_dict
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError, LurecertError
 
 if TYPE_CHECKING:  # heavy imports only where used
     from distributed import Client
@@ -222,7 +222,7 @@ def parse_sweep(text: str | bytes, *, path: str = "<string>") -> SweepSpec:
         if k not in _SPEC_KEYS:
             raise SweepError(k, f"unknown key (allowed: {', '.join(sorted(_SPEC_KEYS))})")
     name = doc.get("name", Path(path).stem if path != "<string>" else "sweep")
-    if not isinstance(name, str) or not _NAME_RE.match(name):
+    if not isinstance(name, str) or not NAME_RE.match(name):
         raise SweepError("name", f"name={name!r} must be letters, digits, '_', '.', '-' "
                          "(used in file names)")
     title = doc.get("title", name)
@@ -570,7 +570,7 @@ def _chunks(items: Sequence[SweepPoint], size: int) -> list[Sequence[SweepPoint]
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def _open_client(workers: int | None, scheduler: str | None) -> tuple[Client, Callable[[], None]]:
+def open_client(workers: int | None, scheduler: str | None) -> tuple[Client, Callable[[], None]]:
     import logging
 
     try:
@@ -592,7 +592,7 @@ def _open_client(workers: int | None, scheduler: str | None) -> tuple[Client, Ca
     return client, close
 
 
-def _check_positive_int(value: int | None, name: str) -> None:
+def check_positive_int(value: int | None, name: str) -> None:
     if value is not None and not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
         raise ValueError(f"{name}={value!r} must be a positive integer")
 
@@ -646,8 +646,8 @@ def sweep(
     t0 = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         spec = load_sweep(spec)
-    _check_positive_int(workers, "workers")
-    _check_positive_int(chunk_size, "chunk_size")
+    check_positive_int(workers, "workers")
+    check_positive_int(chunk_size, "chunk_size")
     given = [n for n, v in (("client", client), ("workers", workers), ("scheduler", scheduler))
              if v is not None]
     if len(given) > 1:
@@ -683,7 +683,7 @@ def sweep(
     try:
         if todo:
             if client is None:
-                client, close = _open_client(workers, scheduler)
+                client, close = open_client(workers, scheduler)
             from distributed import as_completed
 
             n_workers = max(1, sum(client.nthreads().values()))

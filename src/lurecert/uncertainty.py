@@ -41,7 +41,7 @@ import numpy as np
 
 from lurecert._util import frozen_array
 from lurecert.case import ImpedanceCase, UncertaintySpec
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 from lurecert.plant import Plant
 
 PHYSICAL_NAMES = ("J1", "J2", "k12", "d12", "D1", "D2")

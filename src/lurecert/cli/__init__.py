@@ -28,7 +28,7 @@ from lurecert.cli._common import (
     EXIT_USAGE,
     error_line,
 )
-from lurecert.errors import DEBUG_ENV
+from lurecert.kernel.errors import DEBUG_ENV
 
 app = typer.Typer(
     name="lurecert",

@@ -12,7 +12,7 @@ from typing import Any, NoReturn, TypeVar
 
 import typer
 
-from lurecert.errors import LurecertError, debug_enabled
+from lurecert.kernel.errors import LurecertError, debug_enabled
 
 EXIT_OK = 0
 EXIT_ERROR = 1
@@ -155,8 +155,7 @@ def resolve_criteria(value: str, *, option: str = "--criterion") -> tuple[str, .
     typer.BadParameter
         Naming the item and listing the registered names (a usage error, exit 2).
     """
-    from lurecert import registry
-
+    from lurecert.kernel import registry
     lookup: dict[str, str] = {}
     for name in registry.criterion_names():
         lookup.setdefault(_criterion_key(name), name)
@@ -178,8 +177,7 @@ def resolve_criteria(value: str, *, option: str = "--criterion") -> tuple[str, .
 
 def criteria_help(default: str = "") -> str:
     """The ``--criterion`` help text, listing the registered criteria."""
-    from lurecert import registry
-
+    from lurecert.kernel import registry
     names = ", ".join(registry.criterion_names())
     return (f"Comma-separated criteria, any of: {names} (case-insensitive; the titles "
             f"printed in the tables work too){default}.")

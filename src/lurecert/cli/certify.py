@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from lurecert import registry
 from lurecert.case import ImpedanceCase, load_case, other_side_stiffness, sig_down
 from lurecert.cli import app
 from lurecert.cli._common import (
@@ -26,6 +25,7 @@ from lurecert.cli._common import (
     resolve_criteria,
     writable_dir,
 )
+from lurecert.kernel import registry
 
 if TYPE_CHECKING:
     from rich.console import Console

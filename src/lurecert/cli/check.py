@@ -13,7 +13,7 @@ from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, TAIL_TOLERANCE
-from lurecert.errors import CaseError, LurecertError, one_line_message
+from lurecert.kernel.errors import CaseError, LurecertError, one_line_message
 
 if TYPE_CHECKING:
     from lurecert.properties import CampaignResult
@@ -108,7 +108,7 @@ def check_cmd(
                   else robust_sub_boxes(uncertain_parameters(c)))
         err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
                   f"{budget}) ...", markup=False)
-        from lurecert.errors import StageError
+        from lurecert.kernel.errors import StageError
         from lurecert.properties import robust_choice
 
         failure: LurecertError | None = None
@@ -156,8 +156,7 @@ def check_cmd(
                   f"screen location in [{res.location_range[0]:.4g}, "
                   f"{res.location_range[1]:.4g}], horizon up to {res.t_end:.3g} s")
         if res.criterion:
-            from lurecert import registry
-
+            from lurecert.kernel import registry
             title = registry.get_criterion(res.criterion).title
             rb = res.robust
             if rb is not None:

@@ -13,7 +13,7 @@ from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded, print_json
 from lurecert.defaults import DEFAULT_RTOL
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 
 if TYPE_CHECKING:
     from lurecert.falsify import FalsifyResult

@@ -22,7 +22,7 @@ from lurecert.cli._common import (
     writable_dir,
 )
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_BOX_SCALE_PARAMETERS, ROBUST_RHOS, ROBUST_SUB_BOXES
-from lurecert.errors import LurecertError, StageError
+from lurecert.kernel.errors import LurecertError, StageError
 
 
 def _criteria_option(value: str | None) -> tuple[str, ...] | None:

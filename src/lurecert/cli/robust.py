@@ -65,7 +65,7 @@ def robust_cmd(
         fail(f"--lyapunov={lyapunov!r} must be constant or affine", EXIT_USAGE)
     from lurecert._util import atomic_write_text
     from lurecert.case import ImpedanceCase, load_case
-    from lurecert.errors import CaseError
+    from lurecert.kernel.errors import CaseError
     from lurecert.robust import robust_case, robust_certificate_filename
 
     c = load_case(case)
@@ -129,8 +129,7 @@ def robust_cmd(
                           f"[{_fmt(fals.stiffness_range[0])}, {_fmt(fals.stiffness_range[1])}]"
                           f"{unit_s}", markup=False)
             else:
-                from lurecert import registry
-
+                from lurecert.kernel import registry
                 by = (registry.get_criterion(fals.certified_by).title if fals.certified_by
                       else "no criterion")
                 what = ("a periodic orbit, PROVEN in interval arithmetic" if fals.proven

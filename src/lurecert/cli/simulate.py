@@ -23,7 +23,7 @@ from lurecert.cli._common import (
     print_json,
 )
 from lurecert.defaults import TAIL_TOLERANCE
-from lurecert.errors import CaseError
+from lurecert.kernel.errors import CaseError
 
 if TYPE_CHECKING:
     from lurecert.simulate import SimulationResult

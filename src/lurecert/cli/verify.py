@@ -7,12 +7,14 @@ from pathlib import Path
 
 import typer
 
-from lurecert import registry
+from lurecert.api import verify as _api_verify
 from lurecert.case import Case, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, guarded
-from lurecert.errors import VerificationError
-from lurecert.verify import VerifyOutcome, format_k, load_certificate, verify_certificate
+from lurecert.kernel import registry
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.formatting import format_k
+from lurecert.kernel.verify import VerifyOutcome, load_certificate
 
 
 def outcome_line(path: Path | str, out: VerifyOutcome) -> str:
@@ -20,7 +22,7 @@ def outcome_line(path: Path | str, out: VerifyOutcome) -> str:
 
     ``k2`` is printed rounded down and ``k1`` rounded up, so the printed sector lies within
     the proven one; an unbounded sector is printed ``[k1, inf)``. Kinds that are not
-    sectors print their own claim (:func:`lurecert.registry.describe`).
+    sectors print their own claim (:func:`lurecert.kernel.registry.describe`).
     """
     if not out.passed:
         return f"FAIL {path}: {' '.join(out.reason.split())}"
@@ -52,7 +54,7 @@ def verify(
     code = EXIT_OK
     for path in certs:
         try:
-            out = verify_certificate(load_certificate(path), case=the_case)
+            out = _api_verify(load_certificate(path), case=the_case)
         except VerificationError as exc:
             msg = " ".join(str(exc).split())
             if not msg.startswith(str(path)):

@@ -2,16 +2,16 @@
 
 Valid for any, even time-varying, nonlinearity in the sector. The LMI is the Popov
 LMI of :mod:`lurecert.criteria.popov` with ``q = 0``; its exact check is
-:func:`lurecert.trusted.kyp.verify_circle`.
+:func:`lurecert.kernel.kyp.verify_circle`.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from lurecert import registry
 from lurecert.criteria.base import Criterion, CriterionResult
 from lurecert.criteria.popov import certify_criterion, kyp_frequency_check, kyp_report_section
+from lurecert.kernel import registry
 
 
 def certify_circle(lure: Any, **kw: Any) -> CriterionResult:

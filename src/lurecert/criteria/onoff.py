@@ -2,7 +2,7 @@
 
 After Gonçalves, Megretski & Dahleh, "Global analysis of piecewise linear systems
 using impact maps and surface Lyapunov functions", IEEE TAC 48(12), 2003, made
-rigorous for every flight time with ball arithmetic (:mod:`lurecert.trusted.onoff`).
+rigorous for every flight time with ball arithmetic (:mod:`lurecert.kernel.onoff`).
 
 Reduction (impedance cases)
 ---------------------------
@@ -71,7 +71,7 @@ Surface Lyapunov functions ``V_+(eta) = eta' P_+ eta`` on the entering half of `
 and ``V_- = V_+ + 2 (ell' eta)(mu' eta)`` on the leaving half (``ell' eta`` is the normal
 velocity, so ``V_+ = V_-`` on the grazing set, which is what ``t -> 0`` requires). For
 every flight time ``t > 0`` of each mode, ``(V_b(landing) - V_a(start)) / t`` is a
-quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.trusted.onoff`),
+quadratic form ``Rhat(t)`` on the landing set (see :mod:`lurecert.kernel.onoff`),
 finite at ``t = 0`` (the grazing limit: the same formula, through ``phi_1(At)``,
 ``phi_2(At)``, with no division by ``t``) and proven negative definite on each cell of
 ``[0, t_max]`` by a second-order Taylor test in ball arithmetic; beyond ``t_max``
@@ -109,13 +109,13 @@ import numpy as np
 import scipy.linalg as sla
 from flint import ctx, fmpq, fmpq_mat
 
-from lurecert import __version__, exact
+from lurecert import __version__
 from lurecert.case import ImpedanceCase
 from lurecert.certificate import Certificate
 from lurecert.design import Design, design_controller
-from lurecert.errors import CaseError, SolverError
-from lurecert.lure import LureSystem
-from lurecert.trusted.onoff import (
+from lurecert.kernel import exact
+from lurecert.kernel.errors import CaseError, SolverError
+from lurecert.kernel.onoff import (
     ASSUMPTION,
     CRITERION,
     FORMAT,
@@ -125,6 +125,7 @@ from lurecert.trusted.onoff import (
     prepare_maps,
     verify_onoff,
 )
+from lurecert.lure import LureSystem
 
 #: Default number of SDP sample cells per map.
 DEFAULT_CELLS = 60
@@ -479,7 +480,7 @@ def _round_rational(x: float, digits: int = 12) -> Fraction:
 
 
 #: An on/off certificate is the shared :class:`~lurecert.certificate.Certificate`
-#: (``criterion = "on-off"``; verified by :func:`lurecert.trusted.onoff.verify_onoff`
+#: (``criterion = "on-off"``; verified by :func:`lurecert.kernel.onoff.verify_onoff`
 #: before it is returned).
 OnOffCertificate = Certificate
 
@@ -707,7 +708,7 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
 
 
 # ----------------------------------------------------------------------------
-# Registration (lurecert.registry): an opt-in criterion for impedance cases
+# Registration (lurecert.kernel.registry): an opt-in criterion for impedance cases
 # ----------------------------------------------------------------------------
 
 
@@ -749,8 +750,8 @@ def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
 
 
 def _definition() -> Any:
-    from lurecert import registry
     from lurecert.criteria.base import Criterion
+    from lurecert.kernel import registry
 
     return Criterion(
         name=CRITERION,

@@ -33,13 +33,13 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact, registry
 from lurecert.certificate import Certificate, SolverInfo, solver_info
 from lurecert.criteria.base import CriterionResult
 from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning
-from lurecert.errors import SolverError
+from lurecert.kernel import exact, registry
+from lurecert.kernel.errors import SolverError
+from lurecert.kernel.kyp import ExactCheck, exact_popov_check
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
-from lurecert.trusted.kyp import ExactCheck, exact_popov_check
 
 Criterion = Literal["circle", "popov"]
 
@@ -234,7 +234,7 @@ def _solve(problem: cp.Problem) -> str:
 
 
 # ----------------------------------------------------------------------------
-# Certification (the exact check is lurecert.trusted.kyp.exact_popov_check)
+# Certification (the exact check is lurecert.kernel.kyp.exact_popov_check)
 # ----------------------------------------------------------------------------
 
 
@@ -276,7 +276,7 @@ def exact_system(lure: LureSystem) -> _ExactData:
                         (lure.A, lure.B, lure.C, lure.D)))
 
 
-def _exact_lyapunov(Ps: np.ndarray, scaling: Scaling) -> fmpq_mat:
+def exact_lyapunov(Ps: np.ndarray, scaling: Scaling) -> fmpq_mat:
     """Map a scaled float ``Ps`` to an exact rational ``P`` in original coordinates."""
     P = scaling.lyapunov_to_original(sym_upper(Ps))
     R = exact.rational_matrix(P)
@@ -296,7 +296,7 @@ def _project_equality(P: fmpq_mat, sysx: _ExactData, q: fmpq) -> fmpq_mat:
     return P + delta
 
 
-def _q_exact(qs_value: float | None, scaling: Scaling) -> fmpq:
+def exact_q(qs_value: float | None, scaling: Scaling) -> fmpq:
     if qs_value is None:
         return fmpq(0)
     qs = max(0.0, float(qs_value))
@@ -366,7 +366,7 @@ def certify_criterion(
                 status = _solve(prob_u)
                 if status != "optimal" or tv.value is None or tv.value <= 1e-9 or Pv.value is None:
                     continue
-                q = _q_exact(None if qv is None else qv.value, scaling)  # type: ignore[arg-type]
+                q = exact_q(None if qv is None else qv.value, scaling)  # type: ignore[arg-type]
                 P = scaling.lyapunov_to_original(sym_upper(np.asarray(Pv.value)))
                 if form == "equality" or project:
                     P = _project_equality(P, sysx, q)
@@ -410,7 +410,7 @@ def certify_criterion(
             if isinstance(sol, str):
                 return sol
             Ps, q_s, st = sol
-            q = _q_exact(q_s, scaling)  # type: ignore[arg-type]
+            q = exact_q(q_s, scaling)  # type: ignore[arg-type]
             P = scaling.lyapunov_to_original(Ps)
             kq = fmpq(k_c.numerator, k_c.denominator)
             chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
@@ -527,7 +527,7 @@ def certify_criterion(
 
 
 # ----------------------------------------------------------------------------
-# Registration (lurecert.registry)
+# Registration (lurecert.kernel.registry)
 # ----------------------------------------------------------------------------
 
 

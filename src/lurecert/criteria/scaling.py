@@ -21,8 +21,8 @@ import numpy as np
 import scipy.linalg as sla
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
 from lurecert._util import FloatArray, frozen_array
+from lurecert.kernel import exact
 from lurecert.lure import Conditioned, LureSystem, condition
 
 

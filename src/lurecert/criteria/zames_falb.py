@@ -67,7 +67,6 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact, registry
 from lurecert.certificate import Certificate, SolverInfo, solver_info
 from lurecert.criteria.popov import (
     BACKOFFS,
@@ -78,23 +77,24 @@ from lurecert.criteria.popov import (
     sym_upper,
 )
 from lurecert.criteria.scaling import choose_conditioning, choose_scaling
-from lurecert.errors import SolverError
-from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
-from lurecert.trusted.zames_falb import (
+from lurecert.kernel import exact, registry
+from lurecert.kernel.errors import SolverError
+from lurecert.kernel.zames_falb import (
     CRITERION,
     FORM,
     FORM_EQUALITY,
+    Pieces,
     ZamesFalbCheck,
-    _obj,
-    _Pieces,
     augmented_system,
     exact_zames_falb_check,
     filter_bank,
     kyp_matrix_value,
+    object_matrix,
     routh_hurwitz,
     sigma_pieces,
     verify_zames_falb,
 )
+from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
 #: Margin on ``||h||_1 <= 1 - H_MARGIN`` in the SDP (the exact check is ``< 1``).
 H_MARGIN = 1e-6
@@ -201,7 +201,7 @@ class ZamesFalbProblem:
     t: cp.Variable
     Aa: np.ndarray
     Ba: np.ndarray
-    pieces: _Pieces
+    pieces: Pieces
 
 
 def build_zames_falb_problem(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
@@ -583,8 +583,8 @@ def certify_zames_falb(
         c = [float(v) for v in cq]
         a = [float(v) for v in aq]
         assert chk.h_l1 is not None
-        Aa, Ba = augmented_system(_obj(sysx.A), _obj(sysx.B), _obj(sysx.C), _obj(sysx.D),
-                                  pq, basis.order)
+        Aa, Ba = augmented_system(object_matrix(sysx.A), object_matrix(sysx.B),
+                                  object_matrix(sysx.C), object_matrix(sysx.D), pq, basis.order)
         extra: dict[str, Any] = {"zames_falb": {
             "theorem": ("Zames-Falb/O'Shea with Popov term: A Hurwitz, phi(0) = 0 with slope in "
                         "[0, k]; M(s) = 1 + q s - H(s), q >= 0, ||h||_1 < 1, h >= 0 unless "
@@ -739,7 +739,7 @@ def certify_zames_falb(
 
 
 # ----------------------------------------------------------------------------
-# Verifier of certificate documents (registered in lurecert.verify.VERIFIERS)
+# Verifier of certificate documents (registered in lurecert.kernel.verify.VERIFIERS)
 # ----------------------------------------------------------------------------
 
 
@@ -906,7 +906,7 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------
-# Registration (lurecert.registry)
+# Registration (lurecert.kernel.registry)
 # ----------------------------------------------------------------------------
 
 
@@ -976,8 +976,8 @@ def _rebase(doc: Mapping[str, Any], loop: Any) -> dict[str, Any]:
     out = dict(doc)
     zf = dict(out["zames_falb"])
     poles = [fmpq(Fraction(p).numerator, Fraction(p).denominator) for p in zf["poles_exact"]]
-    Aa, Ba = augmented_system(_obj(loop.A), _obj(loop.B), _obj(loop.C), _obj(loop.D), poles,
-                              int(zf["order"]))
+    Aa, Ba = augmented_system(object_matrix(loop.A), object_matrix(loop.B), object_matrix(loop.C),
+                              object_matrix(loop.D), poles, int(zf["order"]))
     zf["augmented"] = {**dict(zf.get("augmented", {})),
                        "A_exact": [[exact.rational_str(fmpq(v)) for v in row] for row in Aa],
                        "B_exact": [[exact.rational_str(fmpq(v)) for v in row] for row in Ba]}

@@ -35,7 +35,7 @@ sequence), and ``P`` must be positive at one point that is not a root. The weigh
 made to satisfy the equality exactly from the exact ``Im g_i``. Floats only choose
 ``w0``, the harmonics and the weights; the claim rests on the exact check alone.
 
-Uses only numpy, scipy and python-flint besides :mod:`lurecert.exact` (no solver), so the
+Uses only numpy, scipy and python-flint besides :mod:`lurecert.kernel.exact` (no solver), so the
 check may be re-run from the stored data by a trusted verifier.
 """
 
@@ -53,7 +53,7 @@ import numpy as np
 from flint import fmpq, fmpq_mat, fmpq_poly
 from scipy.optimize import minimize, minimize_scalar
 
-from lurecert import exact
+from lurecert.kernel import exact
 from lurecert.lure import LureSystem
 
 #: Relative steps above the float estimate of the limit tried in turn for the exact proof.

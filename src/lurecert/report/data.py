@@ -28,8 +28,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lurecert import __version__, registry
+from lurecert import __version__
 from lurecert._util import FloatArray, frozen_array
+from lurecert.api import verify as _api_verify
 from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
@@ -40,7 +41,8 @@ from lurecert.defaults import (
     ROBUST_TOLERANCE,
     robust_sub_boxes,
 )
-from lurecert.errors import LurecertError, StageError, one_line_message
+from lurecert.kernel import registry
+from lurecert.kernel.errors import LurecertError, StageError, one_line_message
 from lurecert.pipeline import CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
 
@@ -329,7 +331,7 @@ class RobustSection:
         and the worst plant found.
     verified : dict of str to (bool, str)
         Each criterion's certificate document re-checked by the trusted verifier
-        (:mod:`lurecert.trusted.robust`): nothing rejected there is shown as proven.
+        (:mod:`lurecert.kernel.robust`): nothing rejected there is shown as proven.
     tradeoff : lurecert.robust.Tradeoff or None
         Robust ``k_max`` of the best criterion against the box scale ``rho``.
     partition_axes : (int, int)
@@ -496,7 +498,7 @@ def shipped_certificate(case: Case, name: str, k_max: float | None, unbounded: b
                     or bool(sector.get("unbounded")) != unbounded
                     or (not unbounded and sector.get("upper") != k_max)):
                 continue
-            if verify.verify_certificate(doc, case=case).passed:
+            if _api_verify(doc, case=case).passed:
                 return os.path.relpath(path) if path.is_absolute() else str(path)
         except LurecertError:
             continue
@@ -749,13 +751,13 @@ def build_report(
 
 
 def _verifier(case: Case) -> Callable[[Certificate], tuple[bool, str]] | None:
-    """Re-check each certificate from its JSON document with :mod:`lurecert.verify`."""
+    """Re-check each certificate from its JSON document with :mod:`lurecert.kernel.verify`."""
     mod = _optional("verify")
     if mod is None:
         return None
 
     def run(cert: Certificate) -> tuple[bool, str]:
-        out = mod.verify_certificate(json.loads(cert.to_json()), case=case)
+        out = _api_verify(json.loads(cert.to_json()), case=case)
         if not out.passed:
             return False, f"RE-VERIFICATION FAILED: {out.reason}"
         return True, ("verified exactly over \u211a; re-checked from the "

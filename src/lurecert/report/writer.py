@@ -17,7 +17,7 @@ from pathlib import Path
 
 from lurecert._util import parse_choices
 from lurecert.case import Case
-from lurecert.errors import StageError
+from lurecert.kernel.errors import StageError
 from lurecert.report.data import (
     DEFAULT_EXAMPLES,
     Progress,

@@ -4,8 +4,8 @@ A KYP certificate (circle, Popov, Zames-Falb, and the vertex certificates of a r
 box) proves a quadratic form negative. That form is a proof of absolute stability only
 under hypotheses the LMI itself does not always contain. They are checked here, once,
 exactly over the rationals, and every checker calls these functions
-(:mod:`lurecert.trusted.kyp`, :mod:`lurecert.trusted.zames_falb`,
-:mod:`lurecert.trusted.robust`):
+(:mod:`lurecert.kernel.kyp`, :mod:`lurecert.kernel.zames_falb`,
+:mod:`lurecert.kernel.robust`):
 
 * **the sector bound**: ``k > 0`` for the sector ``[0, k]`` of the (transformed) loop;
 * **well-posedness**: ``1 + kappa D > 0`` for every gain ``kappa`` of the sector

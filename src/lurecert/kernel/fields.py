@@ -4,7 +4,7 @@ A certificate is a claim, and a field the checker does not read is a place where
 document can say something nobody checked. So every built-in kind declares here, next to
 its trusted verifier's schema, the complete nested set of fields its documents may have,
 and :func:`check_fields` rejects any other one with a
-:class:`~lurecert.errors.VerificationError` naming it. Each field is one of:
+:class:`~lurecert.kernel.errors.VerificationError` naming it. Each field is one of:
 
 :data:`READ`
     read by the trusted verifier (or by ``verify --case``), which validates it;
@@ -33,8 +33,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Union
 
-from lurecert.errors import VerificationError
-from lurecert.trusted.schema import _float, _rational
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.schema import read_float, read_rational
 
 #: Read (and validated) by the trusted verifier or by ``verify --case``.
 READ = "read"
@@ -80,7 +80,7 @@ _SOLVER: Mapping[str, Spec] = {"name": INFO, "version": INFO, "cvxpy_version": I
 # The kinds
 # ----------------------------------------------------------------------------
 
-#: Circle and Popov certificates (:mod:`lurecert.trusted.kyp`).
+#: Circle and Popov certificates (:mod:`lurecert.kernel.kyp`).
 KYP: Mapping[str, Spec] = {
     "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
     "multiplier": {"q": READ, "q_exact": READ},
@@ -88,7 +88,7 @@ KYP: Mapping[str, Spec] = {
     "system": _LOOP, "lmi": _LMI, "solver": _SOLVER, "verification": _VERIFICATION,
 }
 
-#: Zames-Falb certificates, both LMI forms (:mod:`lurecert.trusted.zames_falb`).
+#: Zames-Falb certificates, both LMI forms (:mod:`lurecert.kernel.zames_falb`).
 ZAMES_FALB: Mapping[str, Spec] = {
     **KYP,
     "multiplier": {"q": READ, "q_exact": READ, "h_l1": READ, "h_l1_exact": READ},
@@ -102,7 +102,7 @@ ZAMES_FALB: Mapping[str, Spec] = {
 
 _CELLS: Mapping[str, Spec] = {"t_max": READ, "cells": READ, "tail_tau": READ}
 
-#: On/off (impact map) certificates (:mod:`lurecert.trusted.onoff`).
+#: On/off (impact map) certificates (:mod:`lurecert.kernel.onoff`).
 ONOFF: Mapping[str, Spec] = {
     "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
     "system": {
@@ -119,7 +119,7 @@ ONOFF: Mapping[str, Spec] = {
     "verification": _VERIFICATION,
 }
 
-#: Periodic-orbit certificates (:mod:`lurecert.trusted.orbit`).
+#: Periodic-orbit certificates (:mod:`lurecert.kernel.orbit`).
 ORBIT: Mapping[str, Spec] = {
     "meta": _META, "case": _CASE, "criterion": READ, "claim": INFO, "system": _LOOP,
     "contact": {"stiffness": READ, "stiffness_exact": READ, "location": READ,
@@ -134,7 +134,7 @@ ORBIT: Mapping[str, Spec] = {
     "verification": _VERIFICATION,
 }
 
-#: Robust (box of plants) certificates, Popov and circle (:mod:`lurecert.trusted.robust`).
+#: Robust (box of plants) certificates, Popov and circle (:mod:`lurecert.kernel.robust`).
 ROBUST: Mapping[str, Spec] = {
     "meta": {**_META, "kind": READ}, "case": _CASE, "criterion": READ, "unit": READ,
     "parameters": Each({"name": READ, "map": READ, "half_range": READ,
@@ -221,8 +221,8 @@ def _check_float_of(value: Any, exact: Any, name: str, exact_name: str) -> None:
         for i, (v, e) in enumerate(zip(value, exact, strict=True)):
             _check_float_of(v, e, f"{name}[{i}]", f"{exact_name}[{i}]")
         return
-    x = _float(value, name)
-    q = _rational(exact, exact_name) if isinstance(exact, str) else None
+    x = read_float(value, name)
+    q = read_rational(exact, exact_name) if isinstance(exact, str) else None
     if q is None:
         raise VerificationError(f"{name} has no exact value {exact_name} beside it")
     if not _nearest(q, x):

@@ -3,7 +3,7 @@
 Each entry names a certificate kind, the solver-side module attribute that defines its
 :class:`~lurecert.criteria.base.Criterion` (or ``None`` for a kind that is a certificate
 but not a sector criterion, such as a periodic orbit), and its verifier in the trusted
-kernel :mod:`lurecert.trusted`. Entries are dotted strings, so reading the registry
+kernel :mod:`lurecert.kernel`. Entries are dotted strings, so reading the registry
 imports nothing: ``lurecert verify`` loads only the verifier it needs, and no solver.
 
 A new criterion or certificate kind is one module and one line in :data:`BUILTIN`.
@@ -18,8 +18,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from lurecert.criteria.base import Criterion
-    from lurecert.trusted.schema import VerifyOutcome
+    from lurecert.kernel.schema import VerifyOutcome
+
+#: A :class:`lurecert.criteria.base.Criterion` (solver side: the kernel names it only by
+#: its dotted path, and never imports it).
+Criterion = Any
 
 Verifier = Callable[[Mapping[str, Any]], "VerifyOutcome"]
 
@@ -49,14 +52,14 @@ class Entry:
         The kind's own schema check (raises VerificationError).
     fields : str or Mapping, optional
         ``"module:attribute"`` of the complete field set of the kind's documents
-        (:mod:`lurecert.trusted.fields`): any other field is rejected. ``None``
+        (:mod:`lurecert.kernel.fields`): any other field is rejected. ``None``
         (run-time registrations) checks no field set.
     assumptions_odd : str
         The assumption of a certificate whose multiplier uses the nonlinearity's oddness
         (``""``: the kind never does).
     case_binding : str
         What ``verify --case`` compares with the rebuilt case
-        (:data:`lurecert.trusted.reference.BINDINGS`): ``"closed-loop"`` (the default,
+        (:data:`lurecert.kernel.reference.BINDINGS`): ``"closed-loop"`` (the default,
         ``system.A..D``), ``"closed-loop+contact"`` (and the contact location),
         ``"impedance-design"`` (plant, design and contact), ``"parametrised-box"`` (the
         uncertainty box and its multi-affine parametrisation).
@@ -79,38 +82,38 @@ class Entry:
     assumptions_odd: str = ""
 
 
-_KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
-_FIELDS = "lurecert.trusted.fields:"
+_KYP_SCHEMA = "lurecert.kernel.schema:validate_kyp_document"
+_FIELDS = "lurecert.kernel.fields:"
 
 #: The built-in kinds, in display order (weakest sector criterion first). ``title`` and
 #: ``assumptions`` live here so that ``lurecert verify`` can state them without loading
 #: the solver-side module; each criterion's ``DEFINITION`` takes them from its entry.
 BUILTIN: tuple[Entry, ...] = (
-    Entry("circle", "lurecert.criteria.circle:DEFINITION", "lurecert.trusted.kyp:verify_circle",
+    Entry("circle", "lurecert.criteria.circle:DEFINITION", "lurecert.kernel.kyp:verify_circle",
           "circle", "any nonlinearity in the sector, even time-varying", schema=_KYP_SCHEMA,
           default=True, sweepable=True, fields=_FIELDS + "KYP"),
-    Entry("popov", "lurecert.criteria.popov:DEFINITION", "lurecert.trusted.kyp:verify_popov",
+    Entry("popov", "lurecert.criteria.popov:DEFINITION", "lurecert.kernel.kyp:verify_popov",
           "Popov", "time-invariant nonlinearity in the sector", schema=_KYP_SCHEMA,
           default=True, sweepable=True, fields=_FIELDS + "KYP"),
     Entry("zames-falb", "lurecert.criteria.zames_falb:DEFINITION",
-          "lurecert.trusted.zames_falb:verify_zames_falb",
+          "lurecert.kernel.zames_falb:verify_zames_falb",
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA, fields=_FIELDS + "ZAMES_FALB", sweepable=True,
           assumptions_odd="odd, time-invariant, slope-restricted nonlinearity"),
-    Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
+    Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.kernel.onoff:verify_document",
           "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
           fields=_FIELDS + "ONOFF", case_binding="impedance-design"),
-    Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
+    Entry("periodic-orbit", None, "lurecert.kernel.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
-          describe="lurecert.trusted.orbit:describe", fields=_FIELDS + "ORBIT",
+          describe="lurecert.kernel.orbit:describe", fields=_FIELDS + "ORBIT",
           case_binding="closed-loop+contact"),
-    Entry("robust-popov", None, "lurecert.trusted.robust:verify_document",
+    Entry("robust-popov", None, "lurecert.kernel.robust:verify_document",
           "robust Popov", "time-invariant nonlinearity, every plant in the box",
-          describe="lurecert.trusted.robust:describe", fields=_FIELDS + "ROBUST",
+          describe="lurecert.kernel.robust:describe", fields=_FIELDS + "ROBUST",
           case_binding="parametrised-box"),
-    Entry("robust-circle", None, "lurecert.trusted.robust:verify_document",
+    Entry("robust-circle", None, "lurecert.kernel.robust:verify_document",
           "robust circle", "any nonlinearity in the sector, every plant in the box",
-          describe="lurecert.trusted.robust:describe", fields=_FIELDS + "ROBUST",
+          describe="lurecert.kernel.robust:describe", fields=_FIELDS + "ROBUST",
           case_binding="parametrised-box"),
 )
 
@@ -140,9 +143,9 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
         ``"module:function"`` or a function ``doc -> VerifyOutcome``. It must not import
         a solver if ``lurecert verify`` is to stay trusted.
     schema : str or callable, optional
-        ``doc -> None`` raising :class:`~lurecert.errors.VerificationError` naming a
+        ``doc -> None`` raising :class:`~lurecert.kernel.errors.VerificationError` naming a
         malformed field, run before the verifier (e.g.
-        ``"lurecert.trusted.schema:validate_kyp_document"`` for KYP-type certificates).
+        ``"lurecert.kernel.schema:validate_kyp_document"`` for KYP-type certificates).
     describe : str or callable, optional
         ``outcome -> str``, the claim of a verified certificate in words, for kinds whose
         claim is more than a sector.
@@ -151,7 +154,7 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
         sweep files.
     case_binding : str
         What ``lurecert verify --case`` rebuilds and compares for its certificates, one of
-        :data:`lurecert.trusted.reference.BINDINGS` (default: the closed loop).
+        :data:`lurecert.kernel.reference.BINDINGS` (default: the closed loop).
     replace : bool
         Allow replacing an existing entry of the same name.
     """
@@ -165,7 +168,7 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     for opt, value in (("schema", schema), ("describe", describe)):
         if value is not None and not (isinstance(value, str) or callable(value)):
             raise ValueError(f"{opt}={value!r} must be 'module:function', a callable or None")
-    from lurecert.trusted.reference import BINDINGS
+    from lurecert.kernel.reference import BINDINGS
 
     if case_binding not in BINDINGS:
         raise ValueError(f"case_binding={case_binding!r} must be one of {', '.join(BINDINGS)}")
@@ -281,7 +284,7 @@ def validate_schema(doc: Mapping[str, Any]) -> None:
     """Run the kind's checks of its document (each raises VerificationError).
 
     For a kind with a field set (every built-in kind): the field set
-    (:mod:`lurecert.trusted.fields`: every other field is rejected) and its
+    (:mod:`lurecert.kernel.fields`: every other field is rejected) and its
     ``assumption`` (when present: one of the kind's assumption texts). Then the kind's
     own schema check, if it registered one.
     """
@@ -290,14 +293,14 @@ def validate_schema(doc: Mapping[str, Any]) -> None:
     if e is None:
         return
     if e.fields is not None:
-        from lurecert.trusted.fields import check_fields
+        from lurecert.kernel.fields import check_fields
 
         check_fields(doc, _resolve(e.fields), kind=name)
     if e.fields is not None and "assumption" in doc:
         said = doc["assumption"]
         allowed = [t for t in (e.assumptions, e.assumptions_odd) if t]
         if said not in allowed:
-            from lurecert.errors import VerificationError
+            from lurecert.kernel.errors import VerificationError
 
             shown = repr(said) if len(repr(said)) <= 80 else repr(said)[:77] + "..."
             raise VerificationError(f"assumption={shown} must be "

@@ -18,24 +18,23 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact, registry
-from lurecert.errors import VerificationError
-from lurecert.routh import routh_hurwitz_poly
-from lurecert.trusted import admissible
-from lurecert.trusted.kyp import exact_popov_check
-from lurecert.trusted.schema import (
+from lurecert.kernel import admissible, exact, registry
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.kyp import exact_popov_check
+from lurecert.kernel.routh import routh_hurwitz_poly
+from lurecert.kernel.schema import (
     CheckFailed,
     Sector,
     VerifyOutcome,
-    _rational,
-    _rounds_to,
     read_lyapunov,
+    read_rational,
     read_rational_parameter,
     read_sector,
     read_system,
+    rounds_to,
     validate_kyp_document,
 )
-from lurecert.trusted.sector import shift_exact
+from lurecert.kernel.sector import shift_exact
 
 CRITERION = "zames-falb"
 #: The ``lmi.form`` of Zames-Falb certificates.
@@ -83,7 +82,7 @@ def augmented_system(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
 
 
 @dataclass(frozen=True)
-class _Pieces:
+class Pieces:
     """Constant matrices of ``S = K0 + delta Kd + sum c_i (Kc_i + delta Ke_i)
     + sum a_i (Ka_i + delta Ke_i) + q Kq``; each ``(N+1) x (N+1)``."""
 
@@ -100,7 +99,7 @@ def _sym(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def sigma_pieces(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
-                 nb: int) -> _Pieces:
+                 nb: int) -> Pieces:
     """The pieces of the multiplier quadratic form on ``[x; xi; eta; w]``."""
     n = A.shape[0]
     N = n + 2 * nb
@@ -121,11 +120,11 @@ def sigma_pieces(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
         Kc.append(-_sym(r_w, e_xi))
         Ka.append(-_sym(e_eta, r_y))
         Ke.append(-_sym(r_w, e_eta))
-    return _Pieces(K0=_sym(r_w, r_y), Kd=_sym(r_w, r_w), Kc=Kc, Ka=Ka, Ke=Ke,
+    return Pieces(K0=_sym(r_w, r_y), Kd=_sym(r_w, r_w), Kc=Kc, Ka=Ka, Ke=Ke,
                    Kq=_sym(r_w, r_yd))
 
 
-def kyp_matrix_value(Aa: np.ndarray, Ba: np.ndarray, pieces: _Pieces, P: np.ndarray,
+def kyp_matrix_value(Aa: np.ndarray, Ba: np.ndarray, pieces: Pieces, P: np.ndarray,
                      c: Sequence[Any], a: Sequence[Any], q: Any, delta: Any) -> np.ndarray:
     """``L(P, c, a, q, delta)`` for float or exact (object) arrays."""
     N = Aa.shape[0]
@@ -163,11 +162,11 @@ class ZamesFalbCheck:
 
 def routh_hurwitz(A: fmpq_mat) -> bool:
     """Whether the rational matrix ``A`` is Hurwitz, exactly (Routh array of its
-    characteristic polynomial, :func:`lurecert.routh.routh_hurwitz_poly`)."""
+    characteristic polynomial, :func:`lurecert.kernel.routh.routh_hurwitz_poly`)."""
     return routh_hurwitz_poly(A.charpoly())
 
 
-def _obj(m: fmpq_mat) -> np.ndarray:
+def object_matrix(m: fmpq_mat) -> np.ndarray:
     return np.array([[m[i, j] for j in range(m.ncols())] for i in range(m.nrows())],
                     dtype=object).reshape(m.nrows(), m.ncols())
 
@@ -181,7 +180,7 @@ def exact_zames_falb_check(
 
     Conditions, in the order reported: sizes; ``P`` symmetric; every pole
     ``> 0``; ``c, a >= 0`` unless ``odd``; ``sum |c| + sum |a| < 1``;
-    the admissibility rules of :func:`lurecert.trusted.admissible.kyp_failure` on
+    the admissibility rules of :func:`lurecert.kernel.admissible.kyp_failure` on
     ``[0, k]`` (``q >= 0``, ``q = 0`` if ``D != 0``, ``k > 0``, ``1 + k D > 0``);
     ``A`` Hurwitz (Routh);
     ``-L`` positive definite (exact LDL^T). ``P`` need not be definite.
@@ -192,7 +191,7 @@ def exact_zames_falb_check(
     (``Re[M(jw) G(jw)] -> 0`` as ``w -> inf``, so the strict frequency inequality fails
     however good the multiplier). Then ``H = 0`` (every ``c`` and ``a`` exactly zero),
     ``P`` is ``n x n`` over ``x`` and the conditions are Popov's equality form
-    (:func:`lurecert.trusted.kyp.exact_popov_check`): ``P > 0``, ``PB = C' + q A'C'``,
+    (:func:`lurecert.kernel.kyp.exact_popov_check`): ``P > 0``, ``PB = C' + q A'C'``,
     ``A'P + PA < 0``. Its Lur'e-Postnikov function ``x'Px + 2 q int_0^y phi`` proves
     every nonlinearity in the sector ``[0, inf)``, so in particular every one of slope
     in ``[0, inf)`` with ``phi(0) = 0``: the Zames-Falb class with ``H = 0``.
@@ -244,11 +243,11 @@ def exact_zames_falb_check(
         return ZamesFalbCheck(False, why, h_l1)
     if not routh_hurwitz(A):
         return ZamesFalbCheck(False, "A is not Hurwitz (exact Routh array)", h_l1)
-    Ao, Bo, Co, Do = _obj(A), _obj(B), _obj(C), _obj(D)
+    Ao, Bo, Co, Do = object_matrix(A), object_matrix(B), object_matrix(C), object_matrix(D)
     Aa, Ba = augmented_system(Ao, Bo, Co, Do, list(poles), order)
     pieces = sigma_pieces(Ao, Bo, Co, Do, nb)
     delta = zero if k is None else 1 / k
-    L = kyp_matrix_value(Aa, Ba, pieces, _obj(P), list(causal), list(anticausal), q, delta)
+    L = kyp_matrix_value(Aa, Ba, pieces, object_matrix(P), list(causal), list(anticausal), q, delta)
     negL = exact.negate(fmpq_mat([[fmpq(v) for v in row_] for row_ in L]))
     m = exact.ldl_positive_definite(negL)
     if not m.positive_definite:
@@ -265,10 +264,10 @@ def _rat_list(zf: Mapping[str, Any], key: str) -> list[fmpq]:
         raise VerificationError(f"{name} and {name}_exact must be lists of equal length")
     out = []
     for i, (v, f) in enumerate(zip(vals, flts, strict=True)):
-        fr = _rational(v, f"{name}_exact[{i}]")
+        fr = read_rational(v, f"{name}_exact[{i}]")
         if isinstance(f, bool) or not isinstance(f, int | float):
             raise VerificationError(f"{name}[{i}]={f!r} must be a number")
-        if not _rounds_to(fr, float(f)):
+        if not rounds_to(fr, float(f)):
             raise CheckFailed(f"{name}[{i}] and {name}_exact[{i}] disagree")
         out.append(fmpq(fr.numerator, fr.denominator))
     return out
@@ -336,8 +335,8 @@ def verify_zames_falb(doc: Mapping[str, Any]) -> VerifyOutcome:
         width = sector.width
         k = None if width is None else fmpq(width.numerator, width.denominator)
         if min(poles) > 0:
-            Aa, Ba = augmented_system(_obj(loop.A), _obj(loop.B), _obj(loop.C),
-                                      _obj(loop.D), poles, order)
+            Aa, Ba = augmented_system(object_matrix(loop.A), object_matrix(loop.B), object_matrix(loop.C),
+                                      object_matrix(loop.D), poles, order)
             aug = zf.get("augmented")
             if not isinstance(aug, Mapping):
                 raise VerificationError("zames_falb.augmented is missing or not an object")

@@ -6,16 +6,16 @@ interval arithmetic), without the solver and without trusting anything the file 
 about itself (``verification.status``, margins, back-off and solver status are ignored):
 
 1. the schema (:func:`validate_certificate`): a malformed document raises
-   :class:`~lurecert.errors.VerificationError` naming the field;
+   :class:`~lurecert.kernel.errors.VerificationError` naming the field;
 2. internal consistency: exact values must round to the stored floats beside them;
 3. with a case: what the certificate's kind depends on, rebuilt from the case file
    (:mod:`lurecert.rebuild`, outside the kernel) into plain exact data
-   (:class:`~lurecert.trusted.reference.CaseReference`), must equal the certificate's
-   fields exactly (:func:`~lurecert.trusted.reference.check_reference`: the closed loop,
+   (:class:`~lurecert.kernel.reference.CaseReference`), must equal the certificate's
+   fields exactly (:func:`~lurecert.kernel.reference.check_reference`: the closed loop,
    the contact, the design, the uncertainty box and its parametrisation, by kind), and
    the case file's SHA-256 must match;
-4. the certificate kind's own conditions, by its verifier in :mod:`lurecert.trusted`,
-   found through :mod:`lurecert.registry`.
+4. the certificate kind's own conditions, by its verifier in :mod:`lurecert.kernel`,
+   found through :mod:`lurecert.kernel.registry`.
 
 Any failure of 2-4 gives a failing :class:`VerifyOutcome` whose ``reason`` is
 the first condition that failed; nothing raises past a malformed field.
@@ -31,30 +31,26 @@ import dataclasses
 import gzip
 import json
 import lzma
-import math
-import sys
-import types
 from collections.abc import Mapping
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from lurecert import registry
-from lurecert.errors import VerificationError, one_line_message
-from lurecert.trusted.reference import CaseReference, check_reference
-from lurecert.trusted.schema import (
+from lurecert.kernel import registry
+from lurecert.kernel.errors import VerificationError, one_line_message
+from lurecert.kernel.reference import CaseReference, check_reference
+from lurecert.kernel.schema import (
     KNOWN_VERSIONS,
     CheckFailed,
     ExactSystem,
     Sector,
     VerifyOutcome,
-    _rational,
     read_lyapunov,
+    read_rational,
     read_rational_parameter,
     read_sector,
     read_system,
 )
-from lurecert.trusted.schema import validate_certificate as _validate
+from lurecert.kernel.schema import validate_certificate as _validate
 
 #: JSON integers longer than this are not converted (Python refuses beyond 4300 digits).
 MAX_INT_DIGITS = 1000
@@ -190,8 +186,8 @@ def _bounded_int(text: str) -> int | _HugeInt:
     return int(text)
 
 
-def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | None = None,
-                       case: Any = None) -> VerifyOutcome:
+def verify_certificate(doc: Mapping[str, Any], *,
+                       reference: CaseReference | None = None) -> VerifyOutcome:
     """Re-check a certificate document exactly, from the document alone.
 
     Parameters
@@ -202,9 +198,6 @@ def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | Non
         The case the certificate must be about, rebuilt into exact data
         (:func:`lurecert.rebuild.case_reference`): what the kind depends on must equal
         the certificate's fields exactly, and the case's SHA-256 must match.
-    case : Case, optional
-        A loaded case instead of ``reference``: it is rebuilt through
-        :func:`lurecert.api.case_reference` (outside the kernel).
 
     Returns
     -------
@@ -215,25 +208,13 @@ def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | Non
     ------
     VerificationError
         If the document is malformed (the message names the field).
-    CaseError
-        If ``case`` cannot be rebuilt.
     """
-    if case is not None and reference is not None:
-        raise TypeError("give case= or reference=, not both")
-    if case is not None and not hasattr(case, "sha256"):
-        raise TypeError(f"case={type(case).__name__} must be a loaded Case")
     if reference is not None and not isinstance(reference, CaseReference):
         raise TypeError(f"reference={type(reference).__name__} must be a CaseReference")
     validate_certificate(doc)
     criterion = str(doc["criterion"])
     verifier = registry.get_verifier(criterion)
     binding = registry.case_binding(criterion)
-    if case is not None:
-        # The rebuild runs the case machinery (design, assembly): not kernel code, so it
-        # is reached through the public API, which builds the plain exact reference.
-        from lurecert.api import case_reference
-
-        reference = case_reference(case, binding=binding)
     sector: Sector | None = None
     try:
         if isinstance(doc.get("sector"), Mapping):
@@ -243,7 +224,7 @@ def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | Non
     except CheckFailed as exc:
         k = None
         with contextlib.suppress(VerificationError, KeyError, TypeError):
-            k = _rational(doc["sector"]["upper_exact"], "sector.upper_exact")
+            k = read_rational(doc["sector"]["upper_exact"], "sector.upper_exact")
         unit = str(doc.get("sector", {}).get("unit", "")) if isinstance(doc.get("sector"),
                                                                        Mapping) else ""
         return VerifyOutcome(False, criterion, k, unit, str(exc))
@@ -269,62 +250,6 @@ def verify_certificate(doc: Mapping[str, Any], *, reference: CaseReference | Non
     return out
 
 
-#: ``format_k`` switches to scientific notation outside ``[10^-SCI_BELOW, 10^SCI_ABOVE)``,
-#: so no stored value prints more than ``digits`` digits and an exponent.
-SCI_BELOW, SCI_ABOVE = 6, 16
-
-
-def format_k(k: Fraction | None, *, digits: int = 10, up: bool = False) -> str:
-    """``k`` for display, rounded *down* to ``digits`` significant digits (``inf`` if None).
-
-    Rounding down keeps a displayed upper bound within what was proven; ``up=True``
-    rounds up instead (for a sector's lower bound). Values below ``1e-6`` or from
-    ``1e16`` on are written ``m.mmme-300`` (still rounded in the stated direction), so a
-    stored ``1e-300`` prints a dozen characters, not 300 digits.
-    """
-    if k is None:
-        return "inf"
-    if k == 0:
-        return "0"
-    if k < 0:
-        return "-" + format_k(-k, digits=digits, up=not up)
-    e = math.floor(math.log10(k.numerator) - math.log10(k.denominator))
-    # fix a possible off-by-one in the float logarithms
-    while Fraction(10) ** e > k:
-        e -= 1
-    while Fraction(10) ** (e + 1) <= k:
-        e += 1
-    shift = digits - 1 - e
-    scaled = k * Fraction(10) ** shift
-    m = scaled.numerator // scaled.denominator
-    if up and m * scaled.denominator != scaled.numerator:
-        m += 1
-    if e < -SCI_BELOW or e >= SCI_ABOVE:
-        s = str(m)
-        if len(s) > digits:  # rounding up carried to 10^digits
-            s, e = s[:digits], e + 1
-        frac = s[1:].rstrip("0")
-        return f"{s[0]}{'.' + frac if frac else ''}e{e:+d}"
-    if shift <= 0:
-        return str(m * 10 ** (-shift))
-    s = str(m).rjust(shift + 1, "0")
-    whole, frac = s[:-shift], s[-shift:].rstrip("0")
-    return whole if not frac else f"{whole}.{frac}"
-
-
-class _CallableModule(types.ModuleType):
-    """Makes ``lurecert.verify(...)`` the API function while ``lurecert.verify`` stays this
-    module (``import lurecert.verify`` and ``from lurecert.verify import ...`` work)."""
-
-    def __call__(self, certificate: Any, *, case: Any = None) -> VerifyOutcome:
-        from lurecert.api import verify
-
-        return verify(certificate, case=case)
-
-
-sys.modules[__name__].__class__ = _CallableModule
-
-
 __all__ = [
     "KNOWN_VERSIONS",
     "CaseReference",
@@ -332,7 +257,6 @@ __all__ = [
     "ExactSystem",
     "Sector",
     "VerifyOutcome",
-    "format_k",
     "load_certificate",
     "read_lyapunov",
     "read_rational_parameter",

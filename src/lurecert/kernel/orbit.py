@@ -43,7 +43,7 @@ field on each closed half-space and is Lipschitz, so solutions are unique), of
 period ``sum T_j > 0``, which never reaches the equilibrium.
 
 This module is trusted: it imports only the standard library, numpy, flint
-and ``lurecert.exact`` / ``lurecert.errors``.
+and ``lurecert.kernel.exact`` / ``lurecert.kernel.errors``.
 """
 
 from __future__ import annotations
@@ -58,9 +58,9 @@ from typing import Any
 import numpy as np
 from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
 
-from lurecert import exact
-from lurecert.errors import VerificationError
-from lurecert.trusted.schema import _bad
+from lurecert.kernel import exact
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.schema import bad_field
 
 #: The certificate kind (``criterion``) of a periodic-orbit certificate.
 CRITERION = "periodic-orbit"
@@ -476,7 +476,7 @@ class PeriodicOrbitOutcome:
 def _field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
     name = f"{prefix}.{key}" if prefix else key
     if not isinstance(doc, Mapping):
-        raise _bad(prefix or "document", doc, "an object")
+        raise bad_field(prefix or "document", doc, "an object")
     if key not in doc:
         raise VerificationError(f"{name} is missing")
     return doc[key]
@@ -485,30 +485,30 @@ def _field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
 def _object(doc: Mapping[str, Any], key: str, prefix: str = "") -> Mapping[str, Any]:
     v = _field(doc, key, prefix)
     if not isinstance(v, Mapping):
-        raise _bad(f"{prefix}.{key}" if prefix else key, v, "an object")
+        raise bad_field(f"{prefix}.{key}" if prefix else key, v, "an object")
     return v
 
 
 def _float(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _bad(name, value, "a number")
+        raise bad_field(name, value, "a number")
     if isinstance(value, int) and abs(value) > 10 ** 308:
-        raise _bad(name, value, "a float-sized number")
+        raise bad_field(name, value, "a float-sized number")
     x = float(value)
     if not math.isfinite(x):
-        raise _bad(name, value, "finite")
+        raise bad_field(name, value, "finite")
     return x
 
 
 def _rational(value: Any, name: str) -> fmpq:
     if not isinstance(value, str) or len(value) > MAX_NUMBER_CHARS:
-        raise _bad(name, value, f"an exact rational string 'p/q' of at most {MAX_NUMBER_CHARS} "
+        raise bad_field(name, value, f"an exact rational string 'p/q' of at most {MAX_NUMBER_CHARS} "
                    "characters")
     if not _RATIONAL_RE.match(value):
-        raise _bad(name, value, "an exact rational string 'p/q' or 'p'")
+        raise bad_field(name, value, "an exact rational string 'p/q' or 'p'")
     num, _, den = value.partition("/")
     if den and int(den) == 0:
-        raise _bad(name, value, "an exact rational 'p/q' with q > 0")
+        raise bad_field(name, value, "an exact rational 'p/q' with q > 0")
     return fmpq(int(num), int(den) if den else 1)
 
 
@@ -527,7 +527,7 @@ def _exact_list(doc: Mapping[str, Any], key: str, prefix: str, length: int) -> l
     floats = _field(doc, key, prefix)
     for nm, v in ((f"{name}_exact", vals), (name, floats)):
         if not isinstance(v, list) or len(v) != length:
-            raise _bad(nm, v, f"a list of {length} entries")
+            raise bad_field(nm, v, f"a list of {length} entries")
     out = []
     for i, (s, x) in enumerate(zip(vals, floats, strict=True)):
         q = _rational(s, f"{name}_exact[{i}]")
@@ -546,19 +546,19 @@ def _to_float(q: fmpq) -> float:
 
 def _float_matrix(value: Any, name: str, rows: int | None, cols: int | None) -> np.ndarray:
     if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
-        raise _bad(name, value, "a non-empty list of rows")
+        raise bad_field(name, value, "a non-empty list of rows")
     if rows is not None and len(value) != rows:
-        raise _bad(name, value, f"a matrix with {rows} rows")
+        raise bad_field(name, value, f"a matrix with {rows} rows")
     ncols = len(value[0]) if cols is None else cols
     if ncols < 1 or any(len(r) != ncols for r in value):
-        raise _bad(name, value, f"a matrix with rows of {ncols} entries")
+        raise bad_field(name, value, f"a matrix with rows of {ncols} entries")
     return np.array([[_float(v, f"{name}[{i}][{j}]") for j, v in enumerate(r)]
                      for i, r in enumerate(value)])
 
 
 def _integer(value: Any, name: str, lo: int, hi: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _bad(name, value, f"an integer in [{lo}, {hi}]")
+        raise bad_field(name, value, f"an integer in [{lo}, {hi}]")
     return value
 
 
@@ -599,65 +599,65 @@ def read_orbit_certificate(doc: Mapping[str, Any]) -> ScreenOrbitClaim:
         raise VerificationError("the certificate must be a JSON object")
     meta = _object(doc, "meta")
     if meta.get("format") != FORMAT:
-        raise _bad("meta.format", meta.get("format"), f"{FORMAT!r}")
+        raise bad_field("meta.format", meta.get("format"), f"{FORMAT!r}")
     version = _field(meta, "version", "meta")
     if isinstance(version, bool) or version not in KNOWN_VERSIONS:
-        raise _bad("meta.version", version, f"one of {sorted(KNOWN_VERSIONS)}")
+        raise bad_field("meta.version", version, f"one of {sorted(KNOWN_VERSIONS)}")
     crit = _field(doc, "criterion", "")
     if crit != CRITERION:
-        raise _bad("criterion", crit, f"{CRITERION!r}")
+        raise bad_field("criterion", crit, f"{CRITERION!r}")
     sysd = _object(doc, "system")
     A = _float_matrix(_field(sysd, "A", "system"), "system.A", None, None)
     n = A.shape[0]
     if A.shape != (n, n) or n > MAX_STATES:
-        raise _bad("system.A", f"shape {A.shape}", f"square with at most {MAX_STATES} rows")
+        raise bad_field("system.A", f"shape {A.shape}", f"square with at most {MAX_STATES} rows")
     B = _float_matrix(_field(sysd, "B", "system"), "system.B", n, 1)
     C = _float_matrix(_field(sysd, "C", "system"), "system.C", 1, n)
     D = _float_matrix(_field(sysd, "D", "system"), "system.D", 1, 1)
     if D[0, 0] != 0.0:
-        raise _bad("system.D", D.tolist(), "[[0]] (the screen loop is strictly proper)")
+        raise bad_field("system.D", D.tolist(), "[[0]] (the screen loop is strictly proper)")
     contact = _object(doc, "contact")
     k = _exact_pair(contact, "stiffness", "contact")
     if k <= 0:
-        raise _bad("contact.stiffness_exact", exact.rational_str(k), "positive")
+        raise bad_field("contact.stiffness_exact", exact.rational_str(k), "positive")
     xc = _exact_pair(contact, "location", "contact")
     unit = contact.get("unit", "")
     if not isinstance(unit, str) or len(unit) > 40:
-        raise _bad("contact.unit", unit, "a short string")
+        raise bad_field("contact.unit", unit, "a short string")
     orbit = _object(doc, "orbit")
     z0 = _exact_list(orbit, "switching_point", "orbit", n)
     phases = _integer(_field(orbit, "phases", "orbit"), "orbit.phases", 2, MAX_PHASES)
     if phases % 2:
-        raise _bad("orbit.phases", phases, "even (contact and free phases alternate)")
+        raise bad_field("orbit.phases", phases, "even (contact and free phases alternate)")
     # The proof is of contact and free phases alternating from a contact phase
     # (check_screen_orbit); the file's description of them must say exactly that.
     modes = _field(orbit, "phase_modes", "orbit")
     want = [PHASE_MODES[j % 2] for j in range(phases)]
     if modes != want:
-        raise _bad("orbit.phase_modes", modes, f"{want!r} (the checked orbit alternates "
+        raise bad_field("orbit.phase_modes", modes, f"{want!r} (the checked orbit alternates "
                    "contact and free phases, contact first)")
     durations = _exact_list(orbit, "durations", "orbit", phases)
     for i, t in enumerate(durations):
         if not 0 < t <= MAX_DURATION:
-            raise _bad(f"orbit.durations_exact[{i}]", exact.rational_str(t),
+            raise bad_field(f"orbit.durations_exact[{i}]", exact.rational_str(t),
                        f"in (0, {MAX_DURATION}]")
     radii = _exact_list(orbit, "radii", "orbit", n + phases)
     for i, r in enumerate(radii):
         if r <= 0:
-            raise _bad(f"orbit.radii_exact[{i}]", exact.rational_str(r), "positive")
+            raise bad_field(f"orbit.radii_exact[{i}]", exact.rational_str(r), "positive")
     proof = _object(doc, "proof")
     method = _field(proof, "method", "proof")
     if method != "krawczyk":
-        raise _bad("proof.method", method, "'krawczyk'")
+        raise bad_field("proof.method", method, "'krawczyk'")
     prec = _integer(_field(proof, "precision_bits", "proof"), "proof.precision_bits",
                     MIN_PRECISION, MAX_PRECISION)
     subs = _field(proof, "subdivisions", "proof")
     if not isinstance(subs, list) or len(subs) != phases:
-        raise _bad("proof.subdivisions", subs, f"a list of {phases} integers (one per phase)")
+        raise bad_field("proof.subdivisions", subs, f"a list of {phases} integers (one per phase)")
     sub = tuple(_integer(s, f"proof.subdivisions[{i}]", 1, MAX_SUBDIVISIONS)
                 for i, s in enumerate(subs))
     if sum(sub) > MAX_TOTAL_SUBDIVISIONS:
-        raise _bad("proof.subdivisions", subs, f"at most {MAX_TOTAL_SUBDIVISIONS} in total")
+        raise bad_field("proof.subdivisions", subs, f"at most {MAX_TOTAL_SUBDIVISIONS} in total")
     return ScreenOrbitClaim(
         A=exact.rational_matrix(A), B=exact.rational_matrix(B), C=exact.rational_matrix(C),
         k=k, xc=xc, center=(*z0, *durations), radii=tuple(radii), precision=prec,
@@ -676,7 +676,7 @@ def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
     """Re-check a periodic-orbit certificate from the document alone.
 
     The schema is validated fully (a malformed or missing field raises
-    :class:`~lurecert.errors.VerificationError` naming it); then the contact
+    :class:`~lurecert.kernel.errors.VerificationError` naming it); then the contact
     and free modes are rebuilt exactly from ``A, B, C`` (the exact rationals of
     their stored floats), ``k`` and ``xc``, and the Krawczyk test and every cell
     check are redone at the stored precision and subdivisions. Nothing the
@@ -702,14 +702,14 @@ def verify_periodic_orbit(doc: Mapping[str, Any]) -> PeriodicOrbitOutcome:
 
 
 # ----------------------------------------------------------------------------
-# Registry adapters (lurecert.registry: the "periodic-orbit" certificate kind)
+# Registry adapters (lurecert.kernel.registry: the "periodic-orbit" certificate kind)
 # ----------------------------------------------------------------------------
 
 
 def verify_document(doc: Mapping[str, Any]) -> Any:
     """:func:`verify_periodic_orbit` as the registry's ``VerifyOutcome`` (``k``: the
     stiffness of the proven orbit, an upper bound on the true stability limit)."""
-    from lurecert.trusted.schema import VerifyOutcome
+    from lurecert.kernel.schema import VerifyOutcome
 
     out = verify_periodic_orbit(doc)
     return VerifyOutcome(out.passed, CRITERION, out.k, out.unit, out.reason)
@@ -717,7 +717,7 @@ def verify_document(doc: Mapping[str, Any]) -> Any:
 
 def describe(outcome: Any) -> str:
     """The PASS claim of a verified periodic-orbit certificate (not a sector)."""
-    from lurecert.verify import format_k
+    from lurecert.kernel.formatting import format_k
 
     unit = f" {outcome.unit}" if outcome.unit else ""
     return (f"periodic orbit at k = {format_k(outcome.k)}{unit}: the loop is not globally "

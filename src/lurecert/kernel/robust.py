@@ -1,7 +1,7 @@
 """Exact re-check of robust (uncertainty-box) certificates. TRUSTED module.
 
-This module imports only the standard library, numpy, flint, :mod:`lurecert.errors`
-and the trusted modules :mod:`lurecert.trusted.admissible` and :mod:`lurecert.trusted.kyp`;
+This module imports only the standard library, numpy, flint, :mod:`lurecert.kernel.errors`
+and the trusted modules :mod:`lurecert.kernel.admissible` and :mod:`lurecert.kernel.kyp`;
 it re-derives every object of a robust proof from the file and decides it over the
 rationals. It trusts nothing the file says about
 itself (statuses, margins, floats beside exact values).
@@ -35,14 +35,14 @@ sector ``[0, k_i]`` for every plant of the sub-box (and its top-left block prove
 ``A(theta)`` Hurwitz). A sub-box cover of the box without gaps then proves ``[0, k]``
 on the box.
 
-Checks, in order: schema (malformed -> :class:`~lurecert.errors.VerificationError`
+Checks, in order: schema (malformed -> :class:`~lurecert.kernel.errors.VerificationError`
 naming the field, with every number and string bounded in size); per proof: the
 box is ``rho x [-h, h]`` (``rho = 1`` for ``k_max``), every sub-box lies in it,
 interiors are pairwise disjoint and the volumes add up to the box's volume exactly
 (a closed finite union of full measure in a box is the box: no gaps); each
 sub-box has exactly its ``2^p`` corners as vertices, each stored vertex system
 equals the parametrisation evaluated exactly there, ``k_i >= k``, ``P`` symmetric
-positive definite, the admissibility rules of :mod:`lurecert.trusted.admissible` shared
+positive definite, the admissibility rules of :mod:`lurecert.kernel.admissible` shared
 with the circle and Popov checkers (``q >= 0``, ``q = 0`` for the circle criterion,
 ``q = 0`` with a feedthrough ``D != 0``, well-posedness ``1 + k_i D > 0``) for the sub-box
 and at every vertex, ``-M`` positive definite at every vertex (exact LDL^T pivots).
@@ -68,10 +68,9 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
-from lurecert.errors import VerificationError
-from lurecert.trusted import admissible
-from lurecert.trusted.kyp import popov_kyp_matrix
+from lurecert.kernel import admissible, exact
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.kyp import popov_kyp_matrix
 
 #: ``meta.kind`` of a robust certificate; ``criterion`` is ``"robust-<name>"``.
 KIND = "robust"
@@ -159,7 +158,7 @@ def to_fraction(x: fmpq) -> Fraction:
 
 def positive_definite(S: fmpq_mat) -> int | None:
     """Exact LDL^T: ``None`` if the symmetric ``S`` is positive definite, else the 0-based
-    index of the first pivot ``<= 0`` (:func:`lurecert.exact.ldl_positive_definite`); a
+    index of the first pivot ``<= 0`` (:func:`lurecert.kernel.exact.ldl_positive_definite`); a
     non-symmetric ``S`` fails at pivot 0."""
     if not exact.is_symmetric(S):
         return 0
@@ -299,13 +298,13 @@ def evaluate_terms(terms: Sequence[tuple[frozenset[int], fmpq_mat, fmpq_mat]],
 def kyp_matrix(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat, q: fmpq,
                k: fmpq) -> fmpq_mat:
     """The Popov KYP matrix ``M(P, q, 1/k)`` of one vertex, exactly
-    (:func:`lurecert.trusted.kyp.popov_kyp_matrix`, the circle/Popov checker's own)."""
+    (:func:`lurecert.kernel.kyp.popov_kyp_matrix`, the circle/Popov checker's own)."""
     return popov_kyp_matrix(A, B, C, D, P, q, 1 / k)
 
 
 def vertex_lmi_failure(A: fmpq_mat, B: fmpq_mat, C: fmpq_mat, D: fmpq_mat, P: fmpq_mat,
                        q: fmpq, k: fmpq, *, circle: bool = False) -> str:
-    """``""`` if the admissibility rules hold (:func:`lurecert.trusted.admissible.kyp_failure`
+    """``""`` if the admissibility rules hold (:func:`lurecert.kernel.admissible.kyp_failure`
     on ``[0, k]``) and ``-M(P, q, 1/k) > 0`` exactly at this vertex, else why not."""
     why = admissible.kyp_failure(D, q, upper=k, circle=circle)
     if why:
@@ -319,7 +318,7 @@ def lyapunov_failure(P: fmpq_mat, q: fmpq, k: fmpq, *, circle: bool,
                      D: fmpq_mat | None = None) -> str:
     """``""`` if ``P = P' > 0`` and the admissibility rules hold, else why not.
 
-    The rules are :func:`lurecert.trusted.admissible.kyp_failure` on ``[0, k]``: ``q >= 0``
+    The rules are :func:`lurecert.kernel.admissible.kyp_failure` on ``[0, k]``: ``q >= 0``
     (``= 0`` for the circle), ``k > 0`` and, given the feedthrough ``D``, ``q = 0`` when
     ``D != 0`` and ``1 + k D > 0`` (without ``D``, :func:`vertex_lmi_failure` checks those).
     """
@@ -645,15 +644,15 @@ __all__ = ["CRITERIA", "CRITERION", "KIND", "ProofOutcome", "RobustOutcome",
 
 
 # ----------------------------------------------------------------------------
-# Registry adapters (lurecert.registry: the "robust-popov" / "robust-circle" kinds)
+# Registry adapters (lurecert.kernel.registry: the "robust-popov" / "robust-circle" kinds)
 # ----------------------------------------------------------------------------
 
 
 def verify_document(doc: Mapping[str, Any]) -> Any:
     """:func:`verify_robust` as the registry's ``VerifyOutcome`` (``k``: the ``k_max``
     proven for every plant in the box)."""
-    from lurecert.trusted.schema import VerifyOutcome
-    from lurecert.verify import format_k
+    from lurecert.kernel.formatting import format_k
+    from lurecert.kernel.schema import VerifyOutcome
 
     out = verify_robust(doc)
     unit = ""

@@ -12,7 +12,7 @@ checked on the exactly transformed loop ``G / (1 + k1 G)`` with ``k = k2 - k1``.
 Decided by exact LDL^T pivots over the rationals; no solver. The admissibility rules
 every KYP certificate must meet (well-posedness ``1 + k D > 0`` over the sector, ``q >= 0``,
 ``q = 0`` with a feedthrough, ``q = 0`` for the circle) are those of
-:mod:`lurecert.trusted.admissible`, shared with Zames-Falb and the robust checker.
+:mod:`lurecert.kernel.admissible`, shared with Zames-Falb and the robust checker.
 """
 
 from __future__ import annotations
@@ -24,23 +24,22 @@ from typing import Any, Literal
 
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
-from lurecert.trusted import admissible
-from lurecert.trusted.schema import (
+from lurecert.kernel import admissible, exact
+from lurecert.kernel.schema import (
     CheckFailed,
     Sector,
     VerifyOutcome,
-    _bad,
-    _get,
-    _table,
-    _to_fmpq,
+    bad_field,
+    get_field,
+    get_table,
     read_lyapunov,
     read_rational_parameter,
     read_sector,
     read_system,
+    to_fmpq,
     validate_kyp_document,
 )
-from lurecert.trusted.sector import shift_exact
+from lurecert.kernel.sector import shift_exact
 
 #: LMI forms of the circle/Popov certificates.
 KYP_FORMS = ("strict", "equality")
@@ -78,7 +77,7 @@ def exact_popov_check(
 
     ``k = None`` means the unbounded sector ``[0, inf)`` (``delta = 0``).
     Conditions, in the order reported: ``P`` symmetric, the admissibility rules of
-    :func:`lurecert.trusted.admissible.kyp_failure` on ``[0, k]`` (``q >= 0``, ``q = 0``
+    :func:`lurecert.kernel.admissible.kyp_failure` on ``[0, k]`` (``q >= 0``, ``q = 0``
     with ``D != 0``, ``k > 0``, ``1 + k D > 0``), ``P`` positive definite, then either
     ``-M`` positive definite (strict form) or ``D = 0``, ``q CB = 0``,
     ``PB = C' + q A'C'`` and ``-(A'P + PA)`` positive definite (equality form, unbounded
@@ -141,22 +140,22 @@ def _kyp_verifier(criterion: str) -> Callable[[Mapping[str, Any]], VerifyOutcome
 
 def _verify_kyp(doc: Mapping[str, Any], criterion: str, sector: Sector) -> VerifyOutcome:
     sysx = read_system(doc)
-    lmi = _table(doc, "lmi")
-    form = _get(lmi, "form", "lmi")
+    lmi = get_table(doc, "lmi")
+    form = get_field(lmi, "form", "lmi")
     if form not in KYP_FORMS:
-        raise _bad("lmi.form", form, f"one of {', '.join(KYP_FORMS)}")
+        raise bad_field("lmi.form", form, f"one of {', '.join(KYP_FORMS)}")
     q = read_rational_parameter(doc, "multiplier", "q")
     # The rules on the loop as stored and the whole sector [lower, upper]; the transformed
     # loop's check below repeats them on [0, upper - lower].
-    why = admissible.kyp_failure(sysx.Dq, _to_fmpq(q), lower=sector.lower, upper=sector.k,
+    why = admissible.kyp_failure(sysx.Dq, to_fmpq(q), lower=sector.lower, upper=sector.k,
                                  circle=criterion == "circle")
     if why:
         raise CheckFailed(why)
     P = read_lyapunov(doc, sysx.n_states)
     width = sector.width
-    k = None if width is None else _to_fmpq(width)
+    k = None if width is None else to_fmpq(width)
     loop = shift_exact(sysx.Aq, sysx.Bq, sysx.Cq, sysx.Dq, sector.lower)
-    chk = exact_popov_check(loop.A, loop.B, loop.C, loop.D, P, _to_fmpq(q), k, form)
+    chk = exact_popov_check(loop.A, loop.B, loop.C, loop.D, P, to_fmpq(q), k, form)
     return VerifyOutcome(chk.passed, criterion, sector.k, sector.unit, chk.reason,
                          chk.min_pivot_P, chk.max_pivot_M, lower=sector.lower)
 

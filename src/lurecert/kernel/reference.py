@@ -39,9 +39,9 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-from lurecert.errors import VerificationError
-from lurecert.trusted.robust import read_parametrisation
-from lurecert.trusted.schema import CheckFailed, read_sector, read_system
+from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.robust import read_parametrisation
+from lurecert.kernel.schema import CheckFailed, read_sector, read_system
 
 #: The bindings a certificate kind may declare (``registry.Entry.case_binding``).
 BIND_LOOP = "closed-loop"

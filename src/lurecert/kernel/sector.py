@@ -19,7 +19,7 @@ from fractions import Fraction
 
 from flint import fmpq, fmpq_mat
 
-from lurecert.trusted.schema import CheckFailed
+from lurecert.kernel.schema import CheckFailed
 
 
 @dataclass(frozen=True)

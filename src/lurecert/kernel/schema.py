@@ -5,7 +5,7 @@ plotting), so that ``lurecert verify`` can be trusted and starts fast. Solver co
 import this module, never the reverse.
 
 Every reader validates the field it reads and raises
-:class:`~lurecert.errors.VerificationError` naming it (one line), or
+:class:`~lurecert.kernel.errors.VerificationError` naming it (one line), or
 :class:`CheckFailed` for a well-formed document that fails a condition. Every number
 is bounded in size: an integer of more than :data:`MAX_INT_BITS` bits or a rational
 string longer than :data:`MAX_RATIONAL_CHARS` characters is a malformed field, never
@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert import exact
-from lurecert.errors import VerificationError
+from lurecert.kernel import exact
+from lurecert.kernel.errors import VerificationError
 
 FORMAT = "lurecert-certificate"
 FORMAT_VERSION = 1
@@ -110,7 +110,7 @@ class Sector:
     """The claimed sector ``[lower, k]`` of a certificate (``k = None``: unbounded).
 
     ``width`` is ``k - lower``: the sector ``[0, k - lower]`` of the loop transformed
-    by ``lower`` (see :func:`lurecert.trusted.sector.shift_exact`).
+    by ``lower`` (see :func:`lurecert.kernel.sector.shift_exact`).
     """
 
     k: Fraction | None
@@ -154,11 +154,11 @@ def _short(value: Any) -> str:
     return r if len(r) <= 60 else r[:57] + "..."
 
 
-def _bad(name: str, value: Any, must: str) -> VerificationError:
+def bad_field(name: str, value: Any, must: str) -> VerificationError:
     return VerificationError(f"{name}={_short(value)} must be {must}")
 
 
-def _get(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
+def get_field(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
     name = f"{prefix}.{key}" if prefix else key
     value = doc.get(key, _MISSING)
     if value is _MISSING:
@@ -166,10 +166,10 @@ def _get(doc: Mapping[str, Any], key: str, prefix: str) -> Any:
     return value
 
 
-def _table(doc: Mapping[str, Any], key: str, prefix: str = "") -> Mapping[str, Any]:
-    value = _get(doc, key, prefix)
+def get_table(doc: Mapping[str, Any], key: str, prefix: str = "") -> Mapping[str, Any]:
+    value = get_field(doc, key, prefix)
     if not isinstance(value, Mapping):
-        raise _bad(f"{prefix}.{key}" if prefix else key, value, "an object")
+        raise bad_field(f"{prefix}.{key}" if prefix else key, value, "an object")
     return value
 
 
@@ -177,9 +177,9 @@ def _string(doc: Mapping[str, Any], key: str, prefix: str, *, optional: bool = F
     name = f"{prefix}.{key}"
     if optional and key not in doc:
         return None
-    value = _get(doc, key, prefix)
+    value = get_field(doc, key, prefix)
     if not isinstance(value, str):
-        raise _bad(name, value, "a string")
+        raise bad_field(name, value, "a string")
     return value
 
 
@@ -187,29 +187,29 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
-def _float(value: Any, name: str) -> float:
+def read_float(value: Any, name: str) -> float:
     if not _is_number(value):
-        raise _bad(name, value, "a number")
+        raise bad_field(name, value, "a number")
     if isinstance(value, int) and value.bit_length() > MAX_INT_BITS:
         raise VerificationError(f"{name} is an integer of {value.bit_length()} bits, beyond "
                                 "the double range")
     x = float(value)
     if not math.isfinite(x):
-        raise _bad(name, value, "finite")
+        raise bad_field(name, value, "finite")
     return x
 
 
-def _rational(value: Any, name: str) -> Fraction:
+def read_rational(value: Any, name: str) -> Fraction:
     if isinstance(value, str) and len(value) > MAX_RATIONAL_CHARS:
         raise VerificationError(f"{name} is a rational of {len(value)} characters, more "
                                 f"than the {MAX_RATIONAL_CHARS} accepted")
     if not isinstance(value, str) or not _RATIONAL_RE.match(value):
-        raise _bad(name, value, "an exact rational string 'p/q' or 'p'")
+        raise bad_field(name, value, "an exact rational string 'p/q' or 'p'")
     num, _, den = value.partition("/")
     try:
         fr = Fraction(int(num), int(den) if den else 1)
     except (ValueError, ZeroDivisionError):  # zero denominator, or too many digits
-        raise _bad(name, value, "an exact rational 'p/q' with q > 0") from None
+        raise bad_field(name, value, "an exact rational 'p/q' with q > 0") from None
     return fr
 
 
@@ -217,10 +217,10 @@ def _matrix(value: Any, name: str, shape: tuple[int | None, int | None],
             entry: Callable[[Any, str], Any]) -> list[list[Any]]:
     """A list of equal-length rows with ``shape`` (``None``: any size >= 1)."""
     if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
-        raise _bad(name, value, "a non-empty list of rows")
+        raise bad_field(name, value, "a non-empty list of rows")
     rows, cols = len(value), len(value[0])
     if cols == 0 or any(len(r) != cols for r in value):
-        raise _bad(name, value, "a list of equal, non-empty rows")
+        raise bad_field(name, value, "a list of equal, non-empty rows")
     want_r, want_c = shape
     if (want_r is not None and rows != want_r) or (want_c is not None and cols != want_c):
         want = f"{'n' if want_r is None else want_r}x{'n' if want_c is None else want_c}"
@@ -229,7 +229,7 @@ def _matrix(value: Any, name: str, shape: tuple[int | None, int | None],
 
 
 def _float_matrix(value: Any, name: str, shape: tuple[int | None, int | None]) -> np.ndarray:
-    return np.array(_matrix(value, name, shape, _float), dtype=np.float64)
+    return np.array(_matrix(value, name, shape, read_float), dtype=np.float64)
 
 
 # ----------------------------------------------------------------------------
@@ -237,14 +237,15 @@ def _float_matrix(value: Any, name: str, shape: tuple[int | None, int | None]) -
 # ----------------------------------------------------------------------------
 
 
-def validate_certificate(doc: Any, *, kinds: Callable[[], Any] | None = None) -> None:
+def validate_certificate(doc: Any, *, kinds: Callable[[], Any]) -> None:
     """Check the kind-independent schema of a certificate document.
 
     Required (format version 1): ``meta.format == "lurecert-certificate"``,
     ``meta.version`` a known integer, ``meta.lurecert_version``; ``case.name``
     (``case.sha256``, if present, 64 hex digits); ``criterion`` a registered
-    certificate kind (``kinds()`` returns the registered names; by default those of
-    :mod:`lurecert.registry`). Each kind's verifier checks its own fields.
+    certificate kind (``kinds()`` returns the registered names, e.g.
+    :func:`lurecert.kernel.registry.certificate_kinds`: the registry sits above this
+    module). Each kind's verifier checks its own fields.
 
     Raises
     ------
@@ -253,28 +254,26 @@ def validate_certificate(doc: Any, *, kinds: Callable[[], Any] | None = None) ->
     """
     if not isinstance(doc, Mapping):
         raise VerificationError(f"the certificate must be a JSON object, got {type(doc).__name__}")
-    meta = _table(doc, "meta")
-    fmt = _get(meta, "format", "meta")
+    meta = get_table(doc, "meta")
+    fmt = get_field(meta, "format", "meta")
     if fmt != FORMAT:
-        raise _bad("meta.format", fmt, f"{FORMAT!r}")
-    version = _get(meta, "version", "meta")
+        raise bad_field("meta.format", fmt, f"{FORMAT!r}")
+    version = get_field(meta, "version", "meta")
     if not isinstance(version, int) or isinstance(version, bool) or version not in KNOWN_VERSIONS:
         known = ", ".join(str(v) for v in sorted(KNOWN_VERSIONS))
-        raise _bad("meta.version", version, f"a known format version ({known})")
+        raise bad_field("meta.version", version, f"a known format version ({known})")
     _string(meta, "lurecert_version", "meta")
-    case = _table(doc, "case")
+    case = get_table(doc, "case")
     _string(case, "name", "case")
     sha = _string(case, "sha256", "case", optional=True)
     if sha is not None and not _SHA256_RE.match(sha):
-        raise _bad("case.sha256", sha, "64 lowercase hex digits")
-    criterion = _get(doc, "criterion", "")
+        raise bad_field("case.sha256", sha, "64 lowercase hex digits")
+    criterion = get_field(doc, "criterion", "")
     if not isinstance(criterion, str):
-        raise _bad("criterion", criterion, "a string")
-    if kinds is None:
-        from lurecert.registry import certificate_kinds as kinds
+        raise bad_field("criterion", criterion, "a string")
     names = tuple(kinds())
     if criterion not in names:
-        raise _bad("criterion", criterion, f"one of {', '.join(sorted(names))}")
+        raise bad_field("criterion", criterion, f"one of {', '.join(sorted(names))}")
 
 
 def validate_kyp_document(doc: Mapping[str, Any]) -> None:
@@ -293,57 +292,57 @@ def validate_kyp_document(doc: Mapping[str, Any]) -> None:
     VerificationError
         Naming the first malformed or missing field.
     """
-    sector = _table(doc, "sector")
-    _float(_get(sector, "lower", "sector"), "sector.lower")
+    sector = get_table(doc, "sector")
+    read_float(get_field(sector, "lower", "sector"), "sector.lower")
     if "lower_exact" in sector:
-        _rational(sector["lower_exact"], "sector.lower_exact")
-    upper = _get(sector, "upper", "sector")
+        read_rational(sector["lower_exact"], "sector.lower_exact")
+    upper = get_field(sector, "upper", "sector")
     if upper is not None:
-        _float(upper, "sector.upper")
-    upper_exact = _get(sector, "upper_exact", "sector")
+        read_float(upper, "sector.upper")
+    upper_exact = get_field(sector, "upper_exact", "sector")
     if upper_exact is not None:
-        _rational(upper_exact, "sector.upper_exact")
-    unbounded = _get(sector, "unbounded", "sector")
+        read_rational(upper_exact, "sector.upper_exact")
+    unbounded = get_field(sector, "unbounded", "sector")
     if not isinstance(unbounded, bool):
-        raise _bad("sector.unbounded", unbounded, "true or false")
+        raise bad_field("sector.unbounded", unbounded, "true or false")
     _string(sector, "unit", "sector")
     read_system(doc)
-    lyap = _table(doc, "lyapunov")
-    Pf = _matrix(_get(lyap, "P", "lyapunov"), "lyapunov.P", (None, None), _float)
+    lyap = get_table(doc, "lyapunov")
+    Pf = _matrix(get_field(lyap, "P", "lyapunov"), "lyapunov.P", (None, None), read_float)
     m = len(Pf)
     if len(Pf[0]) != m:
         raise VerificationError(f"lyapunov.P has shape {m}x{len(Pf[0])}, expected square")
-    _matrix(_get(lyap, "P_exact", "lyapunov"), "lyapunov.P_exact", (m, m), _rational)
-    mult = _table(doc, "multiplier")
+    _matrix(get_field(lyap, "P_exact", "lyapunov"), "lyapunov.P_exact", (m, m), read_rational)
+    mult = get_table(doc, "multiplier")
     for key, value in mult.items():
         name = f"multiplier.{key}"
         if key.endswith("_exact"):
             if isinstance(value, list) and value and isinstance(value[0], list):
-                _matrix(value, name, (None, None), _rational)
+                _matrix(value, name, (None, None), read_rational)
             elif isinstance(value, list):
                 for i, v in enumerate(value):
-                    _rational(v, f"{name}[{i}]")
+                    read_rational(v, f"{name}[{i}]")
             else:
-                _rational(value, name)
+                read_rational(value, name)
             if key[: -len("_exact")] not in mult:
                 raise VerificationError(f"{name[: -len('_exact')]} is missing (the float "
                                         f"beside {name})")
         elif isinstance(value, list) and value and isinstance(value[0], list):
-            _matrix(value, name, (None, None), _float)
+            _matrix(value, name, (None, None), read_float)
         elif isinstance(value, list):
             for i, v in enumerate(value):
-                _float(v, f"{name}[{i}]")
+                read_float(v, f"{name}[{i}]")
         else:
-            _float(value, name)
-    form = _get(_table(doc, "lmi"), "form", "lmi")
+            read_float(value, name)
+    form = get_field(get_table(doc, "lmi"), "form", "lmi")
     if not isinstance(form, str):
-        raise _bad("lmi.form", form, "a string")
+        raise bad_field("lmi.form", form, "a string")
 
 
 def read_system(doc: Mapping[str, Any]) -> ExactSystem:
     """The closed loop ``A, B, C, D`` of a certificate, as floats and exact rationals."""
-    system = _table(doc, "system")
-    A_doc = _get(system, "A", "system")
+    system = get_table(doc, "system")
+    A_doc = get_field(system, "A", "system")
     if isinstance(A_doc, list) and len(A_doc) > MAX_STATES:
         raise VerificationError(f"system.A has {len(A_doc)} rows, more than the {MAX_STATES} "
                                 "accepted")
@@ -351,9 +350,9 @@ def read_system(doc: Mapping[str, Any]) -> ExactSystem:
     n = A.shape[0]
     if A.shape[1] != n:
         raise VerificationError(f"system.A has shape {n}x{A.shape[1]}, expected square")
-    B = _float_matrix(_get(system, "B", "system"), "system.B", (n, 1))
-    C = _float_matrix(_get(system, "C", "system"), "system.C", (1, n))
-    D = _float_matrix(_get(system, "D", "system"), "system.D", (1, 1))
+    B = _float_matrix(get_field(system, "B", "system"), "system.B", (n, 1))
+    C = _float_matrix(get_field(system, "C", "system"), "system.C", (1, n))
+    D = _float_matrix(get_field(system, "D", "system"), "system.D", (1, 1))
     return ExactSystem(A, B, C, D, *(exact.rational_matrix(m) for m in (A, B, C, D)))
 
 
@@ -366,17 +365,17 @@ def read_sector(doc: Mapping[str, Any]) -> Sector:
         If a float, its exact value and the ``unbounded`` flag disagree, or the
         upper bound does not exceed the lower one.
     """
-    sector = _table(doc, "sector")
-    lower_f = _float(_get(sector, "lower", "sector"), "sector.lower")
-    upper = _get(sector, "upper", "sector")
-    upper_exact = _get(sector, "upper_exact", "sector")
-    unbounded = _get(sector, "unbounded", "sector")
+    sector = get_table(doc, "sector")
+    lower_f = read_float(get_field(sector, "lower", "sector"), "sector.lower")
+    upper = get_field(sector, "upper", "sector")
+    upper_exact = get_field(sector, "upper_exact", "sector")
+    unbounded = get_field(sector, "unbounded", "sector")
     unit = _string(sector, "unit", "sector") or ""
     if not isinstance(unbounded, bool):
-        raise _bad("sector.unbounded", unbounded, "true or false")
+        raise bad_field("sector.unbounded", unbounded, "true or false")
     if "lower_exact" in sector:
-        lower = _rational(sector["lower_exact"], "sector.lower_exact")
-        if not _rounds_to(lower, lower_f):
+        lower = read_rational(sector["lower_exact"], "sector.lower_exact")
+        if not rounds_to(lower, lower_f):
             raise CheckFailed(f"sector.lower = {lower_f!r} and sector.lower_exact = "
                               f"{_short(sector['lower_exact'])} disagree")
     elif lower_f != 0:
@@ -389,8 +388,8 @@ def read_sector(doc: Mapping[str, Any]) -> Sector:
         return Sector(k=None, unit=unit, lower=lower)
     if upper is None or upper_exact is None:
         raise CheckFailed("sector.unbounded is false but the upper bound is null")
-    k = _rational(upper_exact, "sector.upper_exact")
-    if not _rounds_to(k, _float(upper, "sector.upper")):
+    k = read_rational(upper_exact, "sector.upper_exact")
+    if not rounds_to(k, read_float(upper, "sector.upper")):
         raise CheckFailed(f"sector.upper = {upper!r} and sector.upper_exact = "
                           f"{_short(upper_exact)} disagree")
     if k <= lower:
@@ -406,16 +405,16 @@ def read_lyapunov(doc: Mapping[str, Any], n: int) -> fmpq_mat:
     CheckFailed
         If ``P_exact`` is not symmetric or does not round to the float ``P``.
     """
-    lyap = _table(doc, "lyapunov")
-    Pf = _matrix(_get(lyap, "P", "lyapunov"), "lyapunov.P", (n, n), _float)
-    Pq = _matrix(_get(lyap, "P_exact", "lyapunov"), "lyapunov.P_exact", (n, n), _rational)
+    lyap = get_table(doc, "lyapunov")
+    Pf = _matrix(get_field(lyap, "P", "lyapunov"), "lyapunov.P", (n, n), read_float)
+    Pq = _matrix(get_field(lyap, "P_exact", "lyapunov"), "lyapunov.P_exact", (n, n), read_rational)
     for i in range(n):
         for j in range(i + 1, n):
             if Pq[i][j] != Pq[j][i]:
                 raise CheckFailed(f"P is not symmetric (P_exact[{i}][{j}] != P_exact[{j}][{i}])")
     for i in range(n):
         for j in range(n):
-            if not _rounds_to(Pq[i][j], Pf[i][j]):
+            if not rounds_to(Pq[i][j], Pf[i][j]):
                 raise CheckFailed(f"P and P_exact disagree at [{i}][{j}] "
                                   f"({Pf[i][j]!r} vs {_short(str(Pq[i][j]))})")
     return fmpq_mat([[fmpq(v.numerator, v.denominator) for v in row] for row in Pq])
@@ -423,17 +422,17 @@ def read_lyapunov(doc: Mapping[str, Any], n: int) -> fmpq_mat:
 
 def read_rational_parameter(doc: Mapping[str, Any], table: str, key: str) -> Fraction:
     """A multiplier parameter ``table.key_exact``, checked against its float ``table.key``."""
-    t = _table(doc, table)
+    t = get_table(doc, table)
     exact_name = f"{key}_exact"
-    value = _rational(_get(t, exact_name, table), f"{table}.{exact_name}")
-    flt = _float(_get(t, key, table), f"{table}.{key}")
-    if not _rounds_to(value, flt):
+    value = read_rational(get_field(t, exact_name, table), f"{table}.{exact_name}")
+    flt = read_float(get_field(t, key, table), f"{table}.{key}")
+    if not rounds_to(value, flt):
         raise CheckFailed(f"{table}.{key} = {flt!r} and {table}.{exact_name} = "
                           f"{_short(str(value))} disagree")
     return value
 
 
-def _rounds_to(value: Fraction, flt: float) -> bool:
+def rounds_to(value: Fraction, flt: float) -> bool:
     """Whether the nearest double to ``value`` is ``flt`` (the float beside an exact value)."""
     try:
         return float(value) == flt
@@ -441,6 +440,6 @@ def _rounds_to(value: Fraction, flt: float) -> bool:
         return False
 
 
-def _to_fmpq(x: Fraction) -> fmpq:
+def to_fmpq(x: Fraction) -> fmpq:
     return fmpq(x.numerator, x.denominator)
 

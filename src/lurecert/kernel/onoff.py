@@ -1,7 +1,7 @@
 """TRUSTED checker of on/off (impact-map) certificates, from the file alone.
 
 This module imports only the standard library, numpy, scipy, python-flint and
-:mod:`lurecert.exact` / :mod:`lurecert.errors`. It trusts nothing the file says
+:mod:`lurecert.kernel.exact` / :mod:`lurecert.kernel.errors`. It trusts nothing the file says
 about itself (status, margins): it rebuilds the loop from the stored design
 (exact rationals), normalises it about the in-contact equilibrium exactly, and
 proves the impact-map inequalities with ball arithmetic (python-flint ``arb``,
@@ -57,8 +57,8 @@ import numpy as np
 import scipy.linalg as sla
 from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
 
-from lurecert import exact
-from lurecert.errors import VerificationError
+from lurecert.kernel import exact
+from lurecert.kernel.errors import VerificationError
 
 #: The criterion name of these certificates.
 CRITERION = "on-off"
@@ -884,14 +884,14 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
 
 
 # ----------------------------------------------------------------------------
-# Registry adapter (lurecert.registry: the "on-off" kind)
+# Registry adapter (lurecert.kernel.registry: the "on-off" kind)
 # ----------------------------------------------------------------------------
 
 
 def verify_document(doc: Mapping[str, Any]) -> Any:
     """:func:`verify_onoff` as the registry's ``VerifyOutcome`` (``k``: the stiffness up to
     which the in-contact equilibrium is proven globally asymptotically stable)."""
-    from lurecert.trusted.schema import VerifyOutcome
+    from lurecert.kernel.schema import VerifyOutcome
 
     out = verify_onoff(doc)
     unit = ""
