@@ -122,9 +122,16 @@ class PopovProblems:
 
 
 def build_popov_problems(
-    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *, use_q: bool
+    A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *, use_q: bool,
+    corner_zero: bool | None = None,
 ) -> PopovProblems:
-    """Build (but do not solve) the SDPs for the circle (``use_q=False``) or Popov criterion."""
+    """Build (but do not solve) the SDPs for the circle (``use_q=False``) or Popov criterion.
+
+    ``corner_zero`` says whether ``D = 0`` and ``CB = 0`` hold *exactly* for the user's
+    loop (default: tested on the given floats). A conditioned realisation rounds an
+    exact ``CB = 0`` to about 1e-23, which must not switch the unbounded sector to the
+    strict form: its corner ``-2 q CB`` has no margin to show.
+    """
     n = A.shape[0]
     eye_n, eye_m = np.eye(n), np.eye(n + 1)
 
@@ -146,7 +153,9 @@ def build_popov_problems(
     P3, q3 = new_vars()
     t3 = cp.Variable()
     cb, d = float((C @ B)[0, 0]), float(D[0, 0])
-    corner_vanishes = d == 0.0 and (cb == 0.0 or not use_q)
+    if corner_zero is None:
+        corner_zero = d == 0.0 and cb == 0.0
+    corner_vanishes = d == 0.0 and (corner_zero or not use_q)
     qq = q3 if q3 is not None else 0.0
     if corner_vanishes:
         # (1 + q s) G(s) positive real: KYP with the equality PB = C' + q A'C'.
@@ -323,8 +332,11 @@ def certify_criterion(
     use_q = criterion == "popov" and lure.strictly_proper
     def _attempt(scaling: Conditioning) -> CriterionResult:
         As, Bs, Cs, Ds = scaling.apply(lure)
-        probs = build_popov_problems(As, Bs, Cs, Ds, use_q=use_q)
         sysx = exact_system(lure)
+        zero = fmpq(0)
+        probs = build_popov_problems(
+            As, Bs, Cs, Ds, use_q=use_q,
+            corner_zero=sysx.D[0, 0] == zero and (sysx.C * sysx.B)[0, 0] == zero)
         info = solver_info()
 
         def done(**kw: object) -> CriterionResult:
