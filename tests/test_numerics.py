@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import minimize_scalar
 
 from lurecert import registry
 from lurecert.case import load_case
@@ -77,3 +78,117 @@ def test_force_path_cli_table_shows_inf(tmp_path):
     assert res.exit_code == 0, res.output
     row = next(line for line in res.output.splitlines() if "Popov" in line and "│" in line)
     assert "inf" in row and "e+0" not in row
+
+
+# ----------------------------------------------------------------------------
+# Item 10: slow poles (Fetzer & Scherer 2017, Ex. 5.7)
+
+
+def fs57(a: float) -> tuple[np.ndarray, np.ndarray]:
+    """``40 / ((s + a)(s + 1)(s^2 + 0.8 s + 16))`` as (num, den); fastest pole |s| = 4."""
+    return np.array([40.0]), np.polymul(np.polymul([1.0, a], [1.0, 1.0]), [1.0, 0.8, 16.0])
+
+
+def _tf(num: np.ndarray, den: np.ndarray, w: np.ndarray) -> np.ndarray:
+    s = 1j * w
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def _max_refined(f, w: np.ndarray) -> float:
+    """``max f`` over a dense grid, refined around the best grid point (bounded search)."""
+    v = f(w)
+    i = int(np.argmax(v))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    r = minimize_scalar(lambda x: -float(f(np.array([x]))[0]), bounds=(lo, hi),
+                        method="bounded", options={"xatol": 1e-14 * hi})
+    return max(float(v[i]), -float(r.fun))
+
+
+GRID = np.concatenate([[0.0], np.geomspace(1e-9, 1e4, 60001)])
+
+
+def circle_optimum(num: np.ndarray, den: np.ndarray) -> float:
+    """``-1 / min_w Re G(jw)`` (grid + refinement, straight from the polynomials)."""
+    return 1.0 / _max_refined(lambda w: -_tf(num, den, w).real, GRID)
+
+
+def popov_optimum(num: np.ndarray, den: np.ndarray) -> float:
+    """``1 / min_q max_w [-Re G + q w Im G]``: convex in ``q``, minimised by a bounded
+    scalar search around its grid minimum."""
+    G = _tf(num, den, GRID)
+
+    def g(q: float) -> float:
+        return _max_refined(lambda w: -(_tf(num, den, w) * (1 + 1j * w * q)).real, GRID)
+
+    qs = np.linspace(0.0, 4.0, 81)
+    vals = [float(np.max(-(G * (1 + 1j * GRID * q)).real)) for q in qs]
+    j = int(np.argmin(vals))
+    r = minimize_scalar(g, bounds=(qs[max(j - 1, 0)], qs[min(j + 1, qs.size - 1)]),
+                        method="bounded", options={"xatol": 1e-10})
+    return 1.0 / min(float(r.fun), g(qs[j]))
+
+
+def _loop(a: float):
+    from lurecert.api import as_lure_system
+
+    return as_lure_system(tuple(fs57(a)))
+
+
+@pytest.mark.parametrize("a", [1e-3, 4e-6])  # 4e-6 = 1e-6 of the fastest pole |s| = 4
+@pytest.mark.parametrize("which", ["circle", "popov"])
+def test_slow_pole_reaches_frequency_optimum(a, which):
+    from lurecert.criteria import certify_criterion
+
+    k_ref = (circle_optimum if which == "circle" else popov_optimum)(*fs57(a))
+    r = certify_criterion(_loop(a), which)
+    assert r.certified and r.status == "verified", (r.status, r.reason)
+    out = registry.get_verifier(which)(dict(r.certificate.data))
+    assert out.passed, out.reason
+    # within 1e-4 of the optimum, and (soundness) never above it
+    assert k_ref * (1 - 1e-4) <= r.k_max <= k_ref * (1 + 1e-7), (r.k_max, k_ref)
+
+
+def test_slow_pole_reference_optima_match_the_issue():
+    # issue 21 item 10 quotes 0.383 and 0.649 for the pole at -1e-5
+    num, den = fs57(1e-5)
+    assert circle_optimum(num, den) == pytest.approx(0.383, abs=5e-4)
+    assert popov_optimum(num, den) == pytest.approx(0.649, abs=5e-4)
+
+
+def test_conservative_proof_is_flagged(monkeypatch, tmp_path):
+    """Without the Riccati route the SDP proves ~0.011 for Popov: that must not be plain
+    ``verified``, and the table says so in one line."""
+    from typer.testing import CliRunner
+
+    from lurecert.cli import app
+    from lurecert.criteria import popov
+
+    monkeypatch.setattr(popov, "RICCATI_BACKOFFS", ())
+    r = popov.certify_criterion(_loop(1e-5), "popov")
+    assert r.certified and r.k_max < 0.05
+    assert r.status == "verified-conservative"
+    assert r.extra["frequency_optimum"] == pytest.approx(0.6488, rel=1e-3)
+    res = CliRunner().invoke(app, ["certify", str(DATA / "slow_pole_fs57.toml"), "--criterion",
+                                   "popov", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    lines = [ln for ln in res.output.splitlines() if "frequency-domain optimum" in ln
+             and "exceeds" in ln]
+    assert len(lines) == 1 and "0.6488" in lines[0]
+    assert "verified-conservative" in res.output
+
+
+def test_slow_pole_case_file_json(tmp_path):
+    from typer.testing import CliRunner
+
+    from lurecert.cli import app
+
+    res = CliRunner().invoke(app, ["certify", str(DATA / "slow_pole_fs57.toml"), "--criterion",
+                                   "circle,popov", "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.output
+    import json
+
+    doc = json.loads(res.output)
+    for name in ("circle", "popov"):
+        e = doc["criteria"][name]
+        assert e["status"] == "verified" and e["frequency_check"]["agrees"], e
+        assert "frequency_optimum" not in e

@@ -741,7 +741,7 @@ class SweepPlot:
 
 def _k_value(row: Mapping[str, Any], criterion: str) -> float:
     """A row's certified bound for drawing: NaN when nothing was certified, inf when unbounded."""
-    if row["status"] != "ok" or row.get(f"{criterion}.status") != "verified":
+    if row["status"] != "ok" or not str(row.get(f"{criterion}.status")).startswith("verified"):
         return math.nan
     if row.get(f"{criterion}.unbounded"):
         return math.inf

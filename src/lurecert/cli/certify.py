@@ -108,7 +108,14 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         if r.certificate is not None and r.backoff:
             title = registry.get_criterion(name).title
             console.print(f"{title}: certified k backed off {r.backoff:.0e} (relative) below "
-                          f"the SDP optimum {r.k_optimum:.9g}, so it holds with margin")
+                          f"the {r.extra.get('optimum_from', 'SDP')} optimum {r.k_optimum:.9g}, "
+                          "so it holds with margin")
+        k_f = r.extra.get("frequency_optimum")
+        if r.certificate is not None and k_f is not None:  # one line: proven, but conservative
+            title = registry.get_criterion(name).title
+            console.print(f"{title}: {r.status}: the frequency-domain optimum "
+                          f"{_fmt_k(k_f, math.isinf(k_f))} exceeds the proven k; the LMI "
+                          "proof falls short of it", highlight=False)
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
         console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}",

@@ -34,11 +34,15 @@ class CriterionResult:
     certificate : Certificate or None
         ``None`` exactly when nothing was proven.
     k_optimum : float or None
-        The SDP optimum before back-off (not proven; for information only).
+        The optimum before back-off (SDP, or the frequency-domain optimum when the
+        certificate came from it; not proven; for information only).
     backoff : float or None
         Relative back-off of the certified ``k`` below ``k_optimum``.
     status : str
-        ``"verified"``, or ``"failed"`` with ``reason``.
+        ``"verified"``; ``"verified-conservative"`` when the bound is proven but an
+        independent route (the frequency-domain optimum, ``extra["frequency_optimum"]``)
+        shows that the criterion allows more than ``1e-3`` (relative) above it; or
+        ``"failed"`` with ``reason``. Test ``certified``, not the status, for "proven".
     """
 
     criterion: str

@@ -11,7 +11,12 @@ from typing import Any
 
 from lurecert import registry
 from lurecert.criteria.base import Criterion, CriterionResult
-from lurecert.criteria.popov import certify_criterion, kyp_frequency_check, kyp_report_section
+from lurecert.criteria.popov import (
+    certify_criterion,
+    kyp_frequency_check,
+    kyp_json,
+    kyp_report_section,
+)
 
 
 def certify_circle(lure: Any, **kw: Any) -> CriterionResult:
@@ -25,6 +30,7 @@ DEFINITION = Criterion(
     assumptions=registry.entry("circle").assumptions,
     certify=certify_circle,
     frequency_check=lambda lure, r: kyp_frequency_check(lure, "circle", r),
+    json_entry=kyp_json,
     report_section=lambda lure, r: kyp_report_section(lure, r, plot="nyquist"),
     strength=0,
 )

@@ -22,6 +22,7 @@ the strict LMI (possible when ``q CB + D > 0``) or, when the corner
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -310,6 +311,15 @@ def certify_criterion(
 ) -> CriterionResult:
     """Find and exactly verify the largest circle or Popov sector of ``lure``.
 
+    The KYP LMI is solved by an SDP first. The frequency-domain optimum
+    (:mod:`lurecert.frequency`) is then compared with what was proven; when the SDP
+    fell short of it (slow poles make interior-point solutions lose the slow modes),
+    a certificate at the frequency-domain optimum backed off by a small margin is built
+    from the Riccati equation (:mod:`lurecert.criteria.riccati`) and checked exactly.
+    When the proof still stays more than ``CONSERVATIVE_RTOL`` below the frequency-domain
+    optimum, ``status`` is ``"verified-conservative"`` (the bound is proven, but the
+    criterion allows more) and ``extra["frequency_optimum"]`` holds that optimum.
+
     Parameters
     ----------
     lure : LureSystem
@@ -325,6 +335,23 @@ def certify_criterion(
     CriterionResult
         With a certificate only when the exact check passed.
     """
+    if criterion not in ("circle", "popov"):
+        raise ValueError(f"criterion={criterion!r} must be 'circle' or 'popov'")
+    t0 = time.perf_counter()
+    hl = hurwitz if hurwitz is not None else hurwitz_limit(lure)
+    res = _certify_lmi(lure, criterion, hurwitz=hl, case_info=case_info)
+    res = _frequency_route(lure, criterion, res, hl, case_info)
+    return dataclasses.replace(res, solve_seconds=time.perf_counter() - t0)
+
+
+def _certify_lmi(
+    lure: LureSystem,
+    criterion: Criterion,
+    *,
+    hurwitz: HurwitzLimit | None = None,
+    case_info: dict[str, str] | None = None,
+) -> CriterionResult:
+    """The SDP route of :func:`certify_criterion` (KYP LMI, back-offs, exact check)."""
     if criterion not in ("circle", "popov"):
         raise ValueError(f"criterion={criterion!r} must be 'circle' or 'popov'")
     t0 = time.perf_counter()
@@ -496,7 +523,7 @@ def certify_criterion(
     res = _attempt(first)
     if criterion == "popov" and math.isinf(hl.k) and not res.unbounded:
         # q = 0 is a Popov multiplier: an unbounded circle certificate is a Popov one
-        circ = certify_criterion(lure, "circle", hurwitz=hl, case_info=case_info)
+        circ = _certify_lmi(lure, "circle", hurwitz=hl, case_info=case_info)
         if circ.unbounded and circ.certificate is not None:
             doc = circ.certificate.data
             sysx = exact_system(lure)
@@ -528,6 +555,162 @@ def certify_criterion(
 
 
 # ----------------------------------------------------------------------------
+# The frequency route: the frequency-domain optimum, proven through the Riccati equation
+# ----------------------------------------------------------------------------
+
+#: A proof more than this far (relative) below the frequency-domain optimum is reported
+#: as ``"verified-conservative"``.
+CONSERVATIVE_RTOL = 1e-3
+#: The proof is left alone when it is within this (relative) of the frequency optimum.
+FREQUENCY_RTOL = 2e-5
+#: Relative back-offs below the frequency-domain optimum tried by the Riccati route.
+RICCATI_BACKOFFS = (2e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 1e-2)
+#: Relative step of ``q`` of the convexity screen of the Popov optimum.
+SCREEN_STEP = 1e-5
+#: The status of a proven bound that the frequency-domain optimum exceeds.
+CONSERVATIVE = "verified-conservative"
+
+
+def _popov_screen(lure: LureSystem, res: CriterionResult) -> bool:
+    """Whether the proven Popov bound is provably (up to floats) near the optimum over ``q``.
+
+    ``g(q) = -min_w Re[(1 + jwq) G(jw)]`` is convex; ``g(q_p) <= g(q_p (1 -+ h))`` brackets
+    its minimiser in ``q_p (1 -+ h)`` and bounds ``min g >= g(q_p) - max(g(q_p -+ h) - g(q_p))``.
+    Three level-set minimisations instead of the whole search over ``q``.
+    """
+    from lurecert.frequency import FrequencyError, min_real_part
+
+    q_p = float(res.multiplier.get("q", 0.0))
+    if not (res.certified and res.k_max and q_p > 0 and math.isfinite(q_p)):
+        return False
+    try:
+        g0, gl, gr = (-min_real_part(lure, q=q).value
+                      for q in (q_p, q_p * (1 - SCREEN_STEP), q_p * (1 + SCREEN_STEP)))
+    except (FrequencyError, ValueError, np.linalg.LinAlgError):
+        return False
+    if gl < g0 or gr < g0:
+        return False
+    g_low = g0 - max(gl - g0, gr - g0)
+    return g_low > 0 and 1.0 / g_low <= float(res.k_max) * (1 + FREQUENCY_RTOL)
+
+
+def _exact_scaled(lure: LureSystem, scaling: Conditioning) -> _ExactData:
+    """The scaled realisation of :meth:`Conditioning.apply`, exactly (not rounded)."""
+    c = scaling.conditioned
+    sysx = exact_system(lure)
+    T, Ti = c.T, c.T_inv
+    om = exact.to_rational(scaling.omega)
+    g = exact.to_rational(scaling.g)
+    return _ExactData(A=Ti * sysx.A * T / om, B=Ti * sysx.B * (g / om),  # type: ignore[operator]
+                      C=sysx.C * T, D=sysx.D * g)  # type: ignore[operator]
+
+
+def _riccati_certificate(lure: LureSystem, criterion: Criterion, k_c: Fraction, q_user: float,
+                         k_freq: float, scaling: Conditioning
+                         ) -> tuple[fmpq_mat, fmpq, ExactCheck] | str:
+    """A KYP certificate at ``k_c`` with multiplier ``q`` from the Riccati equation."""
+    from lurecert.criteria import riccati
+
+    sx = _exact_scaled(lure, scaling)
+    sysx = exact_system(lure)
+    As = riccati.to_float(sx.A)
+    Bs = riccati.to_float(sx.B)
+    qs = exact.to_rational(float(q_user) * scaling.omega)
+    q = qs / exact.to_rational(scaling.omega)
+    g = exact.to_rational(scaling.g)
+    kq = fmpq(k_c.numerator, k_c.denominator)
+    delta_s = g / kq
+    n = sx.A.nrows()
+    zero_n = fmpq_mat(n, n)
+    pi12 = -(sx.C.transpose() + sx.A.transpose() * sx.C.transpose() * qs)
+    pi22 = -2 * (qs * (sx.C * sx.B)[0, 0] + delta_s + sx.D[0, 0])
+    if pi22 >= 0:
+        return "the KYP corner is not negative at this k"
+    # the frequency-domain margin at k_c below the optimum, in the scaled units
+    mu = 2.0 * float(scaling.g) * (1.0 / float(k_c) - 1.0 / k_freq)
+    if not mu > 0:
+        return "no frequency-domain margin at this k"
+    gamma = riccati.input_gain_peak(As, Bs, riccati.probe_frequencies(As))
+    W = riccati.weight(As)
+    why = "the Riccati equation has no stabilising solution"
+    for frac in riccati.Q_FRACTIONS:
+        Q = exact.symmetrize(exact.rational_matrix(W * (frac * mu / gamma)))
+        Ps = riccati.refined_solution(sx.A, sx.B, zero_n, pi12, pi22, Q)
+        if Ps is None:
+            continue
+        Ti = scaling.conditioned.T_inv
+        P = exact.symmetrize(Ti.transpose() * Ps * Ti * (g / exact.to_rational(  # type: ignore[attr-defined]
+            scaling.omega)))
+        chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
+        if chk.passed:
+            return P, q, chk
+        why = f"exact check of the Riccati solution: {chk.reason}"
+    return why
+
+
+def _frequency_route(lure: LureSystem, criterion: Criterion, res: CriterionResult,
+                     hl: HurwitzLimit, case_info: dict[str, str] | None) -> CriterionResult:
+    """Compare ``res`` with the frequency-domain optimum; prove that optimum by Riccati."""
+    from lurecert.frequency import FrequencyError, SectorBound, frequency_sector
+
+    if res.unbounded or res.status == "failed" and res.k_optimum is None and not res.reason:
+        return res
+    if criterion == "popov" and _popov_screen(lure, res):
+        return res
+    try:
+        sb: SectorBound = frequency_sector(lure, criterion)
+    except (FrequencyError, ValueError, np.linalg.LinAlgError, ArithmeticError):
+        return res
+    k_have = float(res.k_max) if res.certified and res.k_max is not None else 0.0
+    if sb.unbounded:
+        if res.certified:
+            return dataclasses.replace(res, status=CONSERVATIVE,
+                                       extra={**res.extra, "frequency_optimum": math.inf})
+        return res
+    k_top = min(float(sb.k_max), hl.k)
+    if not (k_top > 0 and math.isfinite(k_top)) or k_have >= k_top * (1 - FREQUENCY_RTOL):
+        return res
+    best = res
+    if math.isfinite(sb.q) and (criterion == "popov" or sb.q == 0.0):
+        info = solver_info()
+        for scaling in (choose_conditioning(lure), choose_conditioning(lure, canonical=True)):
+            for backoff in RICCATI_BACKOFFS:
+                k_c = round_down_sig(k_top / (1.0 + backoff))
+                if float(k_c) <= k_have:
+                    break
+                try:
+                    got = _riccati_certificate(lure, criterion, k_c, sb.q, float(sb.k_max),
+                                               scaling)
+                except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
+                    continue
+                if isinstance(got, str):
+                    continue
+                P, q, chk = got
+                if float(k_c) > hl.k:
+                    raise SolverError(f"{criterion} certificate k={float(k_c)} exceeds the "
+                                      f"Hurwitz limit {hl.k}")
+                cert = Certificate.build(
+                    criterion=criterion, lure=lure, P=P, multiplier={"q": q}, k=k_c,
+                    form="strict", case=case_info or {"name": lure.name},
+                    solver=SolverInfo(**{**info, "status": "riccati"}),
+                    margin={"min_pivot_P": chk.min_pivot_P, "max_pivot_M": chk.max_pivot_M},
+                    k_optimum=k_top, backoff=backoff, scaling=scaling.to_dict())
+                best = CriterionResult(
+                    criterion=criterion, k_max=float(k_c), unbounded=False, certificate=cert,
+                    k_optimum=k_top, backoff=backoff, status="verified",
+                    multiplier={"q": float(q)},
+                    extra={**res.extra, "optimum_from": "frequency-domain"})
+                k_have = float(k_c)
+                break
+            if best is not res:
+                break
+    if best.certified and k_have < k_top / (1.0 + CONSERVATIVE_RTOL):
+        best = dataclasses.replace(best, status=CONSERVATIVE,
+                                   extra={**best.extra, "frequency_optimum": k_top})
+    return best
+
+
+# ----------------------------------------------------------------------------
 # Registration (lurecert.registry)
 # ----------------------------------------------------------------------------
 
@@ -544,8 +727,17 @@ def certify_popov(lure: LureSystem, **kw: Any) -> CriterionResult:
     return certify_criterion(lure, "popov", **kw)
 
 
-def _popov_json(result: CriterionResult) -> dict[str, Any]:
-    return {}
+def kyp_json(result: CriterionResult) -> dict[str, Any]:
+    """``frequency_optimum`` when the proof stays below the frequency-domain optimum."""
+    k_f = result.extra.get("frequency_optimum")
+    if k_f is None:
+        return {}
+    if math.isinf(k_f):
+        return {"frequency_optimum": None, "frequency_unbounded": True}
+    return {"frequency_optimum": float(k_f)}
+
+
+_popov_json = kyp_json
 
 
 _RESPONSES: dict[int, tuple[Any, Any]] = {}
