@@ -638,9 +638,7 @@ def _riccati_certificate(lure: LureSystem, criterion: Criterion, k_c: Fraction, 
         Ps = riccati.refined_solution(sx.A, sx.B, zero_n, pi12, pi22, Q)
         if Ps is None:
             continue
-        Ti = scaling.conditioned.T_inv
-        P = exact.symmetrize(Ti.transpose() * Ps * Ti * (g / exact.to_rational(  # type: ignore[attr-defined]
-            scaling.omega)))
+        P = scaling.lyapunov_to_original(Ps)
         chk = exact_popov_check(sysx.A, sysx.B, sysx.C, sysx.D, P, q, kq, "strict")
         if chk.passed:
             return P, q, chk

@@ -28,6 +28,7 @@ Nothing here is trusted: a ``P`` that is wrong simply fails the exact check.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -70,7 +71,8 @@ def riccati_solution(A: np.ndarray, B: np.ndarray, Pi11: np.ndarray, pi12: np.nd
     # X = -P solves the standard CARE  A'X + XA - (XB + S) R^-1 (B'X + S') + Qc = 0
     # with S = -pi12 and Qc = -(Pi11 + Q).
     try:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
             X = sla.solve_continuous_are(A, B, -(Pi11 + Q), np.array([[R]]), s=-pi12)
     except (np.linalg.LinAlgError, ValueError):
         return None
@@ -99,7 +101,9 @@ def refined_solution(A: fmpq_mat, B: fmpq_mat, Pi11: fmpq_mat, pi12: fmpq_mat, p
         K = (Bf.T @ Pc + to_float(pi12).T) / float(R)
         Acl = Af + Bf @ K
         try:
-            D = sla.solve_continuous_lyapunov(Acl.T, -to_float(F))
+            with warnings.catch_warnings():  # a near-singular step only fails the exact check
+                warnings.simplefilter("ignore")
+                D = sla.solve_continuous_lyapunov(Acl.T, -to_float(F))
         except (np.linalg.LinAlgError, ValueError):
             break
         if not np.all(np.isfinite(D)):

@@ -106,14 +106,14 @@ class Conditioning:
         B = self.g * np.asarray(c.B) / self.omega
         return A, B, np.asarray(c.C).copy(), self.g * np.asarray(lure.D)
 
-    def lyapunov_to_original(self, Ps: np.ndarray) -> fmpq_mat:
-        """``(g/omega) T^-T Ps T^-1`` exactly, from the (symmetric) float ``Ps``."""
+    def lyapunov_to_original(self, Ps: np.ndarray | fmpq_mat) -> fmpq_mat:
+        """``(g/omega) T^-T Ps T^-1`` exactly, from the (symmetric) float or rational ``Ps``."""
         Ti = self.conditioned.T_inv
-        Pz = exact.rational_matrix(Ps)
+        Pz = Ps if isinstance(Ps, fmpq_mat) else exact.rational_matrix(Ps)
         factor = exact.to_rational(self.g) / exact.to_rational(self.omega)
         return exact.symmetrize(Ti.transpose() * Pz * Ti * factor)  # type: ignore[attr-defined]
 
-    def augmented_to_original(self, Ps: np.ndarray, nb: int) -> fmpq_mat:
+    def augmented_to_original(self, Ps: np.ndarray | fmpq_mat, nb: int) -> fmpq_mat:
         """The same for ``[x; xi; eta]``: ``S = diag(T, I, g I)`` in place of ``T``."""
         Ti = self.conditioned.T_inv
         n = Ti.nrows()  # type: ignore[attr-defined]
@@ -127,7 +127,7 @@ class Conditioning:
             rows[n + i][n + i] = fmpq(1)
             rows[n + nb + i][n + nb + i] = ginv
         Si = fmpq_mat(rows)
-        Pz = exact.rational_matrix(Ps)
+        Pz = Ps if isinstance(Ps, fmpq_mat) else exact.rational_matrix(Ps)
         factor = exact.to_rational(self.g) / exact.to_rational(self.omega)
         return exact.symmetrize(Si.transpose() * Pz * Si * factor)
 

@@ -55,6 +55,7 @@ IQC holds for either sign of ``q`` (it is an equality for time-invariant
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -106,6 +107,14 @@ REL_TOL = 1e-4
 MAX_GROWTH = 40
 #: Clarabel's gap and feasibility tolerances (1e-10 stalls on the larger bases).
 SOLVER_TOL = 1e-9
+#: The LP route is tried when its estimate exceeds the proven ``k`` by this (relative).
+LP_RTOL = 1e-4
+#: The default basis builds its LP only when the LP has room this far (relative) above the
+#: SDP's proof (one LP solve decides; smaller gains are not worth the LP bisection).
+AUTO_LP_RTOL = 5e-3
+#: Relative back-offs below the LP estimate tried by the Riccati route (the LP is gridded,
+#: so its limit may sit slightly above the true one).
+LP_BACKOFFS = (1e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
 #: Default number of basis poles and chain length (basis size per side = product).
 DEFAULT_N_POLES = 2
 DEFAULT_ORDER = 2
@@ -453,6 +462,8 @@ def certify_zames_falb(
     popov: bool = True,
     rel_tol: float = REL_TOL,
     seed: CriterionResult | None = None,
+    lp: Any = "auto",
+    lp_k: float | None = None,
 ) -> CriterionResult:
     """Find and exactly verify the largest Zames-Falb sector of a slope-restricted loop.
 
@@ -480,6 +491,16 @@ def certify_zames_falb(
         A Popov result (circle when ``popov=False`` or ``D != 0``) of the same loop; by
         default it is computed. Its certificate is the multiplier ``H = 0``: the search
         starts there, and the result is never below it (unbounded when it is).
+    lp, lp_k : optional
+        A gridded LP of this basis (``lp.solve(k) -> (t, c, a, q) or None``, see
+        :mod:`lurecert.criteria.zf_wide`) and its estimated limit ``lp_k``: the LP's
+        multiplier at ``lp_k`` backed off is proven through the Riccati equation
+        (:mod:`lurecert.criteria.riccati`) first, the SDP search only runs when that
+        needs a large back-off, and ``reason`` says when neither reaches ``lp_k``.
+        ``"auto"`` (default): after the SDP search, the LP of this basis is built and its
+        multiplier proven the same way when its estimate lies above the SDP's proof (slow
+        poles make the SDP lose the slow modes in its tolerances); the result is never
+        below the SDP's. ``None``: the SDP search alone.
 
     Returns
     -------
@@ -683,58 +704,192 @@ def certify_zames_falb(
             if res is not None:
                 return res
 
-    # 2. Bracket k, then bisect: lo feasible, hi infeasible (or the Hurwitz limit).
-    feasible = lambda k: solve_at(k, search=True) is not None  # noqa: E731
-    # The seed's k is feasible (H = 0); without one, the scaling makes |g G| about 1 at its
-    # probed peak, so the circle criterion (this LMI with c = a = q = 0) usually holds at
-    # g / 4 (the search keeps descending if it does not).
-    k_seed = None if seed_cert is None or seed_cert.k is None else float(seed_cert.k)
-    k_safe = k_seed if k_seed is not None else scaling.g / 4
-    if math.isinf(hl.k):
-        # No Hurwitz limit: grow k until the LMI fails (it must, numerically, or the
-        # unbounded sector above would usually have verified); cap the growth.
-        k_top = k_safe
-        for _ in range(MAX_GROWTH):
-            if not feasible(k_top):
-                break
-            k_top *= 4
+    def sdp_search() -> CriterionResult:
+        """Steps 2 and 3: bisection on the SDP margin, then back-offs, exact check."""
+        # 2. Bracket k, then bisect: lo feasible, hi infeasible (or the Hurwitz limit).
+        feasible = lambda k: solve_at(k, search=True) is not None  # noqa: E731
+        # The seed's k is feasible (H = 0); without one, the scaling makes |g G| about 1 at its
+        # probed peak, so the circle criterion (this LMI with c = a = q = 0) usually holds at
+        # g / 4 (the search keeps descending if it does not).
+        k_seed = None if seed_cert is None or seed_cert.k is None else float(seed_cert.k)
+        k_safe = k_seed if k_seed is not None else scaling.g / 4
+        if math.isinf(hl.k):
+            # No Hurwitz limit: grow k until the LMI fails (it must, numerically, or the
+            # unbounded sector above would usually have verified); cap the growth.
+            k_top = k_safe
+            for _ in range(MAX_GROWTH):
+                if not feasible(k_top):
+                    break
+                k_top *= 4
+            else:
+                k_top /= 4  # feasible everywhere tried: certify the largest k tried
+            search = _search_k(feasible, k_top, rel_tol, top_margin=0.0, k_safe=k_safe)
         else:
-            k_top /= 4  # feasible everywhere tried: certify the largest k tried
-        search = _search_k(feasible, k_top, rel_tol, top_margin=0.0, k_safe=k_safe)
-    else:
-        search = _search_k(feasible, hl.k, rel_tol, top_margin=rel_tol, k_safe=k_safe)
-    if search is None:
-        return seeded("") or done(k_max=None, unbounded=False, certificate=None,
-                                  k_optimum=None, backoff=None, status="failed",
-                                  reason="no feasible k found")
-    lo, hi = search
-    k_cap = min(lo, hl.k)
+            search = _search_k(feasible, hl.k, rel_tol, top_margin=rel_tol, k_safe=k_safe)
+        if search is None:
+            return seeded("") or done(k_max=None, unbounded=False, certificate=None,
+                                      k_optimum=None, backoff=None, status="failed",
+                                      reason="no feasible k found")
+        lo, hi = search
+        k_cap = min(lo, hl.k)
 
-    # 3. Back off below the best feasible k until a certificate verifies exactly; never
-    # settle below the seed.
-    last_reason = ""
-    for backoff in BACKOFFS:
-        k_c = round_down_sig(k_cap / (1.0 + backoff))
-        if k_c <= 0 or (k_seed is not None and float(k_c) <= k_seed):
-            break
-        # an optimal_inaccurate answer is a candidate too: only the exact check proves
-        sol = solve_at(float(k_c), search=True)
-        if sol is None:
-            last_reason = (f"margin SDP at k={float(k_c):.7g}: not optimal, or the float "
-                           "eigenvalues do not show the margin")
-            continue
-        cert, why = try_certify(sol, k_c, backoff=backoff, bracket=(lo, hi))
-        if cert is None:
-            last_reason = f"at k={float(k_c):.7g}: {why}"
-            continue
-        if float(k_c) > hl.k:
-            raise SolverError(f"zames-falb certificate k={float(k_c)} exceeds the Hurwitz "
-                              f"limit {hl.k}")
-        return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=lo,
-                    backoff=backoff, status="verified", multiplier=multiplier(cert))
-    return seeded("") or done(k_max=None, unbounded=False, certificate=None, k_optimum=lo,
-                              backoff=None, status="failed",
-                              reason=last_reason or "no back-off verified")
+        # 3. Back off below the best feasible k until a certificate verifies exactly; never
+        # settle below the seed.
+        last_reason = ""
+        for backoff in BACKOFFS:
+            k_c = round_down_sig(k_cap / (1.0 + backoff))
+            if k_c <= 0 or (k_seed is not None and float(k_c) <= k_seed):
+                break
+            # an optimal_inaccurate answer is a candidate too: only the exact check proves
+            sol = solve_at(float(k_c), search=True)
+            if sol is None:
+                last_reason = (f"margin SDP at k={float(k_c):.7g}: not optimal, or the float "
+                               "eigenvalues do not show the margin")
+                continue
+            cert, why = try_certify(sol, k_c, backoff=backoff, bracket=(lo, hi))
+            if cert is None:
+                last_reason = f"at k={float(k_c):.7g}: {why}"
+                continue
+            if float(k_c) > hl.k:
+                raise SolverError(f"zames-falb certificate k={float(k_c)} exceeds the Hurwitz "
+                                  f"limit {hl.k}")
+            return done(k_max=float(k_c), unbounded=False, certificate=cert, k_optimum=lo,
+                        backoff=backoff, status="verified", multiplier=multiplier(cert))
+        return seeded("") or done(k_max=None, unbounded=False, certificate=None, k_optimum=lo,
+                                  backoff=None, status="failed",
+                                  reason=last_reason or "no back-off verified")
+
+    def riccati_at(k_c: Fraction, c: np.ndarray, a: np.ndarray, q_user: float,
+                   backoff: float) -> tuple[Certificate | None, str]:
+        """A certificate at ``k_c`` for the fixed multiplier ``(c, a, q)``, ``P`` from the
+        Riccati equation of the KYP lemma (see :mod:`lurecert.criteria.riccati`)."""
+        from lurecert.criteria import riccati
+        from lurecert.criteria.popov import _exact_scaled
+
+        if not is_odd:
+            c, a = np.maximum(c, 0.0), np.maximum(a, 0.0)
+        cq = [exact.to_rational(float(v)) for v in c]
+        aq = [exact.to_rational(float(v)) for v in a]
+        om = exact.to_rational(scaling.omega)
+        qs = exact.to_rational(float(q_user) * scaling.omega) if use_q else fmpq(0)
+        kq = fmpq(k_c.numerator, k_c.denominator)
+        delta_s = exact.to_rational(scaling.g) / kq
+        sx = _exact_scaled(lure, scaling)
+        Ao, Bo, Co, Do = (_obj(m) for m in (sx.A, sx.B, sx.C, sx.D))
+        Aa, Ba = augmented_system(Ao, Bo, Co, Do, [exact.to_rational(p) / om
+                                                   for p in basis.poles], basis.order)
+        pieces = sigma_pieces(Ao, Bo, Co, Do, nb)
+        N = Aa.shape[0]
+        zero = np.array([[fmpq(0)] * N for _ in range(N)], dtype=object)
+        Pi = kyp_matrix_value(Aa, Ba, pieces, zero, cq, aq, qs, delta_s)  # = -S
+        Pi11 = fmpq_mat(Pi[:N, :N].tolist())
+        pi12 = fmpq_mat(Pi[:N, N:].tolist())
+        pi22 = Pi[N, N]
+        if pi22 >= 0:
+            return None, "the multiplier's corner is not negative"
+        Af = np.array(Aa, dtype=float)
+        Bf = np.array(Ba, dtype=float)
+        Pif = np.array(Pi, dtype=float)
+        freqs = riccati.probe_frequencies(Af)
+        # the frequency-domain margin of this multiplier: min -[X; 1]^* Pi [X; 1]
+        mu = math.inf
+        for w in [0.0, *freqs]:
+            X = np.linalg.solve(1j * w * np.eye(N) - Af, Bf[:, 0])
+            v = np.concatenate([X, [1.0]])
+            mu = min(mu, -float(np.real(np.conj(v) @ Pif @ v)))
+        if not mu > 0:
+            return None, "the multiplier's frequency-domain inequality fails"
+        gamma = riccati.input_gain_peak(Af, Bf, freqs)
+        why = "the Riccati equation has no stabilising solution"
+        for frac in riccati.Q_FRACTIONS:
+            Q = exact.symmetrize(exact.rational_matrix(riccati.weight(Af) * (frac * mu / gamma)))
+            Ps = riccati.refined_solution(fmpq_mat(Aa.tolist()), fmpq_mat(Ba.tolist()), Pi11,
+                                          pi12, pi22, Q)
+            if Ps is None:
+                continue
+            P = scaling.augmented_to_original(Ps, nb)
+            cert, why = certify_exact(P, cq, aq, qs / om, k_c, status="riccati",
+                                      backoff=backoff, bracket=None)
+            if cert is not None:
+                return cert, ""
+        return None, why
+
+    def auto_lp(res: CriterionResult) -> CriterionResult:
+        """The gridded LP of this basis above the SDP's proof, proven by Riccati if it can."""
+        nonlocal lp, lp_k
+        from lurecert.criteria.zf_wide import _LP, _gain_scale, frequency_grid
+
+        k_have = float(res.k_max or 0.0)
+        top = hl.k if math.isfinite(hl.k) else 1e6 * _gain_scale(lure)
+        lp = _LP(lure, basis.poles, basis.order, odd=is_odd, use_q=use_q,
+                 w=frequency_grid(lure))
+        r_lo = lp.solve(k_have * (1 + AUTO_LP_RTOL))
+        if r_lo is None or not r_lo[0] > 1e-9:
+            return res  # the LP sees (almost) no room above the proof: nothing to gain
+        lp_k = lp.limit(top, k_have * (1 + AUTO_LP_RTOL)).k
+        got = lp_route(res)
+        if got.certificate is not res.certificate:
+            return got
+        return res  # the SDP's proof stands; the LP estimate was not proven
+
+    def lp_route(res: CriterionResult) -> CriterionResult:
+        """Prove the LP's multiplier near ``lp_k`` when the SDP stayed below it."""
+        k_have = float(res.k_max) if res.certified and res.k_max is not None else 0.0
+        if lp_k is None or not math.isfinite(lp_k):
+            return res
+        k_top = min(float(lp_k), hl.k)
+        if not k_top > k_have * (1 + LP_RTOL):
+            return res
+        why = ""
+        for backoff in LP_BACKOFFS:
+            k_c = round_down_sig(k_top / (1.0 + backoff))
+            if float(k_c) <= k_have:
+                break
+            sol = lp.solve(float(k_c))
+            if sol is None or not sol[0] > 0:
+                why = f"the LP has no margin at k={float(k_c):.7g}"
+                continue
+            try:
+                cert, why = riccati_at(k_c, np.asarray(sol[1]), np.asarray(sol[2]),
+                                       float(sol[3]), backoff)
+            except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
+                cert, why = None, f"Riccati route: {exc}"
+            if cert is not None:
+                if float(k_c) > hl.k:
+                    raise SolverError(f"zames-falb certificate k={float(k_c)} exceeds the "
+                                      f"Hurwitz limit {hl.k}")
+                return done(k_max=float(k_c), unbounded=False, certificate=cert,
+                            k_optimum=k_top, backoff=backoff, status="verified",
+                            multiplier=multiplier(cert),
+                            extra={**res.extra, "optimum_from": "LP estimate"})
+            why = f"at k={float(k_c):.7g}: {why}"
+        note = (f"the LP estimate k={k_top:.7g} of this basis was not proven (SDP and Riccati "
+                f"routes; last: {why or 'no back-off left above the proven k'})")
+        return dataclasses.replace(res, reason=note)
+
+    if lp is None:
+        return sdp_search()
+    if isinstance(lp, str):
+        if lp != "auto":
+            raise ValueError(f"lp={lp!r} must be 'auto', None or a gridded LP")
+        res = sdp_search()
+        return res if res.unbounded or not res.certified else auto_lp(res)
+    # The LP's multiplier first: when it proves, the (large) SDP search is not needed.
+    base = seeded("") or done(k_max=None, unbounded=False, certificate=None, k_optimum=None,
+                              backoff=None, status="failed", reason="")
+    got = lp_route(base)
+    lp_proved = got.certificate is not None and got.certificate is not base.certificate
+    if lp_proved and (got.backoff or 0.0) <= LP_BACKOFFS[1]:
+        return got
+    res = sdp_search()
+    if lp_proved and (res.certificate is None or (
+            not res.unbounded and float(got.k_max or 0.0) > float(res.k_max or 0.0))):
+        return got
+    if got.reason and not res.unbounded and (
+            not res.certified or float(res.k_max or 0.0) * (1 + LP_RTOL) < float(lp_k or 0.0)):
+        res = dataclasses.replace(res, reason=(res.reason + "; " if res.reason else "")
+                                  + got.reason)
+    return res
 
 
 # ----------------------------------------------------------------------------

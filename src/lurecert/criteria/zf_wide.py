@@ -361,8 +361,11 @@ def certify_zames_falb_wide(
     # in the certificate; the exact check alone decides.)
     cap = HurwitzLimit(k=min(hl.k, top) if math.isfinite(top) else hl.k,
                        frequency=hl.frequency)
+    lp = _LP(lure, sel.poles, sel.order, odd=is_odd, use_q=popov and lure.strictly_proper,
+             w=frequency_grid(lure))
     wide = certify_zames_falb(lure, hurwitz=cap, case_info=case_info, poles=list(sel.poles),
-                              order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol)
+                              order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol,
+                              lp=lp, lp_k=sel.k_lp)
     if _better(wide, base):
         return _relabel(wide, "wide", info, t0)
     return _relabel(base, "default", info, t0)
