@@ -192,3 +192,56 @@ def test_slow_pole_case_file_json(tmp_path):
         e = doc["criteria"][name]
         assert e["status"] == "verified" and e["frequency_check"]["agrees"], e
         assert "frequency_optimum" not in e
+
+
+@pytest.fixture(scope="module")
+def fs57_zf():
+    """Zames-Falb on Ex. 5.7 (pole -1e-5): the default basis, and one LP-chosen basis with
+    its LP given (the poles and order that ``--basis wide`` selects there)."""
+    from lurecert.criteria import zf_wide
+    from lurecert.criteria.popov import certify_criterion
+    from lurecert.criteria.zames_falb import certify_zames_falb
+    from lurecert.lure import hurwitz_limit
+
+    lure = _loop(1e-5)
+    hl = hurwitz_limit(lure)
+    seed = certify_criterion(lure, "popov", hurwitz=hl)
+    default = certify_zames_falb(lure, hurwitz=hl, seed=seed)
+    poles, order = (16.0, 64.0), 2
+    lp = zf_wide._LP(lure, poles, order, odd=False, use_q=True, w=zf_wide.frequency_grid(lure))
+    est = lp.limit(hl.k, float(seed.k_max))
+    given = certify_zames_falb(lure, hurwitz=hl, seed=seed, poles=list(poles), order=order,
+                               lp=lp, lp_k=est.k)
+    return lure, hl, seed, default, est, given
+
+
+def test_slow_pole_zames_falb_default_basis_gains_from_its_lp(fs57_zf):
+    lure, hl, seed, default, _, _ = fs57_zf
+    assert default.certified and default.status == "verified"
+    assert registry.get_verifier("zames-falb")(dict(default.certificate.data)).passed
+    # the SDP alone proved 0.678 here; never below the Popov seed, never above Hurwitz
+    assert float(seed.k_max) < 1.5 < default.k_max < hl.k
+
+
+def test_slow_pole_zames_falb_proves_its_lp_estimate(fs57_zf):
+    lure, hl, _, _, est, given = fs57_zf
+    assert est.k is not None and est.k > 1.5
+    assert given.certified, given.reason
+    assert registry.get_verifier("zames-falb")(dict(given.certificate.data)).passed
+    assert est.k * (1 - 2e-3) <= given.k_max <= hl.k
+
+
+def test_lp_estimate_not_proven_says_why(fs57_zf):
+    """An LP estimate that cannot be proven (here: a fake one far above the Hurwitz limit,
+    capped there) is named in ``reason``; the proof stands."""
+    from lurecert.criteria.zames_falb import certify_zames_falb
+
+    lure, hl, seed, _, _, _ = fs57_zf
+
+    class NoMargin:
+        def solve(self, k):
+            return None
+
+    r = certify_zames_falb(lure, hurwitz=hl, seed=seed, lp=NoMargin(), lp_k=10.0)
+    assert r.certified and r.k_max >= float(seed.k_max)
+    assert "LP estimate" in r.reason and "not proven" in r.reason
