@@ -651,7 +651,7 @@ def _frequency_route(lure: LureSystem, criterion: Criterion, res: CriterionResul
     """Compare ``res`` with the frequency-domain optimum; prove that optimum by Riccati."""
     from lurecert.frequency import FrequencyError, SectorBound, frequency_sector
 
-    if res.unbounded or res.status == "failed" and res.k_optimum is None and not res.reason:
+    if res.unbounded:
         return res
     if criterion == "popov" and _popov_screen(lure, res):
         return res
@@ -671,7 +671,11 @@ def _frequency_route(lure: LureSystem, criterion: Criterion, res: CriterionResul
     best = res
     if math.isfinite(sb.q) and (criterion == "popov" or sb.q == 0.0):
         info = solver_info()
-        for scaling in (choose_conditioning(lure), choose_conditioning(lure, canonical=True)):
+        first = choose_conditioning(lure)
+        second = choose_conditioning(lure, canonical=True)
+        scalings = [first] if second.conditioned.method == first.conditioned.method else [
+            first, second]
+        for scaling in scalings:
             for backoff in RICCATI_BACKOFFS:
                 k_c = round_down_sig(k_top / (1.0 + backoff))
                 if float(k_c) <= k_have:
