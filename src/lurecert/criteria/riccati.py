@@ -146,9 +146,5 @@ def weight(A: np.ndarray) -> np.ndarray:
     return A.T @ A
 
 
-def fmpq_scalar(x: float) -> fmpq:
-    return exact.to_rational(float(x))
-
-
 __all__ = ["input_gain_peak", "probe_frequencies", "refined_solution", "riccati_residual",
            "riccati_solution", "to_float", "weight"]

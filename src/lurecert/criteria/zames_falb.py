@@ -861,7 +861,7 @@ def certify_zames_falb(
                 return done(k_max=float(k_c), unbounded=False, certificate=cert,
                             k_optimum=k_top, backoff=backoff, status="verified",
                             multiplier=multiplier(cert),
-                            extra={**res.extra, "optimum_from": "LP estimate"})
+                            extra={**res.extra, "optimum_from": "LP-estimated"})
             why = f"at k={float(k_c):.7g}: {why}"
         note = (f"the LP estimate k={k_top:.7g} of this basis was not proven (SDP and Riccati "
                 f"routes; last: {why or 'no back-off left above the proven k'})")

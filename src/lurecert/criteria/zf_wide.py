@@ -387,7 +387,7 @@ def _relabel(r: CriterionResult, label: str, info: Mapping[str, Any],
         criterion=r.criterion, k_max=r.k_max, unbounded=r.unbounded,
         certificate=r.certificate, k_optimum=r.k_optimum, backoff=r.backoff,
         status=r.status, reason=r.reason, multiplier={**r.multiplier, "basis": label, **info},
-        solve_seconds=time.perf_counter() - t0)
+        solve_seconds=time.perf_counter() - t0, extra=dict(r.extra))
 
 
 __all__ = [
