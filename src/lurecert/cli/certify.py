@@ -114,8 +114,8 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         if r.certificate is not None and k_f is not None:  # one line: proven, but conservative
             title = registry.get_criterion(name).title
             console.print(f"{title}: {r.status}: the frequency-domain optimum "
-                          f"{_fmt_k(k_f, math.isinf(k_f))} exceeds the proven k; the LMI "
-                          "proof falls short of it", highlight=False)
+                          f"{_fmt_k(k_f, math.isinf(k_f))} exceeds the proven k (the LMI "
+                          "proof falls short of it)", highlight=False, soft_wrap=True)
     if res.stiffness is not None:
         verdict = "CERTIFIED" if res.certified else "NOT CERTIFIED"
         console.print(f"stiffness {res.stiffness:g}{(' ' + unit) if unit else ''}: {verdict}",

@@ -109,6 +109,8 @@ MAX_GROWTH = 40
 SOLVER_TOL = 1e-9
 #: The LP route is tried when its estimate exceeds the proven ``k`` by this (relative).
 LP_RTOL = 1e-4
+#: Cutting planes per back-off: frequencies where the LP's multiplier fails, added to its grid.
+LP_CUTS = 3
 #: The default basis builds its LP only when the LP has room this far (relative) above the
 #: SDP's proof (one LP solve decides; smaller gains are not worth the LP bisection).
 AUTO_LP_RTOL = 5e-3
@@ -845,15 +847,27 @@ def certify_zames_falb(
             k_c = round_down_sig(k_top / (1.0 + backoff))
             if float(k_c) <= k_have:
                 break
-            sol = lp.solve(float(k_c))
-            if sol is None or not sol[0] > 0:
-                why = f"the LP has no margin at k={float(k_c):.7g}"
-                continue
-            try:
-                cert, why = riccati_at(k_c, np.asarray(sol[1]), np.asarray(sol[2]),
-                                       float(sol[3]), backoff)
-            except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
-                cert, why = None, f"Riccati route: {exc}"
+            cur, cert = lp, None
+            for _ in range(LP_CUTS + 1):
+                sol = cur.solve(float(k_c))
+                if sol is None or not sol[0] > 0:
+                    why = f"the LP has no margin at k={float(k_c):.7g}"
+                    break
+                c_, a_, q_ = np.asarray(sol[1]), np.asarray(sol[2]), float(sol[3])
+                try:
+                    cert, why = riccati_at(k_c, c_, a_, q_, backoff)
+                except (np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
+                    cert, why = None, f"Riccati route: {exc}"
+                if cert is not None or not hasattr(cur, "with_frequencies"):
+                    break
+                # A cutting plane: the grid missed where this multiplier's inequality fails
+                # (Hamiltonian test, no grid); add frequencies around there and re-solve.
+                fc = frequency_check(lure, basis=basis, causal=list(c_), anticausal=list(a_),
+                                     q=q_ if use_q else 0.0, k=float(k_c))
+                w_c = fc.critical_frequency
+                if fc.positive or w_c is None or not (math.isfinite(w_c) and w_c > 0):
+                    break
+                cur = cur.with_frequencies(w_c * (1.0 + np.linspace(-0.05, 0.05, 41)))
             if cert is not None:
                 if float(k_c) > hl.k:
                     raise SolverError(f"zames-falb certificate k={float(k_c)} exceeds the "

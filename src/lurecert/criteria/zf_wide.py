@@ -122,9 +122,24 @@ class _LP:
         self.poles, self.order, self.odd, self.use_q = tuple(poles), order, odd, use_q
         s = 1j * w
         self.w = w
+        self._lure_transfer = lure.transfer
         self.G = lure.transfer(s)
         self.B = _terms(poles, order, s)
         self.nb = self.B.shape[1]
+
+    def with_frequencies(self, extra: np.ndarray) -> _LP:
+        """The same LP on its grid plus the frequencies ``extra`` (rad/s, positive)."""
+        out = object.__new__(_LP)
+        out.poles, out.order, out.odd, out.use_q = self.poles, self.order, self.odd, self.use_q
+        ex = np.asarray(extra, dtype=float).ravel()
+        ex = ex[np.isfinite(ex) & (ex > 0)]
+        s = 1j * ex
+        out.w = np.concatenate([self.w, ex])
+        out.G = np.concatenate([self.G, self._lure_transfer(s)])
+        out.B = np.vstack([self.B, _terms(self.poles, self.order, s)])
+        out.nb = self.nb
+        out._lure_transfer = self._lure_transfer
+        return out
 
     def solve(self, k: float) -> tuple[float, np.ndarray, np.ndarray, float] | None:
         g = 1.0 / k + self.G
