@@ -245,3 +245,23 @@ def test_lp_estimate_not_proven_says_why(fs57_zf):
     r = certify_zames_falb(lure, hurwitz=hl, seed=seed, lp=NoMargin(), lp_k=10.0)
     assert r.certified and r.k_max >= float(seed.k_max)
     assert "LP estimate" in r.reason and "not proven" in r.reason
+
+
+def test_zames_falb_below_a_conservative_seed_is_flagged():
+    """A Popov seed whose frequency-domain optimum is above a Zames-Falb proof makes that
+    proof conservative too (H = 0 is a Zames-Falb multiplier)."""
+    import dataclasses
+
+    from lurecert.criteria.popov import certify_criterion
+    from lurecert.criteria.zames_falb import certify_zames_falb
+    from lurecert.lure import hurwitz_limit
+
+    lure = _loop(1e-2)
+    hl = hurwitz_limit(lure)
+    seed = certify_criterion(lure, "popov", hurwitz=hl)
+    fake = dataclasses.replace(seed, extra={"frequency_optimum": 10 * hl.k})
+    r = certify_zames_falb(lure, hurwitz=hl, seed=fake, lp=None)
+    assert r.certified and r.status == "verified-conservative"
+    assert r.extra["frequency_optimum"] == 10 * hl.k
+    ok = certify_zames_falb(lure, hurwitz=hl, seed=seed, lp=None)
+    assert ok.certified and ok.status == "verified"

@@ -72,9 +72,12 @@ from lurecert import exact, registry
 from lurecert.certificate import Certificate, SolverInfo, solver_info
 from lurecert.criteria.popov import (
     BACKOFFS,
+    CONSERVATIVE,
+    CONSERVATIVE_RTOL,
     CriterionResult,
     certify_criterion,
     exact_system,
+    kyp_json,
     round_down_sig,
     sym_upper,
 )
@@ -546,9 +549,18 @@ def certify_zames_falb(
     info = solver_info()
     nb = basis.size
 
+    # The seed's frequency-domain optimum (set when the seed's own proof fell short of it)
+    # is a lower bound of what this class allows (H = 0 is a Zames-Falb multiplier).
+    seed_opt = seed.extra.get("frequency_optimum")
+
     def done(**kw: Any) -> CriterionResult:
-        return CriterionResult(criterion=CRITERION, solve_seconds=time.perf_counter() - t0,
-                               **kw)
+        r = CriterionResult(criterion=CRITERION, solve_seconds=time.perf_counter() - t0, **kw)
+        if seed_opt is not None and r.certificate is not None and not r.unbounded and (
+                math.isinf(seed_opt) or float(r.k_max or 0.0) * (1 + CONSERVATIVE_RTOL)
+                < seed_opt):
+            r = dataclasses.replace(r, status=CONSERVATIVE,
+                                    extra={**r.extra, "frequency_optimum": seed_opt})
+        return r
 
     def solve_at(k: float | None, *, search: bool = False) -> _Solution | None:
         """The margin SDP at ``k``; ``None`` unless it shows a margin in floats.
@@ -1181,6 +1193,7 @@ def _json_entry(result: CriterionResult) -> dict[str, Any]:
     if "zames_falb_limit" in result.extra:
         out["zames_falb_limit"] = result.extra["zames_falb_limit"]
         out["basis"] = result.extra.get("basis", "default")
+    out.update(kyp_json(result))  # frequency_optimum when the proof falls short of it
     return out
 
 
