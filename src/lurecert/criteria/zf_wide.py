@@ -23,9 +23,11 @@ Steps:
    single pole at that order plus the best second one). The chain is then cut to the
    highest order the LP solution uses (at least 2).
 3. **Proof.** :func:`lurecert.criteria.zames_falb.certify_zames_falb` with those poles
-   and that order: the KYP LMI, back-off and exact rational verification as for the
-   default basis, so the certificate is checked by the existing ``zames-falb``
-   verifier unchanged. Its search is capped at the proven Zames-Falb limit of
+   and that order, given the LP: the LP's multiplier just below ``k_lp`` is proven first
+   (``P`` from the KYP Riccati equation, :mod:`lurecert.criteria.riccati`), and the KYP
+   LMI search with back-offs runs only when that needed a back-off above ``1e-3``; either
+   way exact rational verification as for the default basis, so the certificate is
+   checked by the existing ``zames-falb`` verifier unchanged. Its search is capped at the proven Zames-Falb limit of
    :mod:`lurecert.criteria.zf_dual` (passed as the ``hurwitz`` cap, which is not stored),
    since no certificate of the class can lie above it.
 
