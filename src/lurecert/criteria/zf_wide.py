@@ -27,9 +27,10 @@ Steps:
    (``P`` from the KYP Riccati equation, :mod:`lurecert.criteria.riccati`), and the KYP
    LMI search with back-offs runs only when that needed a back-off above ``1e-3``; either
    way exact rational verification as for the default basis, so the certificate is
-   checked by the existing ``zames-falb`` verifier unchanged. Its search is capped at the proven Zames-Falb limit of
-   :mod:`lurecert.criteria.zf_dual` (passed as the ``hurwitz`` cap, which is not stored),
-   since no certificate of the class can lie above it.
+   checked by the existing ``zames-falb`` verifier unchanged. Its search is capped at the
+   proven Zames-Falb limit of :mod:`lurecert.criteria.zf_dual` (passed as the
+   ``hurwitz`` cap, which is not stored), since no certificate of the class can lie
+   above it.
 
 The result is the better of the default basis and the wide basis, so it is never below
 the default result; it can never exceed the Zames-Falb limit of
