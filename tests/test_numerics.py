@@ -265,3 +265,29 @@ def test_zames_falb_below_a_conservative_seed_is_flagged():
     assert r.extra["frequency_optimum"] == 10 * hl.k
     ok = certify_zames_falb(lure, hurwitz=hl, seed=seed, lp=None)
     assert ok.certified and ok.status == "verified"
+
+
+def test_finite_where_clearly_unbounded_is_flagged_and_zero_minimum_is_not(monkeypatch):
+    """The fallback of item 3: a finite proof where min Re G > 0 (the strict LMI would hold
+    at k = inf) is conservative; where min Re G = 0 (G = s/(s^2 + s + 1): every finite k
+    holds, [0, inf) does not) a large finite proof is all there is and stays verified."""
+    import dataclasses
+
+    from lurecert.api import as_lure_system
+    from lurecert.criteria import popov
+
+    real = popov._certify_lmi
+
+    def finite(lure, criterion, **kw):
+        r = real(lure, criterion, **kw)
+        if r.unbounded:  # pretend the unbounded form had failed
+            r = dataclasses.replace(r, unbounded=False, k_max=1e3)
+        return r
+
+    monkeypatch.setattr(popov, "_certify_lmi", finite)
+    pr = as_lure_system(([1.0, 2.0], [1.0, 1.0]))  # G = 1 + 1/(s + 1): Re G >= 1
+    r = popov.certify_criterion(pr, "circle")
+    assert r.status == "verified-conservative" and r.extra["frequency_optimum"] == float("inf")
+    monkeypatch.setattr(popov, "_certify_lmi", real)
+    r0 = popov.certify_criterion(as_lure_system(([1.0, 0.0], [1.0, 1.0, 1.0])), "circle")
+    assert r0.certified and not r0.unbounded and r0.status == "verified"

@@ -567,6 +567,9 @@ FREQUENCY_RTOL = 2e-5
 RICCATI_BACKOFFS = (2e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 1e-2)
 #: Relative step of ``q`` of the convexity screen of the Popov optimum.
 SCREEN_STEP = 1e-5
+#: A frequency-domain minimum counts as positive (the sector [0, inf) as provable by the
+#: strict LMI) above this fraction of the largest probed |G|.
+UNBOUNDED_RTOL = 1e-8
 #: The status of a proven bound that the frequency-domain optimum exceeds.
 CONSERVATIVE = "verified-conservative"
 
@@ -661,7 +664,15 @@ def _frequency_route(lure: LureSystem, criterion: Criterion, res: CriterionResul
         return res
     k_have = float(res.k_max) if res.certified and res.k_max is not None else 0.0
     if sb.unbounded:
-        if res.certified:
+        # Conservative only when min Re[(1 + jwq) G] is clearly positive: then the strict
+        # LMI holds at k = inf. A minimum of 0 (Re G(0) = 0, say) makes every finite k
+        # provable and [0, inf) not: a large finite proof is then all there is.
+        eig = np.linalg.eigvals(np.asarray(lure.A))
+        probe = np.concatenate([[0.0], np.abs(eig.imag), np.abs(eig)])
+        with np.errstate(all="ignore"):
+            mags = np.abs(lure.transfer(1j * probe))
+        peak = float(np.max(mags[np.isfinite(mags)], initial=0.0))
+        if res.certified and sb.min_value > UNBOUNDED_RTOL * peak:
             return dataclasses.replace(res, status=CONSERVATIVE,
                                        extra={**res.extra, "frequency_optimum": math.inf})
         return res
