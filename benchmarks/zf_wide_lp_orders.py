@@ -16,7 +16,7 @@ import numpy as np
 from lurecert.case import load_case, parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.criteria.zf_dual import zames_falb_limit
-from lurecert.criteria.zf_wide import _LP, candidate_poles, frequency_grid
+from lurecert.criteria.zf_wide import LPRoute, candidate_poles, frequency_grid
 from lurecert.lure import LureSystem, assemble
 
 
@@ -37,7 +37,7 @@ def main() -> None:
     print(f"{args.loop}: default k_max {base.k_max:.7g}, proven limit {lim.k:.7g}")
     w = frequency_grid(lure)
     for J in (int(x) for x in args.orders.split(",")):
-        est = [(_LP(lure, [p], J, odd=lure.odd, use_q=lure.strictly_proper, w=w)
+        est = [(LPRoute(lure, [p], J, odd=lure.odd, use_q=lure.strictly_proper, w=w)
                 .limit(lim.k, base.k_max).k or 0.0, p) for p in candidate_poles(lure, n=16)]
         k, p = max(est)
         print(f"J={J}: best pole {p:g}, LP k {k:.6g} (not proven), LP k / limit {k / lim.k:.3f}",

@@ -11,7 +11,7 @@ from lurecert.case import parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.criteria.zf_dual import zames_falb_limit
 from lurecert.criteria.zf_wide import (
-    _LP,
+    LPRoute,
     candidate_poles,
     certify_zames_falb_wide,
     frequency_grid,
@@ -34,7 +34,7 @@ def test_lp_of_a_chain_matches_its_formula():
     the gridded Popov test, whose value on 1/(s+1)^3 is the known 8."""
     lure = tf_lure([1.0], [1.0, 3.0, 3.0, 1.0])
     w = frequency_grid(lure)
-    lp = _LP(lure, [1.0], 2, odd=False, use_q=True, w=w)
+    lp = LPRoute(lure, [1.0], 2, odd=False, use_q=True, w=w)
     s = 1j * w[:3]
     assert np.allclose(lp.B[:3, 1], (1.0 / (s + 1.0)) ** 2)
     est = lp.limit(8.0 * (1 - 1e-4), 1.0)

@@ -23,11 +23,14 @@ Steps:
    single pole at that order plus the best second one). The chain is then cut to the
    highest order the LP solution uses (at least 2).
 3. **Proof.** :func:`lurecert.criteria.zames_falb.certify_zames_falb` with those poles
-   and that order: the KYP LMI, back-off and exact rational verification as for the
-   default basis, so the certificate is checked by the existing ``zames-falb``
-   verifier unchanged. Its search is capped at the proven Zames-Falb limit of
-   :mod:`lurecert.criteria.zf_dual` (passed as the ``hurwitz`` cap, which is not stored),
-   since no certificate of the class can lie above it.
+   and that order, given the LP: the LP's multiplier just below ``k_lp`` is proven first
+   (``P`` from the KYP Riccati equation, :mod:`lurecert.criteria.riccati`), and the KYP
+   LMI search with back-offs runs only when that needed a back-off above ``1e-3``; either
+   way exact rational verification as for the default basis, so the certificate is
+   checked by the existing ``zames-falb`` verifier unchanged. Its search is capped at the
+   proven Zames-Falb limit of :mod:`lurecert.criteria.zf_dual` (passed as the
+   ``hurwitz`` cap, which is not stored), since no certificate of the class can lie
+   above it.
 
 The result is the better of the default basis and the wide basis, so it is never below
 the default result; it can never exceed the Zames-Falb limit of
@@ -114,7 +117,7 @@ def _terms(poles: Sequence[float], order: int, s: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-class _LP:
+class LPRoute:
     """The margin LP of one dictionary at variable ``k`` (dense, HiGHS)."""
 
     def __init__(self, lure: LureSystem, poles: Sequence[float], order: int, *, odd: bool,
@@ -122,9 +125,24 @@ class _LP:
         self.poles, self.order, self.odd, self.use_q = tuple(poles), order, odd, use_q
         s = 1j * w
         self.w = w
+        self._lure_transfer = lure.transfer
         self.G = lure.transfer(s)
         self.B = _terms(poles, order, s)
         self.nb = self.B.shape[1]
+
+    def with_frequencies(self, extra: np.ndarray) -> LPRoute:
+        """The same LP on its grid plus the frequencies ``extra`` (rad/s, positive)."""
+        out = object.__new__(LPRoute)
+        out.poles, out.order, out.odd, out.use_q = self.poles, self.order, self.odd, self.use_q
+        ex = np.asarray(extra, dtype=float).ravel()
+        ex = ex[np.isfinite(ex) & (ex > 0)]
+        s = 1j * ex
+        out.w = np.concatenate([self.w, ex])
+        out.G = np.concatenate([self.G, self._lure_transfer(s)])
+        out.B = np.vstack([self.B, _terms(self.poles, self.order, s)])
+        out.nb = self.nb
+        out._lure_transfer = self._lure_transfer
+        return out
 
     def solve(self, k: float) -> tuple[float, np.ndarray, np.ndarray, float] | None:
         g = 1.0 / k + self.G
@@ -241,7 +259,7 @@ def select_basis(lure: LureSystem, *, odd: bool, popov: bool = True,
     w = frequency_grid(lure)
 
     def lp(poles: Sequence[float], order: int) -> LPEstimate:
-        return _LP(lure, poles, order, odd=odd, use_q=use_q, w=w).limit(k_top, k_bottom)
+        return LPRoute(lure, poles, order, odd=odd, use_q=use_q, w=w).limit(k_top, k_bottom)
 
     def key(e: LPEstimate) -> float:
         return -math.inf if e.k is None else e.k
@@ -266,7 +284,7 @@ def select_basis(lure: LureSystem, *, odd: bool, popov: bool = True,
     return WideSelection(poles=tuple(sorted(best.poles)), order=j_max, k_lp=best.k)
 
 
-def _gain_scale(lure: LureSystem) -> float:
+def gain_scale(lure: LureSystem) -> float:
     """``1 / max |G(jw)|`` over a coarse grid: the scale of interesting ``k``."""
     w = frequency_grid(lure, n=200)
     return 1.0 / float(np.max(np.abs(lure.transfer(1j * w))))
@@ -346,9 +364,9 @@ def certify_zames_falb_wide(
     info: dict[str, Any] = {"zames_falb_limit": lim.k if lim.proven else None}
     if base.certified and base.unbounded:
         return _relabel(base, "default", info, t0)
-    bottom = base.k_max if base.certified and base.k_max else 1e-3 * _gain_scale(lure)
+    bottom = base.k_max if base.certified and base.k_max else 1e-3 * gain_scale(lure)
     if not math.isfinite(top):
-        top = 1e6 * _gain_scale(lure)
+        top = 1e6 * gain_scale(lure)
     if not top > bottom * (1 + rel_tol):
         return _relabel(base, "default", info, t0)
     sel = select_basis(lure, odd=is_odd, popov=popov, candidates=poles, max_terms=order,
@@ -361,8 +379,11 @@ def certify_zames_falb_wide(
     # in the certificate; the exact check alone decides.)
     cap = HurwitzLimit(k=min(hl.k, top) if math.isfinite(top) else hl.k,
                        frequency=hl.frequency)
+    lp = LPRoute(lure, sel.poles, sel.order, odd=is_odd, use_q=popov and lure.strictly_proper,
+             w=frequency_grid(lure))
     wide = certify_zames_falb(lure, hurwitz=cap, case_info=case_info, poles=list(sel.poles),
-                              order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol)
+                              order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol,
+                              lp=lp, lp_k=sel.k_lp)
     if _better(wide, base):
         return _relabel(wide, "wide", info, t0)
     return _relabel(base, "default", info, t0)
@@ -384,7 +405,7 @@ def _relabel(r: CriterionResult, label: str, info: Mapping[str, Any],
         criterion=r.criterion, k_max=r.k_max, unbounded=r.unbounded,
         certificate=r.certificate, k_optimum=r.k_optimum, backoff=r.backoff,
         status=r.status, reason=r.reason, multiplier={**r.multiplier, "basis": label, **info},
-        solve_seconds=time.perf_counter() - t0)
+        solve_seconds=time.perf_counter() - t0, extra=dict(r.extra))
 
 
 __all__ = [
