@@ -21,9 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from lurecert.case import load_case, parse_case
-from lurecert.criteria.zames_falb import certify_zames_falb
+from lurecert.criteria.zames_falb import certify_zames_falb, certify_zames_falb_wide
 from lurecert.criteria.zf_dual import check_dual, zames_falb_limit
-from lurecert.criteria.zf_wide import certify_zames_falb_wide
 from lurecert.lure import LureSystem, assemble, hurwitz_limit
 
 CASES = Path(__file__).resolve().parent.parent / "cases"

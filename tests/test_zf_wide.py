@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from lurecert.case import parse_case
-from lurecert.criteria.zames_falb import certify_zames_falb
+from lurecert.criteria.zames_falb import certify_zames_falb, certify_zames_falb_wide
 from lurecert.criteria.zf_dual import zames_falb_limit
 from lurecert.criteria.zf_wide import (
     LPRoute,
     candidate_poles,
-    certify_zames_falb_wide,
     frequency_grid,
 )
 from lurecert.kernel.verify import verify_certificate

@@ -47,7 +47,7 @@ from lurecert.kernel.errors import LurecertError
 from lurecert.lure import HurwitzLimit, LureSystem, condition, hurwitz_limit
 
 if TYPE_CHECKING:
-    from lurecert.criteria.popov import CriterionResult
+    from lurecert.criteria.base import CriterionResult
     from lurecert.plots import FrequencyPlot
 
 ComplexArray = NDArray[np.complex128]

@@ -20,6 +20,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -28,7 +29,10 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from lurecert._util import atomic_write_bytes
-from lurecert.frequency import PopovResponse
+
+#: A :class:`lurecert.frequency.PopovResponse` (not imported: its ``.plot()`` imports this
+#: module, and the import graph stays acyclic).
+PopovResponse = Any
 
 #: File formats :func:`save_figure` writes, chosen by the file extension.
 FIGURE_FORMATS = ("png", "svg", "pdf")

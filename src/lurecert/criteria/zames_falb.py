@@ -1166,6 +1166,15 @@ def _rebase(doc: Mapping[str, Any], loop: Any) -> dict[str, Any]:
     return out
 
 
+def certify_zames_falb_wide(lure: LureSystem, **options: Any) -> CriterionResult:
+    """Zames-Falb ``k_max`` over a wide, LP-selected basis, exactly verified; never below
+    the default basis (:func:`lurecert.criteria.zf_wide.search_wide_basis`, whose options
+    it takes, with this module's prover)."""
+    from lurecert.criteria.zf_wide import search_wide_basis
+
+    return search_wide_basis(lure, certify=certify_zames_falb, **options)
+
+
 def certify_zames_falb_basis(lure: LureSystem, *, basis: str = "default",
                              hurwitz: HurwitzLimit | None = None,
                              case_info: Mapping[str, str] | None = None,
@@ -1184,7 +1193,6 @@ def certify_zames_falb_basis(lure: LureSystem, *, basis: str = "default",
     import dataclasses
 
     from lurecert.criteria.zf_dual import zames_falb_limit
-    from lurecert.criteria.zf_wide import certify_zames_falb_wide
 
     odd = options.pop("odd", None)
     default = certify_zames_falb(lure, hurwitz=hurwitz, case_info=case_info, odd=odd,

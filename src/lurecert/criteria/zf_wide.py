@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,7 +49,6 @@ import numpy as np
 from scipy.optimize import linprog
 
 from lurecert.criteria.popov import CriterionResult
-from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.criteria.zf_dual import ZamesFalbLimit, zames_falb_limit
 from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
@@ -290,9 +289,10 @@ def gain_scale(lure: LureSystem) -> float:
     return 1.0 / float(np.max(np.abs(lure.transfer(1j * w))))
 
 
-def certify_zames_falb_wide(
+def search_wide_basis(
     lure: LureSystem,
     *,
+    certify: Callable[..., CriterionResult],
     hurwitz: HurwitzLimit | None = None,
     case_info: Mapping[str, str] | None = None,
     poles: Sequence[float] | None = None,
@@ -305,9 +305,15 @@ def certify_zames_falb_wide(
 ) -> CriterionResult:
     """Zames-Falb ``k_max`` over a wide basis, exactly verified; never below the default.
 
+    The search of :func:`lurecert.criteria.zames_falb.certify_zames_falb_wide`, which
+    hands in its prover (this module sits below the criterion's, so the import graph
+    stays acyclic).
+
     Parameters
     ----------
     lure : LureSystem
+    certify : callable
+        The Zames-Falb prover, :func:`lurecert.criteria.zames_falb.certify_zames_falb`.
     hurwitz : HurwitzLimit, optional
     case_info : Mapping, optional
         As for :func:`~lurecert.criteria.zames_falb.certify_zames_falb`.
@@ -352,7 +358,7 @@ def certify_zames_falb_wide(
     t0 = time.perf_counter()
     is_odd = lure.odd if odd is None else odd
     hl = hurwitz if hurwitz is not None else hurwitz_limit(lure)
-    base = default if default is not None else certify_zames_falb(
+    base = default if default is not None else certify(
         lure, hurwitz=hl, case_info=case_info, odd=is_odd, popov=popov)
     lim = limit if limit is not None else zames_falb_limit(lure, odd=is_odd)
     if lim.odd != is_odd and not lim.odd:
@@ -380,10 +386,10 @@ def certify_zames_falb_wide(
     cap = HurwitzLimit(k=min(hl.k, top) if math.isfinite(top) else hl.k,
                        frequency=hl.frequency)
     lp = LPRoute(lure, sel.poles, sel.order, odd=is_odd, use_q=popov and lure.strictly_proper,
-             w=frequency_grid(lure))
-    wide = certify_zames_falb(lure, hurwitz=cap, case_info=case_info, poles=list(sel.poles),
-                              order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol,
-                              lp=lp, lp_k=sel.k_lp)
+                 w=frequency_grid(lure))
+    wide = certify(lure, hurwitz=cap, case_info=case_info, poles=list(sel.poles),
+                   order=sel.order, odd=is_odd, popov=popov, rel_tol=rel_tol, lp=lp,
+                   lp_k=sel.k_lp)
     if _better(wide, base):
         return _relabel(wide, "wide", info, t0)
     return _relabel(base, "default", info, t0)
@@ -412,7 +418,7 @@ __all__ = [
     "LPEstimate",
     "WideSelection",
     "candidate_poles",
-    "certify_zames_falb_wide",
+    "search_wide_basis",
     "frequency_grid",
     "select_basis",
 ]
