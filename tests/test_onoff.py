@@ -138,23 +138,27 @@ def test_jet_derivatives_match_finite_differences(osc_doc: dict, j: int, t: Frac
     assert np.allclose(f2, (fp - 2 * f0 + fm) / dd ** 2, rtol=1e-3, atol=1e-4)
 
 
-PAPER_CERT = "notes/onoff_certificates/irb2000_joint1-1265.json"
+PAPER_CERT = "notes/onoff_certificates/irb2000_joint1-on-off.json.xz"
+
+
+def _paper_doc() -> dict:
+    from lurecert.verify import load_certificate
+
+    return load_certificate(PAPER_CERT)
 
 
 @pytest.mark.parametrize("k", ["1400", "1266"])
 def test_paper_certificate_with_raised_stiffness_rejected(k: str) -> None:
     # The shipped certificate passed verify_onoff at 1265 N/rad (15997 cells, minutes);
     # raising the claim, even by 1 N/rad, must fail (it does within the first cells).
-    with open(PAPER_CERT) as fh:
-        doc = json.load(fh)
+    doc = _paper_doc()
     doc["sector"]["upper_exact"] = k
     out = verify_onoff(doc)
     assert not out.passed and "not proven" in out.reason
 
 
 def test_paper_certificate_gap_rejected() -> None:
-    with open(PAPER_CERT) as fh:
-        doc = json.load(fh)
+    doc = _paper_doc()
     del doc["cover"]["free"]["cells"][3]
     out = verify_onoff(doc)
     assert not out.passed and "gap" in out.reason
@@ -169,9 +173,7 @@ def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
 
     from lurecert.simulate import simulate
 
-    note = (Path(__file__).resolve().parent.parent / "notes" / "onoff_certificates"
-            / "irb2000_joint1-1265.json")
-    k = float(Fraction(json.loads(note.read_text())["sector"]["upper_exact"]))
+    k = float(Fraction(_paper_doc()["sector"]["upper_exact"]))
     case = load_case(Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml")
     rng = np.random.default_rng(20261217)
     for location in (None, 0.0):  # the case's preload, and none (the homogeneous limit)
@@ -179,3 +181,135 @@ def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
             x0 = rng.standard_normal(4) * np.array([0.05, 0.5, 0.05, 0.5])
             res = simulate(case, stiffness=k, location=location, x0=x0, xhat0=-x0, t_end=30.0)
             assert res.converged, (location, x0)
+
+
+# --- the claim: one stiffness, not a sector (issue 20 item 4) --------------------------
+
+
+def test_certificate_claims_one_stiffness(osc_doc: dict) -> None:
+    assert osc_doc["claim"] == "stiffness"
+    from lurecert import registry
+
+    out = registry.get_verifier(CRITERION)(osc_doc)
+    assert out.passed and out.claim == "stiffness"
+    line = registry.describe(out)
+    assert "one stiffness" in line and "not a sector" in line
+
+
+def test_sector_claim_refused(osc_doc: dict) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["claim"] = "sector"
+    out = verify_onoff(doc)
+    assert not out.passed and "only the one" in out.reason
+
+
+@pytest.mark.parametrize("value", [None, "interval", 1])
+def test_claim_field_required(osc_doc: dict, value: object) -> None:
+    doc = copy.deepcopy(osc_doc)
+    if value is None:
+        del doc["claim"]
+    else:
+        doc["claim"] = value
+    with pytest.raises(VerificationError, match="claim"):
+        verify_onoff(doc)
+
+
+def test_registry_claims() -> None:
+    from lurecert import registry
+
+    claims = {n: registry.claim(n) for n in registry.criterion_names()}
+    assert claims.pop(CRITERION) == "stiffness"
+    assert claims and set(claims.values()) == {"sector"}
+    for n in registry.criterion_names():  # the definition states the registry's claim
+        assert registry.get_criterion(n).claim == registry.claim(n)
+
+
+def test_sandwich_lower_end_ignores_a_stiffness_claim() -> None:
+    # best_row picks the sandwich's lower end: a proven on-off stiffness above the
+    # sector criteria must not become "proven stable for every stiffness up to ...".
+    from types import SimpleNamespace
+
+    from lurecert.report.view import best_row
+
+    rows = [SimpleNamespace(criterion="circle", certified=True, unbounded=False, k_max=500.0),
+            SimpleNamespace(criterion=CRITERION, certified=True, unbounded=False,
+                            k_max=1265.0)]
+    data = SimpleNamespace(rows=rows, kind="impedance")
+    assert best_row(data).criterion == "circle"  # type: ignore[arg-type,union-attr]
+    data = SimpleNamespace(rows=rows[1:], kind="impedance")
+    assert best_row(data) is None  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("suffix", [".json.xz", ".json.gz"])
+def test_compressed_certificate_round_trip(osc_doc: dict, tmp_path, suffix: str) -> None:
+    from lurecert.certificate import Certificate
+    from lurecert.verify import load_certificate
+
+    p = Certificate(criterion=CRITERION, k=Fraction(1), data=osc_doc).write(
+        tmp_path / f"osc{suffix}")
+    assert load_certificate(p) == osc_doc
+    bad = tmp_path / f"bad{suffix}"
+    bad.write_bytes(p.read_bytes()[:-7])  # truncated
+    with pytest.raises(VerificationError, match="bad"):
+        load_certificate(bad)
+
+
+def test_cli_verify_prints_one_stiffness(osc_doc: dict, tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from lurecert.certificate import Certificate
+    from lurecert.cli import app
+
+    p = Certificate(criterion=CRITERION, k=Fraction(1), data=osc_doc).write(
+        tmp_path / "osc-on-off.json.xz")
+    r = CliRunner().invoke(app, ["verify", str(p)])
+    assert r.exit_code == 0, r.output
+    assert "PASS" in r.output and "one stiffness k = 1" in r.output
+    assert "sector [" not in r.output
+
+
+# --- the search: Hurwitz limit, budget, progress (issue 21 item 2) ---------------------
+
+# 1/(s+1)^3: the contact mode A - b c k is Hurwitz exactly for k < 8
+CUBE = LureSystem(A=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, -3.0, -3.0]]),
+                  B=np.array([[0.0], [0.0], [1.0]]), C=np.array([[1.0, 0.0, 0.0]]),
+                  D=np.zeros((1, 1)), name="cube")
+
+
+def test_probe_beyond_the_hurwitz_limit_is_not_certified() -> None:
+    red = reduce_case(CUBE, location=-0.5)
+    att, cert = attempt_onoff(red, 9.0)
+    assert cert is None and att.sdp_status == "not Hurwitz"
+
+
+def test_search_reports_progress_and_keeps_its_budget() -> None:
+    said: list[str] = []
+    res = certify_onoff(CUBE, k_lo=1.0, k_hi=9.0, location=-0.5, time_budget=1e-9,
+                        progress=said.append)
+    assert res.certificate is None and res.k is None
+    assert [a.sdp_status for a in res.attempts] == ["not Hurwitz"]
+    assert "not Hurwitz" in said[0] and "time budget" in said[-1]
+    with pytest.raises(CaseError, match="time_budget"):
+        certify_onoff(CUBE, k_lo=1.0, k_hi=9.0, location=-0.5, time_budget=0)
+
+
+USER_CASE = "tests/data/user_joint_onoff.toml"
+
+
+def test_user_case_at_its_hurwitz_limit_is_not_an_internal_error(tmp_path) -> None:
+    # issue 21: the first probe sat exactly at the Hurwitz limit 152993.9 and crashed
+    from typer.testing import CliRunner
+
+    from lurecert.cli import app
+
+    r = CliRunner().invoke(
+        app, ["certify", USER_CASE, "--criterion", CRITERION, "--json", "--time-budget",
+              "1e-9", "--out", str(tmp_path)])
+    assert r.exit_code == 3, (r.stdout, r.stderr)
+    entry = json.loads(r.stdout)["criteria"][CRITERION]
+    assert entry["claim"] == "stiffness" and entry["status"] == "not certified"
+    assert "internal error" not in entry["reason"] and "time budget" in entry["reason"]
+    assert "not Hurwitz" in r.stderr and "152993" in r.stderr
+    r = CliRunner().invoke(
+        app, ["certify", USER_CASE, "--criterion", CRITERION, "--k-hi", "-1"])
+    assert r.exit_code == 2 and "--k-hi" in r.stderr

@@ -21,7 +21,7 @@ import numpy as np
 from flint import fmpq, fmpq_mat
 
 from lurecert import __version__, exact
-from lurecert._util import atomic_write_text
+from lurecert._util import atomic_write_bytes, atomic_write_text
 from lurecert.lure import LureSystem
 from lurecert.trusted.schema import FORMAT, FORMAT_VERSION
 
@@ -138,8 +138,10 @@ class Certificate:
         """The conventional file name ``<case>-<criterion>.json``."""
         return certificate_filename(str(self.data["case"]["name"]), self.criterion)
 
-    def to_json(self) -> str:
+    def to_json(self, *, compact: bool = False) -> str:
         """The certificate document as JSON text (what ``lurecert verify`` reads)."""
+        if compact:
+            return json.dumps(self.data, separators=(",", ":"), allow_nan=False) + "\n"
         return json.dumps(self.data, indent=2, allow_nan=False) + "\n"
 
     def write(self, path: str | Path) -> Path:
@@ -153,12 +155,28 @@ class Certificate:
                              f"(for example {str(p / self.filename)!r})")
         if not p.parent.is_dir():
             raise ValueError(f"path={str(p)!r}: the directory {str(p.parent)!r} does not exist")
-        atomic_write_text(p, self.to_json())
+        if p.suffix in (".gz", ".xz"):  # large certificates: compact JSON, compressed
+            import gzip
+            import lzma
+
+            raw = self.to_json(compact=True).encode("utf-8")
+            atomic_write_bytes(p, lzma.compress(raw, preset=9) if p.suffix == ".xz"
+                               else gzip.compress(raw, mtime=0))
+        else:
+            atomic_write_text(p, self.to_json())
         return p
 
 
 def certificate_filename(case_name: str, criterion: str) -> str:
-    return f"{case_name}-{criterion}.json"
+    """``<case>-<criterion>`` plus the kind's suffix (``.json``, or ``.json.xz`` for kinds
+    whose certificates are large, :attr:`lurecert.registry.Entry.suffix`)."""
+    from lurecert import registry
+
+    try:
+        suffix = registry.entry(criterion).suffix
+    except ValueError:
+        suffix = ".json"
+    return f"{case_name}-{criterion}{suffix}"
 
 
 def system_dict(lure: LureSystem) -> dict[str, Any]:

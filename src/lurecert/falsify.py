@@ -290,6 +290,8 @@ def falsify(
     for name, r in proven.items():
         if not registry.get_criterion(name).applies_to_contact:
             continue
+        if registry.claim(name) != "sector":
+            continue  # one proven stiffness says nothing about the stiffnesses below it
         if r.certificate is None:
             continue
         k = math.inf if r.unbounded else float(r.certificate.k)

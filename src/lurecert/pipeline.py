@@ -95,13 +95,14 @@ class CertifyResult:
         """Largest certified upper sector bound (``inf`` if unbounded, 0 if none)."""
         best = 0.0
         for r in self.results.values():
-            if r.certificate is not None:
+            if r.certificate is not None and registry.claim(r.criterion) == "sector":
                 best = max(best, math.inf if r.unbounded else float(r.k_max or 0.0))
         return best
 
     def best(self) -> CriterionResult | None:
         """The result with the largest proven sector (``None`` when nothing was proven)."""
-        proven = [r for r in self.results.values() if r.certificate is not None]
+        proven = [r for r in self.results.values()
+                  if r.certificate is not None and registry.claim(r.criterion) == "sector"]
         if not proven:
             return None
         return max(proven, key=lambda r: math.inf if r.unbounded else float(r.k_max or 0.0))
@@ -111,9 +112,10 @@ class CertifyResult:
         """Whether the case's stiffness lies in a certified sector; None without stiffness."""
         if self.stiffness is None:
             return None
-        return any(r.certificate is not None for r in self.results.values()) and (
-            self.stiffness <= self.best_k()
-        )
+        if any(r.certificate is not None and registry.claim(r.criterion) == "stiffness"
+               and r.k_max == self.stiffness for r in self.results.values()):
+            return True  # a proof at exactly the case's stiffness
+        return self.best() is not None and self.stiffness <= self.best_k()
 
     @property
     def solve_failed(self) -> bool:
@@ -302,6 +304,9 @@ def criterion_entry(res: CertifyResult, name: str, path: Path | None) -> dict[st
     entry: dict[str, Any] = {
         "title": crit.title,
         "assumptions": crit.assumptions,
+        # "sector": every nonlinearity of the class in [lower, k_max] is proven;
+        # "stiffness": only the one linear spring k_max
+        "claim": crit.claim,
         "lower": r.lower,
         "k_max": _num_or_none(r.k_max) if r.certificate is not None else None,
         "unbounded": r.unbounded,

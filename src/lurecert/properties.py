@@ -307,7 +307,7 @@ def campaign_criterion(case: ImpedanceCase, criteria: Sequence[str] | None = Non
     reasons = []
     for n in names:
         crit = registry.get_criterion(n)
-        if not crit.applies_to_contact:
+        if not crit.applies_to_contact or crit.claim != "sector":
             continue
         r = proven.get(n) if proven is not None else None
         if r is None:

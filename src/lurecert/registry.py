@@ -38,6 +38,10 @@ class Entry:
         is not a sector criterion that ``certify`` runs.
     verifier : str or callable
         ``"module:function"`` in the trusted kernel (or the function itself).
+    claim : str
+        What a passing certificate of the kind proves: ``"sector"`` (every nonlinearity of
+        the stated class in ``[lower, k]``) or ``"stiffness"`` (only the one linear spring
+        ``k``; no stiffness below it is covered). See :func:`claim`.
     """
 
     name: str
@@ -47,7 +51,13 @@ class Entry:
     assumptions: str = ""
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
+    claim: str = "sector"
+    #: file name suffix of its certificates (``.json.xz``: compressed, read by ``verify``)
+    suffix: str = ".json"
 
+
+#: The two claims a criterion's proof can make (:attr:`Entry.claim`).
+CLAIMS = ("sector", "stiffness")
 
 _KYP_SCHEMA = "lurecert.trusted.schema:validate_kyp_document"
 
@@ -64,7 +74,9 @@ BUILTIN: tuple[Entry, ...] = (
           "Zames\u2013Falb", "time-invariant, slope-restricted nonlinearity",
           schema=_KYP_SCHEMA),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.trusted.onoff:verify_document",
-          "on/off (impact maps)", "exactly this unilateral spring, time-invariant"),
+          "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
+          describe="lurecert.trusted.onoff:describe", claim="stiffness",
+          suffix=".json.xz"),
     Entry("periodic-orbit", None, "lurecert.trusted.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
           describe="lurecert.trusted.orbit:describe"),
@@ -105,8 +117,11 @@ def register(criterion: Criterion, *, verifier: str | Verifier, replace: bool = 
         raise ValueError(f"criterion={criterion!r} must have a non-empty string name")
     if name in _entries and not replace:
         raise ValueError(f"criterion={name!r} is already registered")
+    claimed = getattr(criterion, "claim", "sector")
+    if claimed not in CLAIMS:
+        raise ValueError(f"criterion.claim={claimed!r} must be one of {', '.join(CLAIMS)}")
     _entries[name] = Entry(name, criterion, verifier, getattr(criterion, "title", name),
-                           getattr(criterion, "assumptions", ""))
+                           getattr(criterion, "assumptions", ""), claim=claimed)
 
 
 def unregister(name: str) -> None:
@@ -165,6 +180,18 @@ def assumptions(name: str) -> str:
     """What kind ``name``'s proof assumes of the nonlinearity (``""`` if unknown)."""
     e = _entries.get(name)
     return "" if e is None else e.assumptions
+
+
+def claim(name: str) -> str:
+    """What a passing certificate of kind ``name`` proves: ``"sector"`` or ``"stiffness"``.
+
+    ``"sector"``: every nonlinearity of the stated class in ``[lower, k]`` (so every
+    stiffness up to ``k``); ``"stiffness"``: only the one linear spring ``k``. A sandwich
+    ``[k1, k2]`` may take ``k1`` from sector claims only. Unknown kinds claim nothing more
+    than a sector.
+    """
+    e = _entries.get(name)
+    return "sector" if e is None else e.claim
 
 
 def describe(outcome: Any) -> str | None:

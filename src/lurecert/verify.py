@@ -90,7 +90,7 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = _read_text(p)
     except OSError as exc:
         raise VerificationError(f"{p}: cannot read the certificate ({exc.strerror})") from None
     except UnicodeDecodeError:
@@ -107,6 +107,37 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
         raise VerificationError(f"{p}: JSON nested too deeply") from None
     validate_certificate(doc)
     return doc
+
+
+#: The largest decompressed size of a ``.json.gz`` / ``.json.xz`` certificate.
+MAX_DECOMPRESSED = 256 * 2**20
+
+
+def _read_text(p: Path) -> str:
+    """The file's text; ``.gz`` and ``.xz`` files are decompressed (size-bounded)."""
+    import gzip
+    import lzma
+    import zlib
+
+    if p.suffix not in (".gz", ".xz"):
+        return p.read_text(encoding="utf-8")
+    raw = p.read_bytes()
+    try:
+        if p.suffix == ".xz":
+            dx: Any = lzma.LZMADecompressor(format=lzma.FORMAT_XZ)
+            data = dx.decompress(raw, max_length=MAX_DECOMPRESSED + 1)
+            done = dx.eof and not dx.unused_data
+        else:
+            dz = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
+            data = dz.decompress(raw, MAX_DECOMPRESSED + 1)
+            done = dz.eof and not dz.unused_data
+    except (lzma.LZMAError, zlib.error, gzip.BadGzipFile, EOFError):
+        raise VerificationError(f"{p}: not a valid {p.suffix[1:]} file") from None
+    if len(data) > MAX_DECOMPRESSED:
+        raise VerificationError(f"{p}: decompresses to more than {MAX_DECOMPRESSED} bytes")
+    if not done:
+        raise VerificationError(f"{p}: truncated or trailing data in the {p.suffix[1:]} file")
+    return data.decode("utf-8")
 
 
 class _HugeInt:

@@ -37,6 +37,11 @@ def _criteria_option(value: str) -> tuple[str, ...]:
         raise typer.BadParameter(str(exc)) from None
 
 
+def _progress(message: str) -> None:
+    """Progress of a long search, on stderr (stdout stays the table or the JSON)."""
+    print(message, file=sys.stderr, flush=True)
+
+
 def _fmt_k(k: float | None, unbounded: bool) -> str:
     if unbounded:
         return "inf"
@@ -89,6 +94,8 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         p = paths.get(name)
         crit = registry.get_criterion(name)
         sector = _fmt_k(r.k_max, r.unbounded)
+        if crit.claim != "sector" and r.certificate is not None:
+            sector, margin = f"{sector} (this k only)", "-"  # one stiffness, not a sector
         if r.lower:
             sector = f"[{r.lower:g}, {sector}{')' if r.unbounded else ']'}"
         cells = [escape(crit.title), escape(sector), escape(mult), margin, escape(status)]
@@ -131,6 +138,12 @@ def certify(
     with_falsify: bool = typer.Option(
         False, "--falsify",
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
+    k_hi: float | None = typer.Option(
+        None, "--k-hi", help="Upper end of the stiffness search of the criteria that search "
+        "one stiffness at a time (on-off; default: the Hurwitz limit).", show_default=False),
+    time_budget: float | None = typer.Option(
+        None, "--time-budget", help="Wall-clock seconds for the criteria that search (on-off; "
+        "default 240); the result reports what it used.", show_default=False),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
     from rich.console import Console
@@ -142,8 +155,21 @@ def certify(
         fail("--falsify needs an impedance-control case (a [contact] table)")
     if basis not in ("default", "wide"):
         fail(f"--basis={basis!r} must be 'default' or 'wide'", EXIT_USAGE)
-    opts = {n: {"basis": basis} for n in criterion  # type: ignore[union-attr]
-            if basis != "default" and "basis" in registry.get_criterion(n).options}
+    opts: dict[str, dict[str, object]] = {
+        n: {"basis": basis} for n in criterion  # type: ignore[union-attr]
+        if basis != "default" and "basis" in registry.get_criterion(n).options}
+    # search options of the criteria that take them (the on/off search, say)
+    for key, val in (("k_hi", k_hi), ("time_budget", time_budget)):
+        if val is not None and (not math.isfinite(val) or val <= 0):
+            fail(f"--{key.replace('_', '-')}={val!r} must be a positive number", EXIT_USAGE)
+    for n in criterion:  # type: ignore[union-attr]
+        taken = registry.get_criterion(n).options
+        extra = {key: val for key, val in (("k_hi", k_hi), ("time_budget", time_budget))
+                 if val is not None and key in taken}
+        if "progress" in taken:
+            extra["progress"] = _progress
+        if extra:
+            opts.setdefault(n, {}).update(extra)
     res = certify_case(c, criterion, options=opts)  # type: ignore[arg-type]
     falsified: float | None = None
     falsified_proven = False

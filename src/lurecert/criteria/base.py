@@ -136,6 +136,10 @@ class Criterion:
         ``falsify``'s sandwich uses the best such proof.
     options : tuple of str
         Keyword options its ``certify`` accepts (validated by :func:`lurecert.certify`).
+    claim : str
+        ``"sector"`` when a result proves every nonlinearity of its class in
+        ``[lower, k_max]``; ``"stiffness"`` when it proves only the one linear spring
+        ``k_max`` (stated in ``certify --json``; the sandwich uses sector claims only).
     """
 
     name: str
@@ -156,6 +160,11 @@ class Criterion:
     #: whether the report and ``falsify`` run it when no criteria are named (minutes-long
     #: criteria are opt-in: ``--criterion on-off``)
     runs_by_default: bool = True
+    claim: str = "sector"
+
+    def __post_init__(self) -> None:
+        if self.claim not in ("sector", "stiffness"):
+            raise ValueError(f"claim={self.claim!r} must be 'sector' or 'stiffness'")
 
     def run(self, lure: LureSystem, *, hurwitz: HurwitzLimit | None = None,
             case_info: Mapping[str, str] | None = None, **options: Any) -> CriterionResult:

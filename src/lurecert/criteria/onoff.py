@@ -99,7 +99,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -117,6 +117,7 @@ from lurecert.errors import CaseError, SolverError
 from lurecert.lure import LureSystem
 from lurecert.trusted.onoff import (
     ASSUMPTION,
+    CLAIM,
     CRITERION,
     FORMAT,
     FORMAT_VERSION,
@@ -507,6 +508,7 @@ def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, l
                  "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")},
         "case": {"name": red.name},
         "criterion": CRITERION,
+        "claim": CLAIM,
         "assumption": ASSUMPTION,
         "sector": {"lower": 0, "upper": float(k), "upper_exact": _q(k), "unbounded": False,
                    "unit": red.unit},
@@ -541,11 +543,13 @@ def _cells(grid: list[Fraction], taus: np.ndarray, split: int) -> list[list[Any]
     return out
 
 
-def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list[list[Any]]:
+def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
+            deadline: float | None = None) -> list[list[Any]]:
     """Bisect cells whose enclosure is too wide, down to ``max_depth`` halvings.
 
     Stops (returning the cells so far plus the unrefined rest, which the checker then
-    rejects) when the budget ``max_cells`` is spent.
+    rejects) when the budget ``max_cells`` is spent; raises :class:`_OutOfTime` past
+    ``deadline`` (``time.monotonic()``).
     """
     mds, n = prepare_maps(doc)
     md = mds[j]
@@ -558,6 +562,8 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list
             tau = [exact.to_rational(v) for v in cell[2]]
             stack = [(exact.to_rational(cell[0]), exact.to_rational(cell[1]), 0)]
             while stack:
+                if deadline is not None and time.monotonic() > deadline:
+                    raise _OutOfTime
                 lo, hi, d = stack.pop()
                 if len(out) + len(stack) >= max_cells:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
@@ -614,15 +620,28 @@ class OnOffResult:
         return self.certificate is not None
 
 
+class _OutOfTime(Exception):
+    """The time budget ran out inside an attempt (nothing proven by it)."""
+
+
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
-                  rounds: int = 4, probes: int = 8
+                  rounds: int = 4, probes: int = 8, deadline: float | None = None
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
-    """Search and (optionally) rigorously check a certificate at one stiffness."""
+    """Search and (optionally) rigorously check a certificate at one stiffness.
+
+    A stiffness whose contact mode is not Hurwitz is "not certified there"
+    (``sdp_status = "not Hurwitz"``), not an error. ``deadline`` (``time.monotonic()``)
+    stops the cell refinement: the attempt then reports ``sdp_status = "out of time"``.
+    """
     t0 = time.perf_counter()
     kq = Fraction(k).limit_denominator(10 ** 6) if not isinstance(k, Fraction) else k
-    S = _setup(red, float(kq))
+    try:
+        S = _setup(red, float(kq))
+    except SolverError:
+        return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
+                            time.perf_counter() - t0), None
     grid, sol = _search(S, n_cells, t_max, rounds, probes)
     if not (sol.margin > 0) or not rigorous:
         return OnOffAttempt(float(kq), sol.status, sol.margin, None,
@@ -631,20 +650,44 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
     cells = {"free": _cells(grid, sol.taus[0], split),
              "contact": _cells(grid, sol.taus[1], split)}
     doc = _document(red, S, sol, cells, tq, kq, prec)
-    if max_depth > 0:
-        doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
-            _refine(doc, j, max_depth, max_cells) for j in (0, 1))
+    try:
+        if max_depth > 0:
+            doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
+                _refine(doc, j, max_depth, max_cells, deadline) for j in (0, 1))
+    except _OutOfTime:
+        return OnOffAttempt(float(kq), "out of time", sol.margin, None,
+                            time.perf_counter() - t0), None
     out = verify_onoff(doc)
     cert = Certificate(criterion=CRITERION, k=kq, data=doc) if out.passed else None
     return OnOffAttempt(float(kq), sol.status, sol.margin, out, time.perf_counter() - t0), cert
 
 
+def _round_k(k: float) -> float:
+    """A stiffness to try, rounded down to a short number (an integer from 10 on)."""
+    return float(math.floor(k)) if k >= 10 else float(Fraction(k).limit_denominator(1000))
+
+
+#: Default wall-clock budget of :func:`certify_onoff`, seconds.
+DEFAULT_TIME_BUDGET = 240.0
+
+
 def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
                   location: float | None = None, steps: int = 6,
                   n_cells: int = DEFAULT_CELLS, t_max: float = DEFAULT_T_MAX, split: int = 1,
-                  prec: int = 128, max_depth: int = 16, max_cells: int = 150_000
+                  prec: int = 128, max_depth: int = 16, max_cells: int = 150_000,
+                  time_budget: float | None = DEFAULT_TIME_BUDGET,
+                  progress: Callable[[str], None] | None = None,
                   ) -> OnOffResult:
-    """Bisect for the largest stiffness with a rigorously verified on/off certificate.
+    """Search for a large stiffness with a rigorously verified on/off certificate.
+
+    The result proves ONE stiffness (the claim ``"stiffness"``), not a sector.
+
+    The search has two phases. (1) The sampled SDP alone (seconds per stiffness) is
+    bisected on ``[k_lo, k_hi]`` (``steps`` steps, geometric) for the largest stiffness
+    with a positive sampled margin; a probe whose contact mode is not Hurwitz, or whose
+    SDP is infeasible, is "not certified there". (2) The rigorous cover (minutes) is built
+    at that stiffness and, if it fails, at stiffnesses stepped down towards ``k_lo``,
+    until one passes or the time budget is spent.
 
     Parameters
     ----------
@@ -656,12 +699,17 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
     location : float, optional
         ``xc`` (required for a LureSystem; must be negative).
     steps : int
-        Bisection steps after the end points.
+        Bisection steps of the sampled phase after the end points.
     n_cells, t_max, split, prec
         SDP sample cells per map, largest scaled flight time of the cover, rigorous
         sub-cells per SDP cell, arb precision in bits.
     max_depth, max_cells
         Bisections of an SDP cell whose enclosure is too wide, and the cell budget per map.
+    time_budget : float or None
+        Wall-clock seconds for the whole search (``None``: no limit). When it runs out the
+        best certificate so far is returned; ``attempts`` records what was tried.
+    progress : callable, optional
+        ``progress(message)`` after each probe (the CLI prints it on stderr).
 
     Returns
     -------
@@ -677,31 +725,84 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
                      ("max_depth", max_depth), ("max_cells", max_cells)):
         if isinstance(iv, bool) or not isinstance(iv, int) or iv < (0 if name == "steps" else 1):
             raise CaseError(name, f"{name}={iv!r} must be a positive integer")
+    if time_budget is not None and not (isinstance(time_budget, (int, float))
+                                        and not isinstance(time_budget, bool)
+                                        and math.isfinite(time_budget) and time_budget > 0):
+        raise CaseError("time_budget", f"time_budget={time_budget!r} must be a positive "
+                        "number of seconds")
     red = reduce_case(lure_or_case, location=location)
     if not red.location < 0:
         raise CaseError("location", f"location={red.location!r} must be negative (preload)")
+    t_start = time.monotonic()
+    deadline = None if time_budget is None else t_start + float(time_budget)
+    say = progress if progress is not None else (lambda _m: None)
     attempts: list[OnOffAttempt] = []
     best: OnOffCertificate | None = None
     k_samp: float | None = None
 
-    def run(k: float) -> bool:
-        nonlocal best, k_samp
-        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
-                                  max_depth=max_depth, max_cells=max_cells)
+    def out_of_time() -> bool:
+        return deadline is not None and time.monotonic() >= deadline
+
+    def elapsed() -> str:
+        return f"{time.monotonic() - t_start:.0f} s"
+
+    def sampled(k: float) -> bool:
+        nonlocal k_samp
+        att, _ = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
+                               rigorous=False)
         attempts.append(att)
-        if att.sampled_margin > 0:
+        ok = att.sampled_margin > 0
+        if ok:
             k_samp = max(k_samp or 0.0, att.k)
+        say(f"on-off: k = {att.k:.7g}: " + (
+            "contact mode not Hurwitz, not certified there" if att.sdp_status == "not Hurwitz"
+            else f"sampled SDP margin {att.sampled_margin:.3g} (not a proof)")
+            + f" [{elapsed()}]")
+        return ok
+
+    def rigorous(k: float) -> bool:
+        nonlocal best
+        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
+                                  max_depth=max_depth, max_cells=max_cells, deadline=deadline)
+        attempts.append(att)
+        if att.sdp_status == "out of time":
+            say(f"on-off: k = {att.k:.7g}: time budget spent while building the cover"
+                f" [{elapsed()}]")
+        elif cert is None:
+            why = att.outcome.reason if att.outcome is not None else att.sdp_status
+            say(f"on-off: k = {att.k:.7g}: rigorous check failed ({why}) [{elapsed()}]")
+        else:
+            assert att.outcome is not None
+            say(f"on-off: k = {att.k:.7g}: PROVEN ({att.outcome.cells} cells) [{elapsed()}]")
         if cert is not None and (best is None or cert.k > best.k):
             best = cert
         return cert is not None
 
-    lo, hi = k_lo, k_hi
-    if run(hi):
+    # Phase 1: the sampled SDP, bisected (cheap; nothing proven).
+    lo: float | None = None
+    hi = float(k_hi)
+    if sampled(hi):
         lo = hi
-    elif run(lo):
+    elif not out_of_time() and sampled(float(k_lo)):
+        lo = float(k_lo)
         for _ in range(steps):
+            if out_of_time():
+                break
             mid = math.sqrt(lo * hi)
-            lo, hi = (mid, hi) if run(mid) else (lo, mid)
+            if sampled(mid):
+                lo = mid
+            else:
+                hi = mid
+    # Phase 2: the rigorous cover at the best sampled stiffness, stepping down on failure.
+    if lo is not None:
+        k_try: float | None = _round_k(lo)
+        while k_try is not None and not out_of_time():
+            if rigorous(k_try):
+                break
+            nxt = max(float(k_lo), _round_k(0.97 * k_try))
+            k_try = nxt if nxt < k_try else None
+    if out_of_time():
+        say(f"on-off: time budget of {time_budget:g} s spent [{elapsed()}]")
     return OnOffResult(k=None if best is None else best.k, certificate=best, k_sampled=k_samp,
                        attempts=tuple(attempts))
 
@@ -713,9 +814,15 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
 
 def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
                         case_info: Mapping[str, str] | None = None, k_lo: float | None = None,
-                        k_hi: float | None = None, steps: int = 6, **options: Any) -> Any:
-    """The registry's entry: bisect on ``[k_lo, k_hi]`` (default: 1 to the Hurwitz limit) for
-    the impedance case named by ``case_info`` (the reduction needs its design)."""
+                        k_hi: float | None = None, steps: int = 6,
+                        time_budget: float | None = DEFAULT_TIME_BUDGET,
+                        progress: Callable[[str], None] | None = None,
+                        **options: Any) -> Any:
+    """The registry's entry: :func:`certify_onoff` on ``[k_lo, k_hi]`` (default: 1 to the
+    Hurwitz limit, or to 1e4 when that is infinite) for the impedance case named by
+    ``case_info`` (the reduction needs its design). Nothing proven in the budget is
+    ``status = "not certified"`` with the reason; a loop the certificate does not apply
+    to (no impedance case, a physical force path) is ``"not certified"`` too."""
     import dataclasses
 
     from lurecert.case import load_case
@@ -724,28 +831,50 @@ def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
     t0 = time.perf_counter()
     info = dict(case_info or {})
 
-    def failed(reason: str) -> CriterionResult:
+    def not_certified(reason: str, k_samp: float | None = None) -> CriterionResult:
         return CriterionResult(criterion=CRITERION, k_max=None, unbounded=False,
-                               certificate=None, k_optimum=None, backoff=None, status="failed",
-                               reason=reason, solve_seconds=time.perf_counter() - t0)
+                               certificate=None, k_optimum=k_samp, backoff=None,
+                               status="not certified", reason=reason,
+                               solve_seconds=time.perf_counter() - t0)
 
     case = load_case(info["path"]) if info.get("kind") == "impedance" and info.get("path") else None
     if not isinstance(case, ImpedanceCase):
-        return failed("the on-off certificate needs an impedance case (its contact and design)")
+        return not_certified("the on-off certificate needs an impedance case (its contact "
+                             "and design)")
+    if any(float(v) != 0.0 for v in np.asarray(case.contact.input, dtype=float).ravel()):
+        return not_certified("a physical force path (contact.input) drives the observer "
+                             "error, so the reduction of the on-off certificate does not apply")
     hk = float(getattr(hurwitz, "k", math.inf)) if hurwitz is not None else math.inf
     hi = float(k_hi) if k_hi is not None else (hk if math.isfinite(hk) else 1e4)
     lo = float(k_lo) if k_lo is not None else min(1.0, 0.5 * hi)
-    res = certify_onoff(case, k_lo=lo, k_hi=hi, steps=steps, **options)
+    res = certify_onoff(case, k_lo=lo, k_hi=hi, steps=steps, time_budget=time_budget,
+                        progress=progress, **options)
+    spent = time.perf_counter() - t0
+    budget = ("" if time_budget is None else
+              f"; time budget {time_budget:g} s, {spent:.0f} s used")
     if res.certificate is None or res.k is None:
-        return failed("no on-off certificate passed the rigorous check in "
-                      f"[{lo:g}, {hi:g}] (sampled margin positive up to {res.k_sampled})")
+        samp = ("no stiffness" if res.k_sampled is None
+                else f"up to {res.k_sampled:.7g}, not a proof")
+        return not_certified(f"no on-off certificate passed the rigorous check in "
+                             f"[{lo:g}, {hi:g}] (sampled SDP margin positive: {samp}){budget}",
+                             res.k_sampled)
     doc = dict(res.certificate.data)
     doc["case"] = {**dict(doc.get("case", {})), **{k: v for k, v in info.items() if v}}
     cert = Certificate(criterion=CRITERION, k=res.k, data=doc)
     out = CriterionResult(criterion=CRITERION, k_max=float(res.k), unbounded=False,
                           certificate=cert, k_optimum=res.k_sampled, backoff=None,
-                          status="verified", solve_seconds=time.perf_counter() - t0)
-    return dataclasses.replace(out, extra={"k_sampled_not_proven": res.k_sampled})
+                          status="verified", solve_seconds=spent,
+                          reason=f"one stiffness proven, not a sector{budget}")
+    return dataclasses.replace(out, extra={"k_sampled_not_proven": res.k_sampled,
+                                           "time_budget": time_budget,
+                                           "seconds": round(spent, 1)})
+
+
+def _json_entry(result: Any) -> dict[str, Any]:
+    """``certify --json`` extras: the sampled (unproven) stiffness and the time used."""
+    extra = dict(getattr(result, "extra", {}) or {})
+    return {key: extra[key] for key in ("k_sampled_not_proven", "time_budget", "seconds")
+            if key in extra}
 
 
 def _definition() -> Any:
@@ -759,8 +888,10 @@ def _definition() -> Any:
         certify=_certify_registered,
         strength=3,
         options=("k_lo", "k_hi", "steps", "n_cells", "t_max", "split", "prec", "max_depth",
-                 "max_cells"),
+                 "max_cells", "time_budget", "progress"),
         runs_by_default=False,
+        claim=registry.entry(CRITERION).claim,
+        json_entry=_json_entry,
     )
 
 

@@ -569,7 +569,7 @@ def best_certified(rows: Sequence[CriterionRow]) -> float:
     """Largest certified bound of the table (``inf`` if unbounded, 0 if none)."""
     best = 0.0
     for r in rows:
-        if r.certified:
+        if r.certified and registry.claim(r.criterion) == "sector":
             best = max(best, math.inf if r.unbounded else float(r.k_max or 0.0))
     return best
 
@@ -580,7 +580,10 @@ def _sandwich(res: CertifyResult, rows: Sequence[CriterionRow], unit: str,
     if res.stiffness is not None:
         marks.append(SandwichMark("case stiffness", float(res.stiffness), "stiffness"))
     for row in rows:
-        if row.certified:
+        if row.certified and registry.claim(row.criterion) != "sector":
+            marks.append(SandwichMark(f"{row.title} (this one stiffness proven)",
+                                      float(row.k_max or 0.0), "certified"))
+        elif row.certified:
             marks.append(SandwichMark(f"{row.title} (proven)",
                                       math.inf if row.unbounded else float(row.k_max or 0.0),
                                       "certified"))

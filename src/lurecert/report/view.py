@@ -54,6 +54,7 @@ def _row(r: CriterionRow) -> dict[str, Any]:
         "certified": r.certified,
         "k_max": ((f"[{fmt.num(r.lower)}, " if r.lower else "")
                   + fmt.k_value(r.k_max, unbounded=r.unbounded) + ("]" if r.lower else ""))
+                 + ("" if registry.claim(r.criterion) == "sector" else " (this stiffness only)")
                  if r.certified else "not certified",
         "multiplier": mult,
         "multiplier_full": full if any(isinstance(v, tuple) for _, v in r.multiplier) else None,
@@ -297,6 +298,8 @@ def best_row(data: ReportData) -> CriterionRow | None:
             continue
         crit = registry.get_criterion(r.criterion)
         if data.kind == "impedance" and not crit.applies_to_contact:
+            continue
+        if crit.claim != "sector":  # one proven stiffness is no lower end of a sandwich
             continue
         key = (math.inf if r.unbounded else float(r.k_max or 0.0), crit.strength)
         if best is None or key > best:

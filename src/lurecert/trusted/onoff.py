@@ -64,6 +64,9 @@ from lurecert.errors import VerificationError
 CRITERION = "on-off"
 #: What the certificate assumes about the contact.
 ASSUMPTION = "exactly this unilateral spring, time-invariant"
+#: What a passing certificate proves (the document's ``claim`` field): the one linear
+#: spring ``k = sector.upper_exact``, not the stiffnesses below it (see "What is proven").
+CLAIM = "stiffness"
 FORMAT = "lurecert-certificate"
 FORMAT_VERSION = 1
 #: Bounds on what a file may ask the checker to do.
@@ -750,6 +753,14 @@ def verify_onoff(doc: Mapping[str, Any]) -> OnOffOutcome:
                                 f"{FORMAT!r} version {FORMAT_VERSION}")
     if _get(doc, "criterion") != CRITERION:
         raise VerificationError(f"certificate field 'criterion' must be {CRITERION!r}")
+    claim = _get(doc, "claim")
+    if claim not in ("sector", CLAIM):
+        raise VerificationError("certificate field 'claim' must be 'stiffness' (or 'sector', "
+                                "which this checker refuses)")
+    if claim != CLAIM:
+        k = _rat(_get(doc, "sector.upper_exact"), "sector.upper_exact")
+        return _fail(k, "the file claims a sector, but the on/off proof covers only the one "
+                     "stiffness k = sector.upper_exact ('claim' must be 'stiffness')")
     prec = _get(doc, "cover.precision_bits")
     if isinstance(prec, bool) or not isinstance(prec, int) or not 53 <= prec <= MAX_PREC:
         raise VerificationError(f"certificate field 'cover.precision_bits' must be an integer "
@@ -897,4 +908,14 @@ def verify_document(doc: Mapping[str, Any]) -> Any:
     unit = ""
     if isinstance(doc.get("sector"), Mapping):
         unit = str(doc["sector"].get("unit", ""))
-    return VerifyOutcome(out.passed, CRITERION, out.k, unit, out.reason)
+    return VerifyOutcome(out.passed, CRITERION, out.k, unit, out.reason, claim=CLAIM)
+
+
+def describe(outcome: Any) -> str:
+    """The PASS line of a verified on/off certificate: one stiffness, not a sector."""
+    from lurecert.verify import format_k
+
+    unit = f" {outcome.unit}" if outcome.unit else ""
+    return (f"on-off: globally asymptotically stable at the one stiffness k = "
+            f"{format_k(outcome.k)}{unit} ({ASSUMPTION}; one stiffness, not a sector: "
+            "the stiffnesses below it are not covered)")
