@@ -96,6 +96,7 @@ After the last crossing the loop stays in one mode: a free flight cannot last fo
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 import warnings
@@ -122,7 +123,7 @@ from lurecert.trusted.onoff import (
     FORMAT,
     FORMAT_VERSION,
     OnOffOutcome,
-    check_cell_taylor,
+    check_cell_order,
     prepare_maps,
     verify_onoff,
 )
@@ -131,6 +132,10 @@ from lurecert.trusted.onoff import (
 DEFAULT_CELLS = 60
 #: Default largest (scaled) flight time of the cover.
 DEFAULT_T_MAX = 1024.0
+#: Default order of the Taylor models of the rigorous cell test (``cover.order``):
+#: measured on the paper's case at 1265 N/rad, order 2 needs 15997 cells, 4 needs 1953,
+#: 6 needs 1299 (``benchmarks/bench_onoff.py``).
+DEFAULT_ORDER = 6
 
 
 # ----------------------------------------------------------------------------
@@ -486,7 +491,7 @@ OnOffCertificate = Certificate
 
 
 def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, list[Any]],
-              t_max: Fraction, k: Fraction, prec: int) -> dict[str, Any]:
+              t_max: Fraction, k: Fraction, prec: int, order: int) -> dict[str, Any]:
     if red.impedance is not None:
         imp = red.impedance
         system: dict[str, Any] = {"kind": "impedance", "impedance": {
@@ -520,7 +525,7 @@ def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, l
                      "mu": [_q(_round_rational(float(v))) for v in sol.mu],
                      "s_plus": _q(_round_rational(sol.s_plus)),
                      "s_minus": _q(_round_rational(sol.s_minus))},
-        "cover": {"precision_bits": prec,
+        "cover": {"precision_bits": prec, "order": order,
                   "free": {"t_max": _q(t_max), "cells": cells["free"],
                            "tail_tau": [_q(_round_rational(float(v))) for v in sol.tail_taus[0]]},
                   "contact": {"t_max": _q(t_max), "cells": cells["contact"],
@@ -554,6 +559,7 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
     mds, n = prepare_maps(doc)
     md = mds[j]
     nm = ("free", "contact")[j]
+    order = int(doc["cover"]["order"])
     old = ctx.prec
     ctx.prec = int(doc["cover"]["precision_bits"])
     out: list[list[Any]] = []
@@ -568,7 +574,7 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
                 if len(out) + len(stack) >= max_cells:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                     continue
-                ok_h, ok, _, _ = check_cell_taylor(md, lo, hi, tau, n)
+                ok_h, ok, _, _ = check_cell_order(md, lo, hi, tau, n, order)
                 if (ok_h and ok) or d >= max_depth:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                 else:
@@ -577,6 +583,29 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
                     stack.append((lo, mid, d + 1))
     finally:
         ctx.prec = old
+    return out
+
+
+def recover(doc: Mapping[str, Any], *, order: int = DEFAULT_ORDER, max_depth: int = 20,
+            max_cells: int = 150_000) -> dict[str, Any]:
+    """The same certificate (``P``, ``mu``, multipliers) with its flight-time cover rebuilt
+    for the cell test of ``order``: cells with the same multipliers are merged back into
+    their SDP cells and bisected until the test passes. The result is NOT checked here
+    (pass it to :func:`lurecert.trusted.onoff.verify_onoff`)."""
+    out = copy.deepcopy(dict(doc))
+    out["cover"] = dict(out["cover"])
+    out["cover"]["order"] = order
+    for nm in ("free", "contact"):
+        merged: list[list[Any]] = []
+        for c in out["cover"][nm]["cells"]:
+            if merged and merged[-1][2] == c[2] and merged[-1][1] == c[0]:
+                merged[-1][1] = c[1]
+            else:
+                merged.append([c[0], c[1], c[2]])
+        out["cover"][nm] = {**out["cover"][nm], "cells": merged}
+    refined = [_refine(out, j, max_depth, max_cells) for j in (0, 1)]
+    for j, nm in enumerate(("free", "contact")):
+        out["cover"][nm]["cells"] = refined[j]
     return out
 
 
@@ -627,7 +656,8 @@ class _OutOfTime(Exception):
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
-                  rounds: int = 4, probes: int = 8, deadline: float | None = None
+                  rounds: int = 4, probes: int = 8, deadline: float | None = None,
+                  order: int = DEFAULT_ORDER
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
     """Search and (optionally) rigorously check a certificate at one stiffness.
 
@@ -649,7 +679,7 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
     tq = Fraction(grid[-1])
     cells = {"free": _cells(grid, sol.taus[0], split),
              "contact": _cells(grid, sol.taus[1], split)}
-    doc = _document(red, S, sol, cells, tq, kq, prec)
+    doc = _document(red, S, sol, cells, tq, kq, prec, order)
     try:
         if max_depth > 0:
             doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (

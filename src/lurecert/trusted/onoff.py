@@ -493,9 +493,15 @@ def _tail_box(A: arb_mat, t_max: fmpq) -> arb_mat | None:
     Et = (A * arb(t_max)).exp()
     if not _fro_upper(Et) < 1:
         return None
+    # The sup over s >= 0 is the sup over [0, T1] for any T1 <= t_max with
+    # ||e^{A T1}||_F < 1 (s = s1 + m T1 and ||.||_F is submultiplicative): the smallest
+    # T1 = t_max / 2^j that has it keeps the sub-cells of t_max / TAIL_SPLITS.
+    T1 = t_max
+    while T1 * TAIL_SPLITS > t_max and _fro_upper((A * arb(T1 / 2)).exp()) < 1:
+        T1 = T1 / 2
     beta = arb(0)
     step = t_max / TAIL_SPLITS
-    for i in range(TAIL_SPLITS):
+    for i in range(int(T1 / step)):
         lo = step * i
         b = _fro_upper(_expm_cell(A, lo, lo + step))
         beta = arb(max(beta.upper(), b.upper()))
@@ -715,6 +721,284 @@ def check_cell_taylor(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: 
 
 
 
+# ----------------------------------------------------------------------------
+# Order-m Taylor models (the checker's cell test)
+# ----------------------------------------------------------------------------
+
+#: Orders of the cell test a certificate may ask for (``cover.order``).
+ORDERS = range(2, 9)
+
+
+class _TJet:
+    """Normalised Taylor coefficients ``c_i = f^(i)(t0) / i!`` (``i = 0..m``) of a matrix
+    function of ``t``, in ball arithmetic. When ``t0`` is the ball of a whole cell, each
+    ``c_i`` encloses ``f^(i)(xi) / i!`` for every ``xi`` in the cell."""
+
+    __slots__ = ("c",)
+
+    def __init__(self, c: list[arb_mat]) -> None:
+        self.c = c
+
+    def __add__(self, o: _TJet) -> _TJet:
+        return _TJet([a + b for a, b in zip(self.c, o.c, strict=True)])
+
+    def __neg__(self) -> _TJet:
+        return _TJet([-a for a in self.c])
+
+    def __mul__(self, o: _TJet) -> _TJet:
+        m = len(self.c)
+        return _TJet([sum((self.c[i] * o.c[k - i] for i in range(1, k + 1)),
+                          self.c[0] * o.c[k]) for k in range(m)])
+
+    def lmul(self, M: arb_mat) -> _TJet:
+        return _TJet([M * a for a in self.c])
+
+    def rmul(self, M: arb_mat) -> _TJet:
+        return _TJet([a * M for a in self.c])
+
+    def scale(self, x: arb) -> _TJet:
+        return _TJet([a * x for a in self.c])
+
+    def sjet(self, sc: list[arb]) -> _TJet:
+        """Times a scalar Taylor series."""
+        m = len(self.c)
+        return _TJet([sum((self.c[i] * sc[k - i] for i in range(1, k + 1)),
+                          self.c[0] * sc[k]) for k in range(m)])
+
+    def T(self) -> _TJet:
+        return _TJet([a.transpose() for a in self.c])
+
+    def entry(self, i: int, j: int) -> list[arb]:
+        return [a[i, j] for a in self.c]
+
+
+def _s_mul(x: list[arb], y: list[arb]) -> list[arb]:
+    return [sum((x[i] * y[k - i] for i in range(1, k + 1)), x[0] * y[k])
+            for k in range(len(x))]
+
+
+def _s_inv(x: list[arb]) -> list[arb]:
+    """``1 / x`` of a scalar Taylor series (``x_0`` must exclude 0)."""
+    q = [1 / x[0]]
+    for k in range(1, len(x)):
+        q.append(-sum((x[j] * q[k - j] for j in range(1, k + 1)), arb(0)) * q[0])
+    return q
+
+
+def _phi_tjets(A: arb_mat, t: arb, lo: fmpq, hi: fmpq, m: int,
+               cache: dict[Any, arb_mat] | None = None) -> tuple[_TJet, _TJet]:
+    """Order-``m`` Taylor models of ``phi_1(A t)``, ``phi_2(A t)`` about ``t`` (a point or
+    the ball of the cell ``[lo, hi]``).
+
+    Near 0 (``lo < 1``): ``phi_0 .. phi_(m+2)`` of ``X = A t`` are the top block row of the
+    exponential of ``[[X, I, 0, ..], [0, 0, I, ..], .., [0, .., 0]]`` (no division by ``t``);
+    with ``phi_q'(z) = phi_q(z) - q phi_(q+1)(z)`` (power series) the ``i``-th derivative
+    of ``phi_p(A t)`` is ``A^i`` times an integer combination of ``phi_p .. phi_(p+i)``.
+    Away from 0 (``lo >= 1``): ``psi_q(t) = t^q phi_q(A t)`` (``q <= 2``) are the top block
+    row of ``exp(t B)``, ``B = [[A, I, 0], [0, 0, I], [0, 0, 0]]``, centred as
+    ``exp(t_m B) exp(s B)`` over the cell; ``psi_q' = psi_(q-1)``, ``psi_0' = A psi_0``,
+    and ``phi_p = psi_p t^-p`` (a scalar series, exact coefficients in ``t``).
+    ``cache`` keeps ``exp(t_m B)`` for the second call of the same cell.
+    """
+    n = A.nrows()
+    if lo >= 1:
+        big = arb_mat(3 * n, 3 * n)
+        for i in range(n):
+            for j in range(n):
+                big[i, j] = A[i, j]
+            big[i, n + i] = arb(1)
+            big[n + i, 2 * n + i] = arb(1)
+        tm = (lo + hi) / 2
+        h = (hi - lo) / 2
+        key = (id(A), tm)
+        if cache is not None and key in cache:
+            ex = cache[key]
+        else:
+            ex = (big * arb(tm)).exp()
+            if cache is not None:
+                cache[key] = ex
+        if h != 0:
+            ex = ex * (big * arb(0, arb(h).upper())).exp()
+        psi = [arb_mat([[ex[i, b * n + j] for j in range(n)] for i in range(n)])
+               for b in range(3)]
+        # A^r psi_0 for r = 0 .. m
+        apsi = [psi[0]]
+        for _ in range(m):
+            apsi.append(A * apsi[-1])
+        out = []
+        for p in (1, 2):
+            coef = []
+            fact = arb(1)
+            for i in range(m + 1):
+                if i > 0:
+                    fact = fact * arb(i)
+                d = psi[p - i] if i <= p else apsi[i - p]
+                coef.append(d * (1 / fact))
+            # t^-p: coefficients binom(-p, i) t^(-p-i)
+            ti = 1 / t
+            tp = [ti ** p]
+            for i in range(1, m + 1):
+                tp.append(tp[-1] * ti * arb(-(p + i - 1)) / arb(i))
+            out.append(_TJet(coef).sjet(tp))
+        return out[0], out[1]
+    nb = m + 3
+    big = arb_mat(nb * n, nb * n)
+    X = A * t
+    for blk in range(nb - 1):
+        for i in range(n):
+            big[blk * n + i, (blk + 1) * n + i] = arb(1)
+    for i in range(n):
+        for j in range(n):
+            big[i, j] = X[i, j]
+    ex = big.exp()
+    ph = [arb_mat([[ex[i, b * n + j] for j in range(n)] for i in range(n)]) for b in range(nb)]
+    out = []
+    for p in (1, 2):
+        alpha = {p: 1}
+        coef = [ph[p]]
+        Ai = arb_mat(_eye(n))
+        fact = 1
+        for i in range(1, m + 1):
+            nxt: dict[int, int] = {}
+            for q, a in alpha.items():
+                nxt[q] = nxt.get(q, 0) + a
+                nxt[q + 1] = nxt.get(q + 1, 0) - q * a
+            alpha = {q: a for q, a in nxt.items() if a != 0}
+            Ai = Ai * A
+            fact *= i
+            comb = arb_mat(n, n)
+            for q, a in alpha.items():
+                comb += ph[q] * arb(a)
+            coef.append(Ai * comb * arb(fmpq(1, fact)))
+        out.append(_TJet(coef))
+    return out[0], out[1]
+
+
+def _osym_t(a: _TJet, b: _TJet) -> _TJet:
+    return (a.T() * b + b.T() * a).scale(arb(fmpq(1, 2)))
+
+
+def _rhat_tjet(md: _MapData, t: arb, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int,
+               m: int, cache: dict[Any, arb_mat] | None = None) -> tuple[_TJet, arb]:
+    """Order-``m`` Taylor model of ``Rhat`` (the formula of :func:`_rhat`) about ``t``."""
+    P1, P2 = _phi_tjets(md.A, t, lo, hi, m, cache)
+    hh = P1.lmul(md.c).rmul(md.W)
+    hn = hh.entry(0, n - 1)
+    ihn = _s_inv(hn)
+    zero = [arb_mat(n, n - 1) for _ in range(m + 1)]
+    for i in range(n - 1):
+        zero[0][i, i] = arb(1)
+        q = _s_mul(hh.entry(0, i), ihn)
+        for d in range(m + 1):
+            zero[d][n - 1, i] = -q[d]
+    E = _TJet(zero)
+    SE = E.lmul(md.S)
+    UE = P1.rmul(md.W).lmul(md.Xi) * E
+    r1 = -((P2.lmul(md.c * md.A).rmul(md.W)) * E)
+    r2 = SE.lmul(md.mu)
+    tj = [t, arb(1)] + [arb(0)] * (m - 1)
+    R = _osym_t(r1, r2).scale(arb(2 * md.sigma))
+    M = SE.T().rmul(md.Pb) * UE
+    R = R + M + M.T()
+    R = R + (UE.T().rmul(md.Pb) * UE).sjet(tj)
+    a = r1.scale(arb(md.sa))
+    b = (r1 + UE.lmul(md.ell)).scale(arb(md.sb))
+    c3 = _TJet([arb_mat([[z[n - 1, i] for i in range(n - 1)]]) for z in zero])
+    R = R + _osym_t(a, b).sjet(tj).scale(arb(tau[0]))
+    R = R + _osym_t(a, c3).scale(arb(tau[1]))
+    R = R + _osym_t(b, c3).scale(arb(tau[2]))
+    return R, hn[0]
+
+
+def _bernstein(c: list[arb_mat], h: fmpq) -> list[arb_mat]:
+    """Bernstein coefficients on ``s in [-h, h]`` of ``P(s) = sum_i c_i s^i``.
+
+    ``P(s)`` is a convex combination of them for every ``s`` in ``[-h, h]`` (the Bernstein
+    basis of degree ``d`` is non-negative and sums to 1 on ``[0, 1]``, ``s = h (2u - 1)``).
+    """
+    d = len(c) - 1
+    rows = c[0].nrows()
+    a = []
+    for j in range(d + 1):  # power coefficients in u
+        acc = arb_mat(rows, rows)
+        for i in range(j, d + 1):
+            acc += c[i] * arb(fmpq(math.comb(i, j) * 2 ** j * (-1) ** (i - j)) * h ** i)
+        a.append(acc)
+    out = []
+    for k in range(d + 1):
+        acc = arb_mat(rows, rows)
+        for j in range(k + 1):
+            acc += a[j] * arb(fmpq(math.comb(k, j), math.comb(d, j)))
+        out.append(acc)
+    return out
+
+
+def _neg_definite_ball(R: arb_mat, extra: fmpq) -> tuple[bool, float, float]:
+    """Prove every symmetric matrix in the ball matrix ``R``, minus any ``E`` with
+    ``||E||_2 <= extra``, negative definite: ``(proven, radius, margin_estimate)``.
+
+    The LDL^T pivots of ``S = -sym(R) - extra I`` are computed in ball arithmetic; ball
+    arithmetic encloses the exact pivots of every matrix in the ball, so pivots that are
+    all positive balls prove each of them positive definite (Sylvester), and
+    ``-R - E >= S`` in the Loewner order.
+    """
+    m = R.nrows()
+    half = arb(fmpq(1, 2))
+    S = [[-(R[i, j] + R[j, i]) * half for j in range(m)] for i in range(m)]
+    ex = arb(extra)
+    for i in range(m):
+        S[i][i] = S[i][i] - ex
+    Sf = np.array([[float(S[i][j].mid()) for j in range(m)] for i in range(m)])
+    rad = max(float(S[i][j].rad()) for i in range(m) for j in range(m)) * m + float(ex)
+    marg = float(np.linalg.eigvalsh(Sf)[0]) - (rad - float(ex))
+    L = [[arb(0)] * m for _ in range(m)]
+    d = [arb(0)] * m
+    for j in range(m):
+        dj = S[j][j] - sum((L[j][k] * L[j][k] * d[k] for k in range(j)), arb(0))
+        if not dj > 0:
+            return False, rad, marg
+        d[j] = dj
+        for i in range(j + 1, m):
+            L[i][j] = (S[i][j] - sum((L[i][k] * L[j][k] * d[k] for k in range(j)), arb(0))) / dj
+    return True, rad, marg
+
+
+def check_cell_order(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int,
+                     order: int) -> tuple[bool, bool, float, float]:
+    """Order-``m`` test of one cell: ``(landing_ok, decrease_proven, radius, margin)``.
+
+    ``Rhat(t_m + s) = sum_(i<m) c_i s^i + c_m(xi) s^m`` (Taylor, Lagrange remainder per
+    entry) with ``c_0 .. c_(m-1)`` tight balls at the midpoint and ``c_m`` the ball
+    enclosure of ``Rhat^(m) / m!`` over the whole cell. The polynomial part is a convex
+    combination of its Bernstein coefficients on ``[-h, h]``, and the remainder is bounded
+    in the spectral norm by ``h^m`` times the largest row sum of ``|c_m|``; so ``-Rhat > 0``
+    on the cell once every Bernstein coefficient minus that bound is negative definite
+    (exact LDL^T of the midpoint minus the radii). ``m = 2`` is
+    :func:`check_cell_taylor`.
+    """
+    try:
+        tm = (lo + hi) / 2
+        h = (hi - lo) / 2
+        cache: dict[Any, arb_mat] = {}
+        J0, _ = _rhat_tjet(md, arb(tm), tm, tm, tau, n, order, cache)
+        tb = arb(arb(tm), arb(h).upper())
+        Jb, hn = _rhat_tjet(md, tb, lo, hi, tau, n, order, cache if lo >= 1 else None)
+    except ZeroDivisionError:
+        return False, False, math.inf, -math.inf
+    if hn.contains(0):
+        return False, False, math.inf, -math.inf
+    rem = _row_sum_upper(Jb.c[order]) * h ** order
+    worst_ok, worst_rad, worst_marg = True, 0.0, math.inf
+    for B in _bernstein(J0.c[:order], h):
+        ok, rad, marg = _neg_definite_ball(B, rem)
+        worst_ok = worst_ok and ok
+        worst_rad = max(worst_rad, rad)
+        worst_marg = min(worst_marg, marg)
+        if not ok:
+            break
+    return True, worst_ok, worst_rad, worst_marg
+
+
 def check_cell(md: _MapData, lo: fmpq, hi: fmpq, tau: Sequence[fmpq], n: int
                ) -> tuple[bool, bool, float, float]:
     """Zeroth-order (wrapping) test of one cell, kept as the benchmark's baseline.
@@ -771,6 +1055,15 @@ def verify_onoff(doc: Mapping[str, Any]) -> OnOffOutcome:
         return _verify(doc)
     finally:
         ctx.prec = old
+
+
+def _order(doc: Mapping[str, Any]) -> int:
+    """``cover.order``: the order of the Taylor models of the cell test."""
+    order = _get(doc, "cover.order")
+    if isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS:
+        raise VerificationError(f"certificate field 'cover.order' must be an integer in "
+                                f"[{ORDERS.start}, {ORDERS.stop - 1}]")
+    return order
 
 
 def _fail(k: fmpq, reason: str, **kw: Any) -> OnOffOutcome:
@@ -833,6 +1126,7 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
         return _fail(k, "V_+ is not proven positive on the entering half of the surface")
     if not exact.ldl_positive_definite(Pm + Lm * sm).positive_definite:
         return _fail(k, "V_- is not proven positive on the leaving half of the surface")
+    order = _order(doc)
     cells_total = 0
     max_rad = 0.0
     min_margin = math.inf
@@ -858,7 +1152,7 @@ def _verify(doc: Mapping[str, Any]) -> OnOffOutcome:
             if any(x < 0 for x in tau):
                 return _fail(k, f"{fld}: S-procedure multipliers must be >= 0")
             prev = hi
-            hn_ok, ok, rad, marg = check_cell_taylor(md, lo, hi, tau, n)
+            hn_ok, ok, rad, marg = check_cell_order(md, lo, hi, tau, n, order)
             if not hn_ok:
                 return _fail(k, f"{fld}: the landing condition degenerates (h_n contains 0)")
             max_rad = max(max_rad, rad)
