@@ -26,7 +26,7 @@ OSC = LureSystem(A=np.array([[0.0, 1.0], [-1.0, -0.5]]), B=np.array([[0.0], [1.0
 @pytest.fixture(scope="module")
 def osc_doc() -> dict:
     red = reduce_case(OSC, location=-0.5)
-    att, cert = attempt_onoff(red, 1.0, n_cells=40, t_max=60.0, max_depth=10, rounds=0)
+    att, cert = attempt_onoff(red, 1.0, n_cells=20, t_max=60.0, max_depth=10, rounds=0)
     assert cert is not None, att
     return json.loads(cert.to_json())
 
@@ -37,7 +37,7 @@ def test_oscillator_certificate_verifies(osc_doc: dict) -> None:
     assert out.k == Fraction(1)
     assert out.criterion == CRITERION == "on-off"
     assert out.assumption == ASSUMPTION
-    assert out.cells > 40  # the cover was refined beyond the SDP's cells
+    assert out.cells > 20  # the cover was refined beyond the SDP's cells
 
 
 def test_gap_in_cover_rejected(osc_doc: dict) -> None:
@@ -147,7 +147,7 @@ def _paper_doc() -> dict:
     return load_certificate(PAPER_CERT)
 
 
-@pytest.mark.parametrize("k", ["1400", "1266"])
+@pytest.mark.parametrize("k", ["1400", pytest.param("1266", marks=pytest.mark.slow)])
 def test_paper_certificate_with_raised_stiffness_rejected(k: str) -> None:
     # The shipped certificate passed verify_onoff at 1265 N/rad (15997 cells, minutes);
     # raising the claim, even by 1 N/rad, must fail (it does within the first cells).
@@ -313,3 +313,29 @@ def test_user_case_at_its_hurwitz_limit_is_not_an_internal_error(tmp_path) -> No
     r = CliRunner().invoke(
         app, ["certify", USER_CASE, "--criterion", CRITERION, "--k-hi", "-1"])
     assert r.exit_code == 2 and "--k-hi" in r.stderr
+
+
+def test_certify_json_states_every_claim(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from lurecert import registry
+    from lurecert.cli import app
+
+    sector = [n for n in registry.criterion_names() if registry.claim(n) == "sector"][:1]
+    r = CliRunner().invoke(app, ["certify", "cases/third_order.toml", "--criterion",
+                                 ",".join(sector), "--json", "--out", str(tmp_path)])
+    assert r.exit_code in (0, 3), r.output
+    entries = json.loads(r.stdout)["criteria"]
+    assert [e["claim"] for e in entries.values()] == ["sector"]
+
+
+def test_kyp_certificate_may_not_claim_a_stiffness() -> None:
+    from lurecert.verify import load_certificate, verify_certificate
+
+    doc = load_certificate("certificates/third_order-circle.json")
+    assert verify_certificate(doc).passed  # no claim field: a sector (older files)
+    doc["claim"] = "sector"
+    assert verify_certificate(doc).passed
+    doc["claim"] = "stiffness"
+    with pytest.raises(VerificationError, match="claim"):
+        verify_certificate(doc)

@@ -102,6 +102,8 @@ class Certificate:
             },
             "case": dict(case),
             "criterion": criterion,
+            # every nonlinearity of the criterion's class in [lower, upper] is proven
+            "claim": "sector",
             "sector": {
                 "lower": 0,
                 "upper": None if k is None else float(k),

@@ -713,7 +713,7 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
     The result proves ONE stiffness (the claim ``"stiffness"``), not a sector.
 
     The search has two phases. (1) The sampled SDP alone (seconds per stiffness) is
-    bisected on ``[k_lo, k_hi]`` (``steps`` steps, geometric) for the largest stiffness
+    bisected on ``[k_lo, k_hi]`` (``steps`` steps) for the largest stiffness
     with a positive sampled margin; a probe whose contact mode is not Hurwitz, or whose
     SDP is infeasible, is "not certified there". (2) The rigorous cover (minutes) is built
     at that stiffness and, if it fails, at stiffnesses stepped down towards ``k_lo``,
@@ -818,7 +818,9 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
         for _ in range(steps):
             if out_of_time():
                 break
-            mid = math.sqrt(lo * hi)
+            # arithmetic midpoints: the bracket is usually [1, Hurwitz limit], and the
+            # answer lies near its top
+            mid = _round_k(0.5 * (lo + hi))
             if sampled(mid):
                 lo = mid
             else:

@@ -31,18 +31,42 @@ written in its own chart ``X_j`` (base point ``X_j e_n`` on ``S``). With
   ``t tau_ab sym(a'b)/2 + tau_a3 sym(a'c3)/2 + tau_b3 sym(b'c3)/2`` with ``tau >= 0``.
 
 Each cell ``[t_lo, t_hi]`` of ``[0, t_max]`` proves ``-Rhat(t) > 0`` for every ``t`` in
-it by a second-order Taylor test (:func:`check_cell_taylor`): jets ``(f, f', f'')`` of
-every quantity are computed in ball arithmetic from ``phi_0 .. phi_4`` (one block
-exponential); at the midpoint ``t_m`` the value and derivative are tight balls, over the
-whole cell the second derivative is enclosed; ``-(R0 + s R1)`` is shown positive definite
-at ``s = +-h`` (``lambda_min`` of an affine matrix function is concave, so that covers
-``[-h, h]``) with the remainder ``(h^2/2) max row sum |R2|`` added to the radius; the
-midpoint matrix minus the radius bound is shown positive definite by an exact LDL^T
-over the rationals. For ``t >= t_max`` every quantity depends on ``t`` only through
+it by an order-``m`` Taylor-model test (:func:`check_cell_order`, ``m = cover.order``):
+the Taylor coefficients ``c_i = Rhat^(i)(t0) / i!`` of every quantity are propagated in
+ball arithmetic (products, the scalar inverse ``1 / hhat_n``), from ``phi_1(A t)``,
+``phi_2(A t)``: near ``t = 0`` through ``phi_0 .. phi_(m+2)`` of one block exponential (no
+division by ``t``), away from 0 through ``psi_q = t^q phi_q(A t)`` (``psi_q' = psi_(q-1)``)
+and the exact series of ``t^-p``. At the midpoint ``t_m`` the coefficients ``c_0 ..
+c_(m-1)`` are tight balls; over the whole cell, ``c_m`` is a ball enclosure of
+``Rhat^(m)(xi) / m!``, so (Taylor with the Lagrange remainder, entry by entry)
+``Rhat(t_m + s) = P(s) + E(s)``, ``P(s) = sum_(i<m) c_i s^i``, ``||E(s)||_2 <= h^m
+max_row_sum |c_m|``. On ``s in [-h, h]`` the matrix polynomial ``P`` is a convex
+combination of its Bernstein coefficients ``B_0 .. B_(m-1)`` (the Bernstein basis is
+non-negative and sums to 1), so ``-Rhat(t) >= min_k (-B_k) - ||E||``; each
+``-B_k - h^m max_row_sum |c_m| I`` is proven positive definite by an LDL^T in ball
+arithmetic (ball arithmetic encloses the exact pivots of every matrix in the ball: all
+pivots positive balls is Sylvester's criterion for each of them). ``m = 2`` is the older
+second-order test (:func:`check_cell_taylor`, kept as the benchmark's baseline).
+
+For ``t >= t_max`` every quantity depends on ``t`` only through
 ``e^{A_j t} = e^{A_j t_max} e^{A_j s}``, ``s >= 0``, enclosed by ``e^{A_j t_max}`` times the
 entrywise box ``[-beta, beta]`` with ``beta >= sup_s ||e^{A_j s}||_F`` (semigroup
 property, needs ``||e^{A_j t_max}||_F < 1``); the undivided ``R = t Rhat`` is proven
 negative definite on that set.
+
+What is proven: ONE stiffness
+-----------------------------
+A passing certificate proves global asymptotic stability of the in-contact equilibrium
+for exactly the spring ``k = sector.upper_exact``: the contact mode is ``A_r - b_r Cc k``
+for that one ``k``, and the normalisation (equilibrium, penetration), the charts and
+every cell depend on it. Nothing is claimed for any other stiffness, below or above
+(the document's ``claim`` is ``"stiffness"``; a file claiming ``"sector"`` is refused).
+Stability at ``k`` does not imply stability below ``k`` for this loop in general, so no
+sector ``[0, k]`` follows. Why no interval of stiffnesses is proven: the same
+``P_+``, ``mu`` and multipliers with ``k`` moved by 1 N/rad (1266, and 1264) already
+fail the cell test on the paper's case (``docs/onoff.md``), so intervals would need
+k-cells narrower than 1 N/rad, each its own SDP, chained over the 194 N/rad from the
+Zames-Falb bound 1071 to 1265: hundreds of certificates.
 """
 
 from __future__ import annotations

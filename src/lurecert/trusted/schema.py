@@ -288,6 +288,10 @@ def validate_kyp_document(doc: Mapping[str, Any]) -> None:
     VerificationError
         Naming the first malformed or missing field.
     """
+    # a KYP proof covers every nonlinearity of its class in the sector (files written
+    # before the field existed carry none: the same claim)
+    if doc.get("claim", "sector") != "sector":
+        raise _bad("claim", doc.get("claim"), "'sector' (a KYP certificate proves a sector)")
     sector = _table(doc, "sector")
     _float(_get(sector, "lower", "sector"), "sector.lower")
     if "lower_exact" in sector:
