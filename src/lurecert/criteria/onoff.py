@@ -336,6 +336,58 @@ def _rtail_expr(S: _Setup, j: int, pc: _Pieces, Pb: Any, Pa: Any, tau: Any) -> A
     return (R + R.T) / 2
 
 
+def _rhat_num(S: _Setup, j: int, pc: _Pieces, P: np.ndarray, mu: np.ndarray,
+              tau: np.ndarray) -> np.ndarray:
+    """:func:`_rhat_expr` in numpy (linear in ``P``, ``mu``, ``tau``)."""
+    ell = S.ell.reshape(-1, 1)
+    mur = mu.reshape(1, -1)
+    Pb = P if j == 0 else P + ell @ mur + mur.T @ ell.T
+    sigma = -1.0 if j == 0 else 1.0
+    r1 = pc.r1.reshape(1, -1)
+    r2 = (mur @ pc.SE).reshape(1, -1)
+    M = pc.SE.T @ Pb @ pc.UE
+    R = sigma * (r1.T @ r2 + r2.T @ r1) + M + M.T + pc.t * (pc.UE.T @ Pb @ pc.UE)
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + pc.t * tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _rtail_num(S: _Setup, j: int, pc: _Pieces, P: np.ndarray, mu: np.ndarray,
+               tau: np.ndarray) -> np.ndarray:
+    """:func:`_rtail_expr` in numpy."""
+    assert pc.TE is not None
+    ell = S.ell.reshape(-1, 1)
+    mur = mu.reshape(1, -1)
+    Pm = P + ell @ mur + mur.T @ ell.T
+    Pb, Pa = (P, Pm) if j == 0 else (Pm, P)
+    R = pc.TE.T @ Pb @ pc.TE - pc.SE.T @ Pa @ pc.SE
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _coefficients(fun: Any, n: int) -> np.ndarray:
+    """``F`` with ``vec(fun(P, mu, tau)) = F z``, ``z = (P[a, b] for a <= b, mu, tau)``:
+    one affine atom per LMI makes cvxpy's canonicalisation several times faster than the
+    expression tree of :func:`_rhat_expr`."""
+    cols = []
+    zero_P, zero_mu, zero_tau = np.zeros((n, n)), np.zeros(n), np.zeros(3)
+    for a in range(n):
+        for b in range(a, n):
+            E = np.zeros((n, n))
+            E[a, b] = E[b, a] = 1.0
+            cols.append(fun(E, zero_mu, zero_tau).ravel())
+    for a in range(n):
+        e = np.zeros(n)
+        e[a] = 1.0
+        cols.append(fun(zero_P, e, zero_tau).ravel())
+    for a in range(3):
+        e = np.zeros(3)
+        e[a] = 1.0
+        cols.append(fun(zero_P, zero_mu, e).ravel())
+    return np.array(cols).T
+
+
 def _grid(S: _Setup, n_cells: int, t_max: float) -> list[Fraction]:
     """Cell ends: series cells near 0 (``t ||A||_F <= 2``), then geometric to ``t_max``."""
     norm = max(float(np.linalg.norm(Aj)) for Aj, _ in S.modes)
@@ -359,7 +411,8 @@ class _SDPSolution:
     tail_taus: tuple[np.ndarray, np.ndarray]
 
 
-def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
+def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float,
+               pieces: dict[tuple[int, Fraction], _Pieces] | None = None) -> _SDPSolution:
     n = S.n
     P = cp.Variable((n, n), symmetric=True)
     mu = cp.Variable(n)
@@ -376,24 +429,36 @@ def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
             cp.trace(P) == 1]
     taus: list[list[Any]] = [[], []]
     tails = []
-    ident = np.eye(n - 1)
+    m = n - 1
+    ident = np.eye(m)
+    zPm = cp.hstack([P[a, b] for a in range(n) for b in range(a, n)] + [mu[a] for a in range(n)])
+    npm = n * (n + 1) // 2 + n
+
+    def lmi(F: np.ndarray, tau: Any, w: float) -> Any:
+        X = cp.reshape((w * F[:, :npm]) @ zPm + (w * F[:, npm:]) @ tau, (m, m), order="C")
+        return (X + X.T) / 2 << -eps * ident
+
     for j in (0, 1):
-        Pb, Pa = (P, Pm) if j == 0 else (Pm, P)
-        cache: dict[Fraction, _Pieces] = {}
+        # the pieces at a flight time do not depend on the SDP: kept across re-solves
+        cache = pieces if pieces is not None else {}
         for i in range(len(grid) - 1):
             tau = cp.Variable(3, nonneg=True)
             taus[j].append(tau)
             for t in (grid[i], grid[i + 1]):
-                if t not in cache:
-                    cache[t] = _pieces(S, j, float(t))
-                w = 1.0 + float(t)
-                cons.append(w * _rhat_expr(S, j, cache[t], Pb, mu, tau) << -eps * ident)
+                if (j, t) not in cache:
+                    pc = _pieces(S, j, float(t))
+                    cache[(j, t)] = pc
+                    cache[("F", j, t)] = _coefficients(  # type: ignore[index]
+                        lambda P_, mu_, tau_, pc=pc, j=j: _rhat_num(S, j, pc, P_, mu_, tau_), n)
+                cons.append(lmi(cache[("F", j, t)], tau, 1.0 + float(t)))  # type: ignore[index]
         tt = cp.Variable(3, nonneg=True)
         tails.append(tt)
         Aj = S.modes[j][0]
         for e in (np.zeros((n, n)), sla.expm(Aj * t_max)):
             pc = _pieces(S, j, t_max, tail_e=e)
-            cons.append(_rtail_expr(S, j, pc, Pb, Pa, tt) << -eps * ident)
+            F = _coefficients(
+                lambda P_, mu_, tau_, pc=pc, j=j: _rtail_num(S, j, pc, P_, mu_, tau_), n)
+            cons.append(lmi(F, tt, 1.0))
     prob = cp.Problem(cp.Maximize(eps), cons + [eps <= 1.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -432,11 +497,13 @@ def _rhat_float(S: _Setup, j: int, t: float, sol: _SDPSolution, tau: np.ndarray)
     return float(np.linalg.eigvalsh((1 + t) * (R + R.T) / 2)[-1])
 
 
-def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int
-            ) -> tuple[list[Fraction], _SDPSolution]:
+def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int,
+            pieces: dict[Any, Any] | None = None) -> tuple[list[Fraction], _SDPSolution]:
     """SDP on a grid, then add the worst float probe points inside cells, and re-solve."""
     grid = _grid(S, n_cells, t_max)
-    sol = _solve_sdp(S, grid, t_max)
+    if pieces is None:
+        pieces = {}
+    sol = _solve_sdp(S, grid, t_max, pieces)
     for _ in range(rounds):
         if not sol.margin > 0:
             break
@@ -455,7 +522,7 @@ def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int
         if not new:
             break
         grid = sorted(set(grid) | new)
-        sol = _solve_sdp(S, grid, t_max)
+        sol = _solve_sdp(S, grid, t_max, pieces)
     return grid, sol
 
 
@@ -549,12 +616,14 @@ def _cells(grid: list[Fraction], taus: np.ndarray, split: int) -> list[list[Any]
 
 
 def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
-            deadline: float | None = None) -> list[list[Any]]:
+            deadline: float | None = None, stop_on_failure: bool = False
+            ) -> list[list[Any]]:
     """Bisect cells whose enclosure is too wide, down to ``max_depth`` halvings.
 
     Stops (returning the cells so far plus the unrefined rest, which the checker then
     rejects) when the budget ``max_cells`` is spent; raises :class:`_OutOfTime` past
-    ``deadline`` (``time.monotonic()``).
+    ``deadline`` (``time.monotonic()``); with ``stop_on_failure``, raises
+    :class:`_CellFailed` at the first cell that fails at ``max_depth``.
     """
     mds, n = prepare_maps(doc)
     md = mds[j]
@@ -575,6 +644,9 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                     continue
                 ok_h, ok, _, _ = check_cell_order(md, lo, hi, tau, n, order)
+                if not (ok_h and ok) and d >= max_depth and stop_on_failure:
+                    mid = (lo + hi) / 2
+                    raise _CellFailed(j, Fraction(int(mid.p), int(mid.q)))
                 if (ok_h and ok) or d >= max_depth:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                 else:
@@ -653,17 +725,29 @@ class _OutOfTime(Exception):
     """The time budget ran out inside an attempt (nothing proven by it)."""
 
 
+class _CellFailed(Exception):
+    """A cell of the cover still fails at the largest depth: the SDP candidate itself is
+    (barely) violated there, between its sample points."""
+
+    def __init__(self, j: int, t: Fraction) -> None:
+        super().__init__(j, t)
+        self.j, self.t = j, t
+
+
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
                   rounds: int = 4, probes: int = 8, deadline: float | None = None,
-                  order: int = DEFAULT_ORDER
+                  order: int = DEFAULT_ORDER, repairs: int = 3
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
     """Search and (optionally) rigorously check a certificate at one stiffness.
 
     A stiffness whose contact mode is not Hurwitz is "not certified there"
     (``sdp_status = "not Hurwitz"``), not an error. ``deadline`` (``time.monotonic()``)
     stops the cell refinement: the attempt then reports ``sdp_status = "out of time"``.
+    When a cell fails at the largest depth (the SDP candidate is violated between its
+    sample points) the failing flight time joins the SDP grid and the SDP is re-solved,
+    up to ``repairs`` times.
     """
     t0 = time.perf_counter()
     kq = Fraction(k).limit_denominator(10 ** 6) if not isinstance(k, Fraction) else k
@@ -672,21 +756,29 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
     except SolverError:
         return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
                             time.perf_counter() - t0), None
-    grid, sol = _search(S, n_cells, t_max, rounds, probes)
-    if not (sol.margin > 0) or not rigorous:
-        return OnOffAttempt(float(kq), sol.status, sol.margin, None,
-                            time.perf_counter() - t0), None
-    tq = Fraction(grid[-1])
-    cells = {"free": _cells(grid, sol.taus[0], split),
-             "contact": _cells(grid, sol.taus[1], split)}
-    doc = _document(red, S, sol, cells, tq, kq, prec, order)
-    try:
-        if max_depth > 0:
-            doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
-                _refine(doc, j, max_depth, max_cells, deadline) for j in (0, 1))
-    except _OutOfTime:
-        return OnOffAttempt(float(kq), "out of time", sol.margin, None,
-                            time.perf_counter() - t0), None
+    pieces: dict[Any, Any] = {}
+    grid, sol = _search(S, n_cells, t_max, rounds, probes, pieces)
+    for repair in range(repairs + 1):
+        if not (sol.margin > 0) or not rigorous:
+            return OnOffAttempt(float(kq), sol.status, sol.margin, None,
+                                time.perf_counter() - t0), None
+        tq = Fraction(grid[-1])
+        cells = {"free": _cells(grid, sol.taus[0], split),
+                 "contact": _cells(grid, sol.taus[1], split)}
+        doc = _document(red, S, sol, cells, tq, kq, prec, order)
+        try:
+            if max_depth > 0:
+                doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
+                    _refine(doc, j, max_depth, max_cells, deadline,
+                            stop_on_failure=repair < repairs) for j in (0, 1))
+            break
+        except _OutOfTime:
+            return OnOffAttempt(float(kq), "out of time", sol.margin, None,
+                                time.perf_counter() - t0), None
+        except _CellFailed as bad:
+            # the candidate is violated at bad.t: sample it there too and re-solve
+            grid = sorted(set(grid) | {Fraction(bad.t).limit_denominator(2 ** 24)})
+            sol = _solve_sdp(S, grid, t_max, pieces)
     out = verify_onoff(doc)
     cert = Certificate(criterion=CRITERION, k=kq, data=doc) if out.passed else None
     return OnOffAttempt(float(kq), sol.status, sol.margin, out, time.perf_counter() - t0), cert
