@@ -339,3 +339,16 @@ def test_kyp_certificate_may_not_claim_a_stiffness() -> None:
     doc["claim"] = "stiffness"
     with pytest.raises(VerificationError, match="claim"):
         verify_certificate(doc)
+
+
+def test_shipped_certificate_is_bound_to_its_case() -> None:
+    # certificates/ ships the paper's on/off certificate compressed; CI verifies it in
+    # full (about 5 s CPU), here only what binds it to the case (cheap)
+    from lurecert.verify import load_certificate
+
+    doc = load_certificate("certificates/irb2000_joint1-on-off.json.xz")
+    case = load_case("cases/irb2000_joint1.toml")
+    assert doc["claim"] == "stiffness" and doc["criterion"] == CRITERION
+    assert doc["case"]["sha256"] == case.sha256
+    assert Fraction(doc["system"]["impedance"]["location"]) == Fraction(case.contact.location)
+    assert doc["cover"]["order"] >= 4 and len(doc["cover"]["free"]["cells"]) < 3000

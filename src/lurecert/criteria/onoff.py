@@ -738,7 +738,8 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
                   rounds: int = 4, probes: int = 8, deadline: float | None = None,
-                  order: int = DEFAULT_ORDER, repairs: int = 3
+                  order: int = DEFAULT_ORDER, repairs: int = 3,
+                  progress: Callable[[str], None] | None = None
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
     """Search and (optionally) rigorously check a certificate at one stiffness.
 
@@ -756,9 +757,14 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
     except SolverError:
         return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
                             time.perf_counter() - t0), None
+    say = progress if progress is not None else (lambda _m: None)
     pieces: dict[Any, Any] = {}
     grid, sol = _search(S, n_cells, t_max, rounds, probes, pieces)
     for repair in range(repairs + 1):
+        if sol.margin > 0 and rigorous:
+            say(f"on-off: k = {float(kq):.7g}: SDP margin {sol.margin:.3g} on "
+                f"{len(grid) - 1} cells; building the rigorous cover "
+                f"[{time.perf_counter() - t0:.0f} s in this attempt]")
         if not (sol.margin > 0) or not rigorous:
             return OnOffAttempt(float(kq), sol.status, sol.margin, None,
                                 time.perf_counter() - t0), None
@@ -776,6 +782,8 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
             return OnOffAttempt(float(kq), "out of time", sol.margin, None,
                                 time.perf_counter() - t0), None
         except _CellFailed as bad:
+            say(f"on-off: k = {float(kq):.7g}: the candidate fails near t = {float(bad.t):.6g}"
+                f" ({('free', 'contact')[bad.j]} map); re-solving the SDP with that point")
             # the candidate is violated at bad.t: sample it there too and re-solve
             grid = sorted(set(grid) | {Fraction(bad.t).limit_denominator(2 ** 24)})
             sol = _solve_sdp(S, grid, t_max, pieces)
@@ -885,7 +893,8 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
     def rigorous(k: float) -> bool:
         nonlocal best
         att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
-                                  max_depth=max_depth, max_cells=max_cells, deadline=deadline)
+                                  max_depth=max_depth, max_cells=max_cells, deadline=deadline,
+                                  progress=say)
         attempts.append(att)
         if att.sdp_status == "out of time":
             say(f"on-off: k = {att.k:.7g}: time budget spent while building the cover"
