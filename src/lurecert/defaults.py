@@ -27,3 +27,8 @@ def robust_sub_boxes(parameters: int) -> int:
     """The default sub-box budget for a box of ``parameters`` parameters: ``ROBUST_SUB_BOXES``
     up to four parameters, then halved per parameter (a vertex budget of 128), at least 2."""
     return max(2, min(ROBUST_SUB_BOXES, 128 // 2 ** max(parameters, 0)))
+
+
+#: Wall-clock budget, seconds, of the criteria that search one stiffness at a time (the
+#: impact-map certificate): ``certify --time-budget``.
+SEARCH_TIME_BUDGET = 240.0

@@ -23,6 +23,7 @@ from lurecert.cli._common import (
     guarded,
     print_json,
 )
+from lurecert.defaults import SEARCH_TIME_BUDGET
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -139,11 +140,12 @@ def certify(
         False, "--falsify",
         help="Also search for a non-converging contact (impedance cases; adds 'falsified')."),
     k_hi: float | None = typer.Option(
-        None, "--k-hi", help="Upper end of the stiffness search of the criteria that search "
-        "one stiffness at a time (on-off; default: the Hurwitz limit).", show_default=False),
+        None, "--k-hi", help="Upper end of the stiffness search of the criteria that prove "
+        "one stiffness at a time (default: the Hurwitz limit).", show_default=False),
     time_budget: float | None = typer.Option(
-        None, "--time-budget", help="Wall-clock seconds for the criteria that search (on-off; "
-        "default 240); the result reports what it used.", show_default=False),
+        None, "--time-budget", help="Wall-clock seconds for the criteria that search one "
+        f"stiffness at a time (default {SEARCH_TIME_BUDGET:g}); the result reports what it "
+        "used.", show_default=False),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
     from rich.console import Console

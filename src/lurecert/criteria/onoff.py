@@ -17,7 +17,9 @@ is rejected) and proves ``A - Kf C`` Hurwitz with a rational Lyapunov matrix.
 
 What is proven, precisely: global asymptotic stability of the in-contact equilibrium
 of the reduced loop, and of the full 8-state loop for every initial state, including
-``xhat(0) != x(0)``. The full loop needs the cascade argument below; it uses nothing
+``xhat(0) != x(0)``, for the ONE stiffness ``k`` of the certificate (its ``claim`` is
+``"stiffness"``: no other stiffness, below or above, is covered; ``docs/onoff.md``).
+The full loop needs the cascade argument below; it uses nothing
 the checker does not prove, plus two cited theorems.
 
 The cascade. Lift the preload to a state ``z' = 0``, ``z = 1``: the full loop
@@ -113,6 +115,7 @@ from flint import ctx, fmpq, fmpq_mat
 from lurecert import __version__, exact
 from lurecert.case import ImpedanceCase
 from lurecert.certificate import Certificate
+from lurecert.defaults import SEARCH_TIME_BUDGET
 from lurecert.design import Design, design_controller
 from lurecert.errors import CaseError, SolverError
 from lurecert.lure import LureSystem
@@ -798,7 +801,7 @@ def _round_k(k: float) -> float:
 
 
 #: Default wall-clock budget of :func:`certify_onoff`, seconds.
-DEFAULT_TIME_BUDGET = 240.0
+DEFAULT_TIME_BUDGET = SEARCH_TIME_BUDGET
 
 
 def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
