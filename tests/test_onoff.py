@@ -352,3 +352,16 @@ def test_shipped_certificate_is_bound_to_its_case() -> None:
     assert doc["case"]["sha256"] == case.sha256
     assert Fraction(doc["system"]["impedance"]["location"]) == Fraction(case.contact.location)
     assert doc["cover"]["order"] >= 4 and len(doc["cover"]["free"]["cells"]) < 3000
+
+
+def test_tail_spans_the_slow_mode_of_the_user_case() -> None:
+    # t_max = 1024 left the user joint's tail degenerate (its slowest mode is 0.0114 in
+    # scaled time); the default now spans at least 20 time constants of the slower mode
+    from lurecert.criteria.onoff import _auto_t_max, _setup
+
+    S = _setup(reduce_case(load_case(USER_CASE)), 88114.0)
+    rate = min(-max(np.linalg.eigvals(Aj).real) for Aj, _ in S.modes)
+    t_max = _auto_t_max(S)
+    assert rate * t_max >= 20.0 and t_max >= 1024.0
+    paper = _setup(reduce_case(load_case("cases/irb2000_joint1.toml")), 1294.0)
+    assert _auto_t_max(paper) == 1024.0  # the shipped certificate's t_max

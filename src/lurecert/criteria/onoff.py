@@ -135,6 +135,18 @@ from lurecert.trusted.onoff import (
 DEFAULT_CELLS = 60
 #: Default largest (scaled) flight time of the cover.
 DEFAULT_T_MAX = 1024.0
+#: The adaptive ``t_max`` (``t_max=None``) spans this many time constants of the slowest
+#: mode (paper's case: 1024 scaled = 21 time constants of the free mode's -2.65 rad/s).
+TAIL_TIME_CONSTANTS = 20.0
+
+
+def _auto_t_max(S: _Setup) -> float:
+    """At least :data:`DEFAULT_T_MAX`, a power of 2 spanning
+    :data:`TAIL_TIME_CONSTANTS` time constants of the slower mode (scaled time), so the
+    semigroup tail bound has decayed."""
+    rate = min(-float(np.max(np.linalg.eigvals(Aj).real)) for Aj, _ in S.modes)
+    need = TAIL_TIME_CONSTANTS / max(rate, 1e-12)
+    return float(max(DEFAULT_T_MAX, 2.0 ** math.ceil(math.log2(need))))
 #: Default order of the Taylor models of the rigorous cell test (``cover.order``):
 #: measured on the paper's case at 1265 N/rad, order 2 needs 15997 cells, 4 needs 1953,
 #: 6 needs 1299 (``benchmarks/bench_onoff.py``).
@@ -738,7 +750,7 @@ class _CellFailed(Exception):
 
 
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
-                  t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
+                  t_max: float | None = None, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
                   rounds: int = 4, probes: int = 8, deadline: float | None = None,
                   order: int = DEFAULT_ORDER, repairs: int = 3,
@@ -761,6 +773,8 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
         return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
                             time.perf_counter() - t0), None
     say = progress if progress is not None else (lambda _m: None)
+    if t_max is None:
+        t_max = _auto_t_max(S)
     pieces: dict[Any, Any] = {}
     grid, sol = _search(S, n_cells, t_max, rounds, probes, pieces)
     for repair in range(repairs + 1):
@@ -806,7 +820,7 @@ DEFAULT_TIME_BUDGET = SEARCH_TIME_BUDGET
 
 def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
                   location: float | None = None, steps: int = 6,
-                  n_cells: int = DEFAULT_CELLS, t_max: float = DEFAULT_T_MAX, split: int = 1,
+                  n_cells: int = DEFAULT_CELLS, t_max: float | None = None, split: int = 1,
                   prec: int = 128, max_depth: int = 16, max_cells: int = 150_000,
                   time_budget: float | None = DEFAULT_TIME_BUDGET,
                   progress: Callable[[str], None] | None = None,
@@ -850,6 +864,8 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
         ``k`` is set only from a certificate that passed :func:`verify_onoff`.
     """
     for name, v in (("k_lo", k_lo), ("k_hi", k_hi), ("t_max", t_max)):
+        if name == "t_max" and v is None:
+            continue
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise CaseError(name, f"{name}={v!r} must be a positive finite number")
     if not k_lo < k_hi:
