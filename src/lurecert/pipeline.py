@@ -109,7 +109,8 @@ class CertifyResult:
 
     @property
     def certified(self) -> bool | None:
-        """Whether the case's stiffness lies in a certified sector; None without stiffness."""
+        """Whether the case's stiffness lies in a certified sector, or is exactly a proven
+        single stiffness (claim ``"stiffness"``); None without stiffness."""
         if self.stiffness is None:
             return None
         if any(r.certificate is not None and registry.claim(r.criterion) == "stiffness"
