@@ -365,3 +365,65 @@ def test_tail_spans_the_slow_mode_of_the_user_case() -> None:
     assert rate * t_max >= 20.0 and t_max >= 1024.0
     paper = _setup(reduce_case(load_case("cases/irb2000_joint1.toml")), 1294.0)
     assert _auto_t_max(paper) == 1024.0  # the shipped certificate's t_max
+
+
+# --- the order-m cell test ---------------------------------------------------------------
+
+
+def _tjet_at(doc: dict, j: int, t: Fraction, m: int) -> list[np.ndarray]:
+    from flint import arb, ctx, fmpq
+
+    from lurecert.trusted.onoff import _rhat_tjet, prepare_maps
+
+    mds, n = prepare_maps(doc)
+    old = ctx.prec
+    ctx.prec = 128
+    try:
+        tq = fmpq(t.numerator, t.denominator)
+        J, _ = _rhat_tjet(mds[j], arb(tq), tq, tq, [fmpq(1, 10)] * 3, n, m)
+        return [np.array([[float(M[r, c].mid()) for c in range(M.ncols())]
+                          for r in range(M.nrows())]) for M in J.c]
+    finally:
+        ctx.prec = old
+
+
+@pytest.mark.parametrize("j", [0, 1])
+@pytest.mark.parametrize("t", [Fraction(1, 8), Fraction(3, 2)])  # the phi and psi routes
+def test_taylor_coefficients_match_finite_differences(osc_doc: dict, j: int,
+                                                      t: Fraction) -> None:
+    # c_i = Rhat^(i) / i!: each c_(i+1) must be the central difference of c_i over (i+1)
+    d = Fraction(1, 2 ** 12)
+    c0 = _tjet_at(osc_doc, j, t, 4)
+    cp = _tjet_at(osc_doc, j, t + d, 4)
+    cm = _tjet_at(osc_doc, j, t - d, 4)
+    for i in range(4):
+        fd = (cp[i] - cm[i]) / (2 * float(d))
+        assert np.allclose(fd, (i + 1) * c0[i + 1], rtol=1e-4, atol=1e-7), i
+
+
+def test_bernstein_coefficients_enclose_the_polynomial() -> None:
+    from flint import arb, arb_mat, fmpq
+
+    from lurecert.trusted.onoff import _bernstein
+
+    rng = np.random.default_rng(3)
+    coef = rng.standard_normal(5)
+    h = fmpq(3, 7)
+    b = [float(B[0, 0].mid()) for B in _bernstein(
+        [arb_mat([[arb(fmpq(Fraction(v).numerator, Fraction(v).denominator))]])
+         for v in coef], h)]
+    from math import comb
+
+    for s in np.linspace(-3 / 7, 3 / 7, 11):
+        u = (s + 3 / 7) / (6 / 7)
+        direct = sum(c * s ** i for i, c in enumerate(coef))
+        hull = sum(bk * comb(4, k) * u ** k * (1 - u) ** (4 - k) for k, bk in enumerate(b))
+        assert abs(direct - hull) < 1e-12 and min(b) - 1e-12 <= direct <= max(b) + 1e-12
+
+
+@pytest.mark.parametrize("order", [1, 9, "6", True])
+def test_cover_order_validated(osc_doc: dict, order: object) -> None:
+    doc = copy.deepcopy(osc_doc)
+    doc["cover"]["order"] = order
+    with pytest.raises(VerificationError, match="cover.order"):
+        verify_onoff(doc)
