@@ -173,7 +173,11 @@ def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
 
     from lurecert.simulate import simulate
 
-    k = float(Fraction(_paper_doc()["sector"]["upper_exact"]))
+    from lurecert.verify import load_certificate
+
+    k = float(Fraction(load_certificate("certificates/irb2000_joint1-on-off.json.xz")
+                       ["sector"]["upper_exact"]))
+    assert k == 1294.0
     case = load_case(Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml")
     rng = np.random.default_rng(20261217)
     for location in (None, 0.0):  # the case's preload, and none (the homogeneous limit)
