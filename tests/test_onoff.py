@@ -172,7 +172,6 @@ def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
     from pathlib import Path
 
     from lurecert.simulate import simulate
-
     from lurecert.verify import load_certificate
 
     k = float(Fraction(load_certificate("certificates/irb2000_joint1-on-off.json.xz")
