@@ -344,13 +344,14 @@ def test_kyp_certificate_may_not_claim_a_stiffness() -> None:
         verify_certificate(doc)
 
 
-def test_shipped_certificate_is_bound_to_its_case() -> None:
-    # certificates/ ships the paper's on/off certificate compressed; CI verifies it in
-    # full (about 5 s CPU), here only what binds it to the case (cheap)
+@pytest.mark.parametrize("name", ["irb2000_joint1", "irb2000_kp5", "irb2000_kp5_dp01"])
+def test_shipped_certificate_is_bound_to_its_case(name: str) -> None:
+    # certificates/ ships the on/off certificates compressed; CI verifies them in full
+    # (6-9 s CPU each), here only what binds each to its case (cheap)
     from lurecert.verify import load_certificate
 
-    doc = load_certificate("certificates/irb2000_joint1-on-off.json.xz")
-    case = load_case("cases/irb2000_joint1.toml")
+    doc = load_certificate(f"certificates/{name}-on-off.json.xz")
+    case = load_case(f"cases/{name}.toml")
     assert doc["claim"] == "stiffness" and doc["criterion"] == CRITERION
     assert doc["case"]["sha256"] == case.sha256
     assert Fraction(doc["system"]["impedance"]["location"]) == Fraction(case.contact.location)
