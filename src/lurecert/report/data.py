@@ -524,7 +524,8 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
     else:
         verification = "verified: exact LDL\u1d40 over \u211a (python-flint)"
     margin: float | None = None
-    if certified and stiff is not None:
+    # a margin k_max / stiffness needs a sector: one proven stiffness covers no other
+    if certified and stiff is not None and registry.claim(name) == "sector":
         if r.unbounded or stiff == 0:
             margin = math.inf
         else:
