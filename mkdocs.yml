@@ -18,9 +18,11 @@ nav:
   - Command line: cli.md
   - Verifying certificates: verify.md
   - The forger's guide: forgery.md
+  - Strict certificate documents: strict-documents.md
   - Frequency-domain checks: frequency.md
   - Zames-Falb multipliers: zames-falb.md
-  - The on/off certificate: impact-maps.md
+  - Numerics (unbounded sectors, slow poles): numerics.md
+  - The on/off certificate: onoff.md
   - Simulation and falsification: simulation.md
   - Design sweeps: sweeps.md
   - Robust certificates: robust.md

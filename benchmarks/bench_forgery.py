@@ -30,7 +30,7 @@ floats with a wide margin or in plain rational arithmetic:
 Base documents (each must PASS first): shipped certificates of every kind, a hand-built
 Zames-Falb certificate in the equality form, the 2-state on/off oscillator of
 ``tests/test_onoff.py`` (generated at start-up with the solver, ~10 s) and a robust-circle
-certificate of ``irb2000_j2k12`` (``notes/robust_certificates``).
+certificate of ``irb2000_j2k12`` (``certificates/``).
 
 Output: count per kind and per mutation class, rejected/total, the forgeries that
 passed; exit 1 if any forgery passes or any verification crashes. Some classes are
@@ -61,8 +61,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 CERTS = ROOT / "certificates"
-ROBUST_NOTES = ROOT / "notes" / "robust_certificates"
-ONOFF_NOTES = ROOT / "notes" / "onoff_certificates"
+ROBUST_NOTES = ROOT / "certificates"
+ONOFF_NOTES = ROOT / "tests" / "data" / "onoff"
 CASES = ROOT / "cases"
 
 #: Forgeries that only the ``forge`` branch (issue 20 items 1-3) rejects.
@@ -154,7 +154,9 @@ def clearly_positive(x: float, scale: float) -> bool:
 
 
 def load(path: Path) -> dict[str, Any]:
-    return json.loads(path.read_text())
+    from lurecert.kernel.verify import load_certificate
+
+    return load_certificate(path) if path.suffix in (".gz", ".xz") else json.loads(path.read_text())
 
 
 def paths(node: Any, prefix: tuple[Any, ...] = ()) -> Iterator[tuple[Any, ...]]:
@@ -803,7 +805,7 @@ def onoff_ck(rng: random.Random) -> Iterator[Forgery]:
     """Issue 20 item 3: the shipped 1265 certificate with ``c / 2`` and ``k x 2``, bound to
     ``irb2000_joint1`` by its SHA-256. The loop at 2530 N/rad is unstable (above the
     proven orbit at 1324.8)."""
-    path = ONOFF_NOTES / "irb2000_joint1-1265.json"
+    path = ROOT / "certificates" / "irb2000_joint1-on-off.json.xz"
     if not path.exists():
         return
     doc = load(path)

@@ -38,7 +38,7 @@ CASES = ROOT / "cases"
 PAPER = CASES / "irb2000_joint1.toml"
 UNCERTAIN = CASES / "irb2000_uncertain.toml"
 J2K12 = CASES / "irb2000_j2k12.toml"
-ONOFF_NOTE = ROOT / "notes" / "onoff_certificates" / "irb2000_joint1-1265.json"
+ONOFF_NOTE = ROOT / "tests" / "data" / "onoff" / "irb2000_joint1-on-off.json.xz"
 
 
 def fs(x: Any) -> str:
@@ -47,7 +47,9 @@ def fs(x: Any) -> str:
 
 
 def load(path: Path) -> dict[str, Any]:
-    return json.loads(path.read_text())
+    from lurecert.kernel.verify import load_certificate
+
+    return load_certificate(path) if path.suffix in (".gz", ".xz") else json.loads(path.read_text())
 
 
 def cli(capsys: pytest.CaptureFixture[str], tmp_path: Path, doc: dict[str, Any],

@@ -23,7 +23,8 @@ from lurecert.kernel.verify import load_certificate, verify_certificate
 ROOT = Path(__file__).resolve().parent.parent
 CERTS = ROOT / "certificates"
 ODD_ZF = CERTS / "iqc_slope_odd-zames-falb.json"
-SHIPPED = (sorted(CERTS.glob("*.json")) + sorted((ROOT / "notes").glob("*_certificates/*.json")))
+SHIPPED = (sorted(CERTS.glob("*.json")) + sorted(CERTS.glob("*.json.[gx]z"))
+           + sorted((ROOT / "tests" / "data" / "onoff").glob("*.json.xz")))
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_forgery  # noqa: E402

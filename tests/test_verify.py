@@ -702,8 +702,8 @@ def test_compressed_certificate_is_read_directly(tmp_path: Path, suffix: str, op
     assert v.load_certificate(path) == json.loads(data)
     assert v.verify_certificate(v.load_certificate(path)).passed
     # a decompression bomb is a malformed file, not a memory error
-    monkeypatch.setattr(v, "MAX_CERTIFICATE_BYTES", len(data) // 2)
-    with pytest.raises(VerificationError, match="MiB decompressed"):
+    monkeypatch.setattr(v, "MAX_DECOMPRESSED", len(data) // 2)
+    with pytest.raises(VerificationError, match="decompresses to more than"):
         v.load_certificate(path)
     bad = tmp_path / f"bad.json{suffix}"
     bad.write_bytes(b"not compressed")

@@ -25,6 +25,7 @@ from lurecert.cli._common import (
     resolve_criteria,
     writable_dir,
 )
+from lurecert.defaults import SEARCH_TIME_BUDGET
 from lurecert.kernel import registry
 
 if TYPE_CHECKING:
@@ -35,6 +36,11 @@ if TYPE_CHECKING:
 
 def _criteria_option(value: str) -> tuple[str, ...]:
     return resolve_criteria(value)
+
+
+def _progress(message: str) -> None:
+    """Progress of a long search, on stderr (stdout stays the table or the JSON)."""
+    print(message, file=sys.stderr, flush=True)
 
 
 def _fmt_k(k: float | None, unbounded: bool) -> str:
@@ -98,6 +104,8 @@ def print_table(res: CertifyResult, paths: dict[str, Path | None], console: Cons
         p = paths.get(name)
         crit = registry.get_criterion(name)
         sector = _fmt_k(r.k_max, r.unbounded)
+        if crit.claim != "sector" and r.certificate is not None:
+            sector, margin = f"{sector} (this k only)", "-"  # one stiffness, not a sector
         if r.lower:
             sector = f"[{r.lower:g}, {sector}{')' if r.unbounded else ']'}"
         cells = [escape(crit.title), escape(sector), escape(mult), margin, escape(status)]
@@ -160,6 +168,13 @@ def certify(
         help="Also write a MATLAB .mat file: the assembled loop A, B, C, D (w = -phi(y)), "
         "lower, hurwitz_limit and the proven bounds k_max.<criterion> (rounded down; "
         "k_max_exact as fractions)."),
+    k_hi: float | None = typer.Option(
+        None, "--k-hi", help="Upper end of the stiffness search of the criteria that prove "
+        "one stiffness at a time (default: the Hurwitz limit).", show_default=False),
+    time_budget: float | None = typer.Option(
+        None, "--time-budget", help="Wall-clock seconds for the criteria that search one "
+        f"stiffness at a time (default {SEARCH_TIME_BUDGET:g}); the result reports what it "
+        "used.", show_default=False),
 ) -> None:
     """Certify the largest stable contact-stiffness sector of CASE."""
     from rich.console import Console
@@ -175,8 +190,21 @@ def certify(
         fail("--falsify needs an impedance-control case (a [contact] table)")
     if basis not in ("default", "wide"):
         fail(f"--basis={basis!r} must be 'default' or 'wide'", EXIT_USAGE)
-    opts = {n: {"basis": basis} for n in criterion  # type: ignore[union-attr]
-            if basis != "default" and "basis" in registry.get_criterion(n).options}
+    opts: dict[str, dict[str, object]] = {
+        n: {"basis": basis} for n in criterion  # type: ignore[union-attr]
+        if basis != "default" and "basis" in registry.get_criterion(n).options}
+    # search options of the criteria that take them (the on/off search, say)
+    for key, val in (("k_hi", k_hi), ("time_budget", time_budget)):
+        if val is not None and (not math.isfinite(val) or val <= 0):
+            fail(f"--{key.replace('_', '-')}={val!r} must be a positive number", EXIT_USAGE)
+    for n in criterion:  # type: ignore[union-attr]
+        taken = registry.get_criterion(n).options
+        extra = {key: val for key, val in (("k_hi", k_hi), ("time_budget", time_budget))
+                 if val is not None and key in taken}
+        if "progress" in taken:
+            extra["progress"] = _progress
+        if extra:
+            opts.setdefault(n, {}).update(extra)
     res = certify_case(c, criterion, options=opts)  # type: ignore[arg-type]
     falsified: float | None = None
     falsified_proven = False

@@ -144,6 +144,10 @@ class Criterion:
         "What is proven": what a certificate consists of, what the exact check checks
         and what it then proves, as short plain-text paragraphs (Unicode math, ``'`` for
         the transpose). The report prints them under the criterion's title.
+    claim : str
+        ``"sector"`` when a result proves every nonlinearity of its class in
+        ``[lower, k_max]``; ``"stiffness"`` when it proves only the one linear spring
+        ``k_max`` (stated in ``certify --json``; the sandwich uses sector claims only).
     """
 
     name: str
@@ -165,6 +169,11 @@ class Criterion:
     #: whether the report and ``falsify`` run it when no criteria are named (minutes-long
     #: criteria are opt-in: ``--criterion on-off``)
     runs_by_default: bool = True
+    claim: str = "sector"
+
+    def __post_init__(self) -> None:
+        if self.claim not in ("sector", "stiffness"):
+            raise ValueError(f"claim={self.claim!r} must be 'sector' or 'stiffness'")
 
     def run(self, lure: LureSystem, *, hurwitz: HurwitzLimit | None = None,
             case_info: Mapping[str, str] | None = None, **options: Any) -> CriterionResult:

@@ -17,7 +17,9 @@ is rejected) and proves ``A - Kf C`` Hurwitz with a rational Lyapunov matrix.
 
 What is proven, precisely: global asymptotic stability of the in-contact equilibrium
 of the reduced loop, and of the full 8-state loop for every initial state, including
-``xhat(0) != x(0)``. The full loop needs the cascade argument below; it uses nothing
+``xhat(0) != x(0)``, for the ONE stiffness ``k`` of the certificate (its ``claim`` is
+``"stiffness"``: no other stiffness, below or above, is covered; ``docs/onoff.md``).
+The full loop needs the cascade argument below; it uses nothing
 the checker does not prove, plus two cited theorems.
 
 The cascade. Lift the preload to a state ``z' = 0``, ``z = 1``: the full loop
@@ -96,10 +98,11 @@ After the last crossing the loop stays in one mode: a free flight cannot last fo
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -112,16 +115,18 @@ from flint import ctx, fmpq, fmpq_mat
 from lurecert import __version__
 from lurecert.case import ImpedanceCase
 from lurecert.certificate import Certificate
+from lurecert.defaults import SEARCH_TIME_BUDGET
 from lurecert.design import Design, design_controller
 from lurecert.kernel import exact
 from lurecert.kernel.errors import CaseError, SolverError
 from lurecert.kernel.onoff import (
     ASSUMPTION,
+    CLAIM,
     CRITERION,
     FORMAT,
     FORMAT_VERSION,
     OnOffOutcome,
-    check_cell_taylor,
+    check_cell_order,
     prepare_maps,
     verify_onoff,
 )
@@ -131,6 +136,22 @@ from lurecert.lure import LureSystem
 DEFAULT_CELLS = 60
 #: Default largest (scaled) flight time of the cover.
 DEFAULT_T_MAX = 1024.0
+#: The adaptive ``t_max`` (``t_max=None``) spans this many time constants of the slowest
+#: mode (paper's case: 1024 scaled = 21 time constants of the free mode's -2.65 rad/s).
+TAIL_TIME_CONSTANTS = 20.0
+
+
+def _auto_t_max(S: _Setup) -> float:
+    """At least :data:`DEFAULT_T_MAX`, a power of 2 spanning
+    :data:`TAIL_TIME_CONSTANTS` time constants of the slower mode (scaled time), so the
+    semigroup tail bound has decayed."""
+    rate = min(-float(np.max(np.linalg.eigvals(Aj).real)) for Aj, _ in S.modes)
+    need = TAIL_TIME_CONSTANTS / max(rate, 1e-12)
+    return float(max(DEFAULT_T_MAX, 2.0 ** math.ceil(math.log2(need))))
+#: Default order of the Taylor models of the rigorous cell test (``cover.order``):
+#: measured on the paper's case at 1265 N/rad, order 2 needs 15997 cells, 4 needs 1953,
+#: 6 needs 1299 (``benchmarks/bench_onoff.py``).
+DEFAULT_ORDER = 6
 
 
 # ----------------------------------------------------------------------------
@@ -331,6 +352,58 @@ def _rtail_expr(S: _Setup, j: int, pc: _Pieces, Pb: Any, Pa: Any, tau: Any) -> A
     return (R + R.T) / 2
 
 
+def _rhat_num(S: _Setup, j: int, pc: _Pieces, P: np.ndarray, mu: np.ndarray,
+              tau: np.ndarray) -> np.ndarray:
+    """:func:`_rhat_expr` in numpy (linear in ``P``, ``mu``, ``tau``)."""
+    ell = S.ell.reshape(-1, 1)
+    mur = mu.reshape(1, -1)
+    Pb = P if j == 0 else P + ell @ mur + mur.T @ ell.T
+    sigma = -1.0 if j == 0 else 1.0
+    r1 = pc.r1.reshape(1, -1)
+    r2 = (mur @ pc.SE).reshape(1, -1)
+    M = pc.SE.T @ Pb @ pc.UE
+    R = sigma * (r1.T @ r2 + r2.T @ r1) + M + M.T + pc.t * (pc.UE.T @ Pb @ pc.UE)
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + pc.t * tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _rtail_num(S: _Setup, j: int, pc: _Pieces, P: np.ndarray, mu: np.ndarray,
+               tau: np.ndarray) -> np.ndarray:
+    """:func:`_rtail_expr` in numpy."""
+    assert pc.TE is not None
+    ell = S.ell.reshape(-1, 1)
+    mur = mu.reshape(1, -1)
+    Pm = P + ell @ mur + mur.T @ ell.T
+    Pb, Pa = (P, Pm) if j == 0 else (Pm, P)
+    R = pc.TE.T @ Pb @ pc.TE - pc.SE.T @ Pa @ pc.SE
+    a, b, c3 = (v.reshape(1, -1) for v in (pc.a, pc.b, pc.c3))
+    R = R + tau[0] * _osym(a, b) + tau[1] * _osym(a, c3) + tau[2] * _osym(b, c3)
+    return (R + R.T) / 2
+
+
+def _coefficients(fun: Any, n: int) -> np.ndarray:
+    """``F`` with ``vec(fun(P, mu, tau)) = F z``, ``z = (P[a, b] for a <= b, mu, tau)``:
+    one affine atom per LMI makes cvxpy's canonicalisation several times faster than the
+    expression tree of :func:`_rhat_expr`."""
+    cols = []
+    zero_P, zero_mu, zero_tau = np.zeros((n, n)), np.zeros(n), np.zeros(3)
+    for a in range(n):
+        for b in range(a, n):
+            E = np.zeros((n, n))
+            E[a, b] = E[b, a] = 1.0
+            cols.append(fun(E, zero_mu, zero_tau).ravel())
+    for a in range(n):
+        e = np.zeros(n)
+        e[a] = 1.0
+        cols.append(fun(zero_P, e, zero_tau).ravel())
+    for a in range(3):
+        e = np.zeros(3)
+        e[a] = 1.0
+        cols.append(fun(zero_P, zero_mu, e).ravel())
+    return np.array(cols).T
+
+
 def _grid(S: _Setup, n_cells: int, t_max: float) -> list[Fraction]:
     """Cell ends: series cells near 0 (``t ||A||_F <= 2``), then geometric to ``t_max``."""
     norm = max(float(np.linalg.norm(Aj)) for Aj, _ in S.modes)
@@ -354,7 +427,8 @@ class _SDPSolution:
     tail_taus: tuple[np.ndarray, np.ndarray]
 
 
-def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
+def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float,
+               pieces: dict[tuple[int, Fraction], _Pieces] | None = None) -> _SDPSolution:
     n = S.n
     P = cp.Variable((n, n), symmetric=True)
     mu = cp.Variable(n)
@@ -371,24 +445,36 @@ def _solve_sdp(S: _Setup, grid: list[Fraction], t_max: float) -> _SDPSolution:
             cp.trace(P) == 1]
     taus: list[list[Any]] = [[], []]
     tails = []
-    ident = np.eye(n - 1)
+    m = n - 1
+    ident = np.eye(m)
+    zPm = cp.hstack([P[a, b] for a in range(n) for b in range(a, n)] + [mu[a] for a in range(n)])
+    npm = n * (n + 1) // 2 + n
+
+    def lmi(F: np.ndarray, tau: Any, w: float) -> Any:
+        X = cp.reshape((w * F[:, :npm]) @ zPm + (w * F[:, npm:]) @ tau, (m, m), order="C")
+        return (X + X.T) / 2 << -eps * ident
+
     for j in (0, 1):
-        Pb, Pa = (P, Pm) if j == 0 else (Pm, P)
-        cache: dict[Fraction, _Pieces] = {}
+        # the pieces at a flight time do not depend on the SDP: kept across re-solves
+        cache = pieces if pieces is not None else {}
         for i in range(len(grid) - 1):
             tau = cp.Variable(3, nonneg=True)
             taus[j].append(tau)
             for t in (grid[i], grid[i + 1]):
-                if t not in cache:
-                    cache[t] = _pieces(S, j, float(t))
-                w = 1.0 + float(t)
-                cons.append(w * _rhat_expr(S, j, cache[t], Pb, mu, tau) << -eps * ident)
+                if (j, t) not in cache:
+                    pc = _pieces(S, j, float(t))
+                    cache[(j, t)] = pc
+                    cache[("F", j, t)] = _coefficients(  # type: ignore[index]
+                        lambda P_, mu_, tau_, pc=pc, j=j: _rhat_num(S, j, pc, P_, mu_, tau_), n)
+                cons.append(lmi(cache[("F", j, t)], tau, 1.0 + float(t)))  # type: ignore[index]
         tt = cp.Variable(3, nonneg=True)
         tails.append(tt)
         Aj = S.modes[j][0]
         for e in (np.zeros((n, n)), sla.expm(Aj * t_max)):
             pc = _pieces(S, j, t_max, tail_e=e)
-            cons.append(_rtail_expr(S, j, pc, Pb, Pa, tt) << -eps * ident)
+            F = _coefficients(
+                lambda P_, mu_, tau_, pc=pc, j=j: _rtail_num(S, j, pc, P_, mu_, tau_), n)
+            cons.append(lmi(F, tt, 1.0))
     prob = cp.Problem(cp.Maximize(eps), cons + [eps <= 1.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -427,11 +513,13 @@ def _rhat_float(S: _Setup, j: int, t: float, sol: _SDPSolution, tau: np.ndarray)
     return float(np.linalg.eigvalsh((1 + t) * (R + R.T) / 2)[-1])
 
 
-def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int
-            ) -> tuple[list[Fraction], _SDPSolution]:
+def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int,
+            pieces: dict[Any, Any] | None = None) -> tuple[list[Fraction], _SDPSolution]:
     """SDP on a grid, then add the worst float probe points inside cells, and re-solve."""
     grid = _grid(S, n_cells, t_max)
-    sol = _solve_sdp(S, grid, t_max)
+    if pieces is None:
+        pieces = {}
+    sol = _solve_sdp(S, grid, t_max, pieces)
     for _ in range(rounds):
         if not sol.margin > 0:
             break
@@ -450,7 +538,7 @@ def _search(S: _Setup, n_cells: int, t_max: float, rounds: int, probes: int
         if not new:
             break
         grid = sorted(set(grid) | new)
-        sol = _solve_sdp(S, grid, t_max)
+        sol = _solve_sdp(S, grid, t_max, pieces)
     return grid, sol
 
 
@@ -486,7 +574,7 @@ OnOffCertificate = Certificate
 
 
 def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, list[Any]],
-              t_max: Fraction, k: Fraction, prec: int) -> dict[str, Any]:
+              t_max: Fraction, k: Fraction, prec: int, order: int) -> dict[str, Any]:
     if red.impedance is not None:
         imp = red.impedance
         system: dict[str, Any] = {"kind": "impedance", "impedance": {
@@ -508,6 +596,7 @@ def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, l
                  "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")},
         "case": {"name": red.name},
         "criterion": CRITERION,
+        "claim": CLAIM,
         "assumption": ASSUMPTION,
         "sector": {"lower": 0, "upper": float(k), "upper_exact": _q(k), "unbounded": False,
                    "unit": red.unit},
@@ -519,7 +608,7 @@ def _document(red: ReducedLoop, S: _Setup, sol: _SDPSolution, cells: dict[str, l
                      "mu": [_q(_round_rational(float(v))) for v in sol.mu],
                      "s_plus": _q(_round_rational(sol.s_plus)),
                      "s_minus": _q(_round_rational(sol.s_minus))},
-        "cover": {"precision_bits": prec,
+        "cover": {"precision_bits": prec, "order": order,
                   "free": {"t_max": _q(t_max), "cells": cells["free"],
                            "tail_tau": [_q(_round_rational(float(v))) for v in sol.tail_taus[0]]},
                   "contact": {"t_max": _q(t_max), "cells": cells["contact"],
@@ -542,15 +631,20 @@ def _cells(grid: list[Fraction], taus: np.ndarray, split: int) -> list[list[Any]
     return out
 
 
-def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list[list[Any]]:
+def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int,
+            deadline: float | None = None, stop_on_failure: bool = False
+            ) -> list[list[Any]]:
     """Bisect cells whose enclosure is too wide, down to ``max_depth`` halvings.
 
     Stops (returning the cells so far plus the unrefined rest, which the checker then
-    rejects) when the budget ``max_cells`` is spent.
+    rejects) when the budget ``max_cells`` is spent; raises :class:`_OutOfTime` past
+    ``deadline`` (``time.monotonic()``); with ``stop_on_failure``, raises
+    :class:`_CellFailed` at the first cell that fails at ``max_depth``.
     """
     mds, n = prepare_maps(doc)
     md = mds[j]
     nm = ("free", "contact")[j]
+    order = int(doc["cover"]["order"])
     old = ctx.prec
     ctx.prec = int(doc["cover"]["precision_bits"])
     out: list[list[Any]] = []
@@ -559,11 +653,16 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list
             tau = [exact.to_rational(v) for v in cell[2]]
             stack = [(exact.to_rational(cell[0]), exact.to_rational(cell[1]), 0)]
             while stack:
+                if deadline is not None and time.monotonic() > deadline:
+                    raise _OutOfTime
                 lo, hi, d = stack.pop()
                 if len(out) + len(stack) >= max_cells:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                     continue
-                ok_h, ok, _, _ = check_cell_taylor(md, lo, hi, tau, n)
+                ok_h, ok, _, _ = check_cell_order(md, lo, hi, tau, n, order)
+                if not (ok_h and ok) and d >= max_depth and stop_on_failure:
+                    mid = (lo + hi) / 2
+                    raise _CellFailed(j, Fraction(int(mid.p), int(mid.q)))
                 if (ok_h and ok) or d >= max_depth:
                     out.append([exact.rational_str(lo), exact.rational_str(hi), cell[2]])
                 else:
@@ -572,6 +671,29 @@ def _refine(doc: dict[str, Any], j: int, max_depth: int, max_cells: int) -> list
                     stack.append((lo, mid, d + 1))
     finally:
         ctx.prec = old
+    return out
+
+
+def recover(doc: Mapping[str, Any], *, order: int = DEFAULT_ORDER, max_depth: int = 20,
+            max_cells: int = 150_000) -> dict[str, Any]:
+    """The same certificate (``P``, ``mu``, multipliers) with its flight-time cover rebuilt
+    for the cell test of ``order``: cells with the same multipliers are merged back into
+    their SDP cells and bisected until the test passes. The result is NOT checked here
+    (pass it to :func:`lurecert.kernel.onoff.verify_onoff`)."""
+    out = copy.deepcopy(dict(doc))
+    out["cover"] = dict(out["cover"])
+    out["cover"]["order"] = order
+    for nm in ("free", "contact"):
+        merged: list[list[Any]] = []
+        for c in out["cover"][nm]["cells"]:
+            if merged and merged[-1][2] == c[2] and merged[-1][1] == c[0]:
+                merged[-1][1] = c[1]
+            else:
+                merged.append([c[0], c[1], c[2]])
+        out["cover"][nm] = {**out["cover"][nm], "cells": merged}
+    refined = [_refine(out, j, max_depth, max_cells) for j in (0, 1)]
+    for j, nm in enumerate(("free", "contact")):
+        out["cover"][nm]["cells"] = refined[j]
     return out
 
 
@@ -615,37 +737,105 @@ class OnOffResult:
         return self.certificate is not None
 
 
+class _OutOfTime(Exception):
+    """The time budget ran out inside an attempt (nothing proven by it)."""
+
+
+class _CellFailed(Exception):
+    """A cell of the cover still fails at the largest depth: the SDP candidate itself is
+    (barely) violated there, between its sample points."""
+
+    def __init__(self, j: int, t: Fraction) -> None:
+        super().__init__(j, t)
+        self.j, self.t = j, t
+
+
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
-                  t_max: float = DEFAULT_T_MAX, split: int = 1, prec: int = 128,
+                  t_max: float | None = None, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
-                  rounds: int = 4, probes: int = 8
+                  rounds: int = 4, probes: int = 8, deadline: float | None = None,
+                  order: int = DEFAULT_ORDER, repairs: int = 3,
+                  progress: Callable[[str], None] | None = None
                   ) -> tuple[OnOffAttempt, OnOffCertificate | None]:
-    """Search and (optionally) rigorously check a certificate at one stiffness."""
+    """Search and (optionally) rigorously check a certificate at one stiffness.
+
+    A stiffness whose contact mode is not Hurwitz is "not certified there"
+    (``sdp_status = "not Hurwitz"``), not an error. ``deadline`` (``time.monotonic()``)
+    stops the cell refinement: the attempt then reports ``sdp_status = "out of time"``.
+    When a cell fails at the largest depth (the SDP candidate is violated between its
+    sample points) the failing flight time joins the SDP grid and the SDP is re-solved,
+    up to ``repairs`` times.
+    """
     t0 = time.perf_counter()
     kq = Fraction(k).limit_denominator(10 ** 6) if not isinstance(k, Fraction) else k
-    S = _setup(red, float(kq))
-    grid, sol = _search(S, n_cells, t_max, rounds, probes)
-    if not (sol.margin > 0) or not rigorous:
-        return OnOffAttempt(float(kq), sol.status, sol.margin, None,
+    try:
+        S = _setup(red, float(kq))
+    except SolverError:
+        return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
                             time.perf_counter() - t0), None
-    tq = Fraction(grid[-1])
-    cells = {"free": _cells(grid, sol.taus[0], split),
-             "contact": _cells(grid, sol.taus[1], split)}
-    doc = _document(red, S, sol, cells, tq, kq, prec)
-    if max_depth > 0:
-        doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
-            _refine(doc, j, max_depth, max_cells) for j in (0, 1))
+    say = progress if progress is not None else (lambda _m: None)
+    if t_max is None:
+        t_max = _auto_t_max(S)
+    pieces: dict[Any, Any] = {}
+    grid, sol = _search(S, n_cells, t_max, rounds, probes, pieces)
+    for repair in range(repairs + 1):
+        if sol.margin > 0 and rigorous:
+            say(f"on-off: k = {float(kq):.7g}: SDP margin {sol.margin:.3g} on "
+                f"{len(grid) - 1} cells; building the rigorous cover "
+                f"[{time.perf_counter() - t0:.0f} s in this attempt]")
+        if not (sol.margin > 0) or not rigorous:
+            return OnOffAttempt(float(kq), sol.status, sol.margin, None,
+                                time.perf_counter() - t0), None
+        tq = Fraction(grid[-1])
+        cells = {"free": _cells(grid, sol.taus[0], split),
+                 "contact": _cells(grid, sol.taus[1], split)}
+        doc = _document(red, S, sol, cells, tq, kq, prec, order)
+        try:
+            if max_depth > 0:
+                doc["cover"]["free"]["cells"], doc["cover"]["contact"]["cells"] = (
+                    _refine(doc, j, max_depth, max_cells, deadline,
+                            stop_on_failure=repair < repairs) for j in (0, 1))
+            break
+        except _OutOfTime:
+            return OnOffAttempt(float(kq), "out of time", sol.margin, None,
+                                time.perf_counter() - t0), None
+        except _CellFailed as bad:
+            say(f"on-off: k = {float(kq):.7g}: the candidate fails near t = {float(bad.t):.6g}"
+                f" ({('free', 'contact')[bad.j]} map); re-solving the SDP with that point")
+            # the candidate is violated at bad.t: sample it there too and re-solve
+            grid = sorted(set(grid) | {Fraction(bad.t).limit_denominator(2 ** 24)})
+            sol = _solve_sdp(S, grid, t_max, pieces)
     out = verify_onoff(doc)
     cert = Certificate(criterion=CRITERION, k=kq, data=doc) if out.passed else None
     return OnOffAttempt(float(kq), sol.status, sol.margin, out, time.perf_counter() - t0), cert
 
 
+def _round_k(k: float) -> float:
+    """A stiffness to try, rounded down to a short number (an integer from 10 on)."""
+    return float(math.floor(k)) if k >= 10 else float(Fraction(k).limit_denominator(1000))
+
+
+#: Default wall-clock budget of :func:`certify_onoff`, seconds.
+DEFAULT_TIME_BUDGET = SEARCH_TIME_BUDGET
+
+
 def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi: float,
                   location: float | None = None, steps: int = 6,
-                  n_cells: int = DEFAULT_CELLS, t_max: float = DEFAULT_T_MAX, split: int = 1,
-                  prec: int = 128, max_depth: int = 16, max_cells: int = 150_000
+                  n_cells: int = DEFAULT_CELLS, t_max: float | None = None, split: int = 1,
+                  prec: int = 128, max_depth: int = 16, max_cells: int = 150_000,
+                  time_budget: float | None = DEFAULT_TIME_BUDGET,
+                  progress: Callable[[str], None] | None = None,
                   ) -> OnOffResult:
-    """Bisect for the largest stiffness with a rigorously verified on/off certificate.
+    """Search for a large stiffness with a rigorously verified on/off certificate.
+
+    The result proves ONE stiffness (the claim ``"stiffness"``), not a sector.
+
+    The search has two phases. (1) The sampled SDP alone (seconds per stiffness) is
+    bisected on ``[k_lo, k_hi]`` (``steps`` steps) for the largest stiffness
+    with a positive sampled margin; a probe whose contact mode is not Hurwitz, or whose
+    SDP is infeasible, is "not certified there". (2) The rigorous cover (minutes) is built
+    at that stiffness and, if it fails, at stiffnesses stepped down towards ``k_lo``,
+    until one passes or the time budget is spent.
 
     Parameters
     ----------
@@ -657,12 +847,17 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
     location : float, optional
         ``xc`` (required for a LureSystem; must be negative).
     steps : int
-        Bisection steps after the end points.
+        Bisection steps of the sampled phase after the end points.
     n_cells, t_max, split, prec
         SDP sample cells per map, largest scaled flight time of the cover, rigorous
         sub-cells per SDP cell, arb precision in bits.
     max_depth, max_cells
         Bisections of an SDP cell whose enclosure is too wide, and the cell budget per map.
+    time_budget : float or None
+        Wall-clock seconds for the whole search (``None``: no limit). When it runs out the
+        best certificate so far is returned; ``attempts`` records what was tried.
+    progress : callable, optional
+        ``progress(message)`` after each probe (the CLI prints it on stderr).
 
     Returns
     -------
@@ -670,6 +865,8 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
         ``k`` is set only from a certificate that passed :func:`verify_onoff`.
     """
     for name, v in (("k_lo", k_lo), ("k_hi", k_hi), ("t_max", t_max)):
+        if name == "t_max" and v is None:
+            continue
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise CaseError(name, f"{name}={v!r} must be a positive finite number")
     if not k_lo < k_hi:
@@ -678,31 +875,87 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
                      ("max_depth", max_depth), ("max_cells", max_cells)):
         if isinstance(iv, bool) or not isinstance(iv, int) or iv < (0 if name == "steps" else 1):
             raise CaseError(name, f"{name}={iv!r} must be a positive integer")
+    if time_budget is not None and not (isinstance(time_budget, (int, float))
+                                        and not isinstance(time_budget, bool)
+                                        and math.isfinite(time_budget) and time_budget > 0):
+        raise CaseError("time_budget", f"time_budget={time_budget!r} must be a positive "
+                        "number of seconds")
     red = reduce_case(lure_or_case, location=location)
     if not red.location < 0:
         raise CaseError("location", f"location={red.location!r} must be negative (preload)")
+    t_start = time.monotonic()
+    deadline = None if time_budget is None else t_start + float(time_budget)
+    say = progress if progress is not None else (lambda _m: None)
     attempts: list[OnOffAttempt] = []
     best: OnOffCertificate | None = None
     k_samp: float | None = None
 
-    def run(k: float) -> bool:
-        nonlocal best, k_samp
-        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
-                                  max_depth=max_depth, max_cells=max_cells)
+    def out_of_time() -> bool:
+        return deadline is not None and time.monotonic() >= deadline
+
+    def elapsed() -> str:
+        return f"{time.monotonic() - t_start:.0f} s"
+
+    def sampled(k: float) -> bool:
+        nonlocal k_samp
+        att, _ = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
+                               rigorous=False)
         attempts.append(att)
-        if att.sampled_margin > 0:
+        ok = att.sampled_margin > 0
+        if ok:
             k_samp = max(k_samp or 0.0, att.k)
+        say(f"on-off: k = {att.k:.7g}: " + (
+            "contact mode not Hurwitz, not certified there" if att.sdp_status == "not Hurwitz"
+            else f"sampled SDP margin {att.sampled_margin:.3g} (not a proof)")
+            + f" [{elapsed()}]")
+        return ok
+
+    def rigorous(k: float) -> bool:
+        nonlocal best
+        att, cert = attempt_onoff(red, k, n_cells=n_cells, t_max=t_max, split=split, prec=prec,
+                                  max_depth=max_depth, max_cells=max_cells, deadline=deadline,
+                                  progress=say)
+        attempts.append(att)
+        if att.sdp_status == "out of time":
+            say(f"on-off: k = {att.k:.7g}: time budget spent while building the cover"
+                f" [{elapsed()}]")
+        elif cert is None:
+            why = att.outcome.reason if att.outcome is not None else att.sdp_status
+            say(f"on-off: k = {att.k:.7g}: rigorous check failed ({why}) [{elapsed()}]")
+        else:
+            assert att.outcome is not None
+            say(f"on-off: k = {att.k:.7g}: PROVEN ({att.outcome.cells} cells) [{elapsed()}]")
         if cert is not None and (best is None or cert.k > best.k):
             best = cert
         return cert is not None
 
-    lo, hi = k_lo, k_hi
-    if run(hi):
+    # Phase 1: the sampled SDP, bisected (cheap; nothing proven).
+    lo: float | None = None
+    hi = float(k_hi)
+    if sampled(hi):
         lo = hi
-    elif run(lo):
+    elif not out_of_time() and sampled(float(k_lo)):
+        lo = float(k_lo)
         for _ in range(steps):
-            mid = math.sqrt(lo * hi)
-            lo, hi = (mid, hi) if run(mid) else (lo, mid)
+            if out_of_time():
+                break
+            # arithmetic midpoints: the bracket is usually [1, Hurwitz limit], and the
+            # answer lies near its top
+            mid = _round_k(0.5 * (lo + hi))
+            if sampled(mid):
+                lo = mid
+            else:
+                hi = mid
+    # Phase 2: the rigorous cover at the best sampled stiffness, stepping down on failure.
+    if lo is not None:
+        k_try: float | None = _round_k(lo)
+        while k_try is not None and not out_of_time():
+            if rigorous(k_try):
+                break
+            nxt = max(float(k_lo), _round_k(0.97 * k_try))
+            k_try = nxt if nxt < k_try else None
+    if out_of_time():
+        say(f"on-off: time budget of {time_budget:g} s spent [{elapsed()}]")
     return OnOffResult(k=None if best is None else best.k, certificate=best, k_sampled=k_samp,
                        attempts=tuple(attempts))
 
@@ -714,9 +967,15 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
 
 def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
                         case_info: Mapping[str, str] | None = None, k_lo: float | None = None,
-                        k_hi: float | None = None, steps: int = 6, **options: Any) -> Any:
-    """The registry's entry: bisect on ``[k_lo, k_hi]`` (default: 1 to the Hurwitz limit) for
-    the impedance case named by ``case_info`` (the reduction needs its design)."""
+                        k_hi: float | None = None, steps: int = 6,
+                        time_budget: float | None = DEFAULT_TIME_BUDGET,
+                        progress: Callable[[str], None] | None = None,
+                        **options: Any) -> Any:
+    """The registry's entry: :func:`certify_onoff` on ``[k_lo, k_hi]`` (default: 1 to the
+    Hurwitz limit, or to 1e4 when that is infinite) for the impedance case named by
+    ``case_info`` (the reduction needs its design). Nothing proven in the budget is
+    ``status = "not certified"`` with the reason; a loop the certificate does not apply
+    to (no impedance case, a physical force path) is ``"not certified"`` too."""
     import dataclasses
 
     from lurecert.case import load_case
@@ -725,28 +984,50 @@ def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
     t0 = time.perf_counter()
     info = dict(case_info or {})
 
-    def failed(reason: str) -> CriterionResult:
+    def not_certified(reason: str, k_samp: float | None = None) -> CriterionResult:
         return CriterionResult(criterion=CRITERION, k_max=None, unbounded=False,
-                               certificate=None, k_optimum=None, backoff=None, status="failed",
-                               reason=reason, solve_seconds=time.perf_counter() - t0)
+                               certificate=None, k_optimum=k_samp, backoff=None,
+                               status="not certified", reason=reason,
+                               solve_seconds=time.perf_counter() - t0)
 
     case = load_case(info["path"]) if info.get("kind") == "impedance" and info.get("path") else None
     if not isinstance(case, ImpedanceCase):
-        return failed("the on-off certificate needs an impedance case (its contact and design)")
+        return not_certified("the on-off certificate needs an impedance case (its contact "
+                             "and design)")
+    if any(float(v) != 0.0 for v in np.asarray(case.contact.input, dtype=float).ravel()):
+        return not_certified("a physical force path (contact.input) drives the observer "
+                             "error, so the reduction of the on-off certificate does not apply")
     hk = float(getattr(hurwitz, "k", math.inf)) if hurwitz is not None else math.inf
     hi = float(k_hi) if k_hi is not None else (hk if math.isfinite(hk) else 1e4)
     lo = float(k_lo) if k_lo is not None else min(1.0, 0.5 * hi)
-    res = certify_onoff(case, k_lo=lo, k_hi=hi, steps=steps, **options)
+    res = certify_onoff(case, k_lo=lo, k_hi=hi, steps=steps, time_budget=time_budget,
+                        progress=progress, **options)
+    spent = time.perf_counter() - t0
+    budget = ("" if time_budget is None else
+              f"; time budget {time_budget:g} s, {spent:.0f} s used")
     if res.certificate is None or res.k is None:
-        return failed("no on-off certificate passed the rigorous check in "
-                      f"[{lo:g}, {hi:g}] (sampled margin positive up to {res.k_sampled})")
+        samp = ("no stiffness" if res.k_sampled is None
+                else f"up to {res.k_sampled:.7g}, not a proof")
+        return not_certified(f"no on-off certificate passed the rigorous check in "
+                             f"[{lo:g}, {hi:g}] (sampled SDP margin positive: {samp}){budget}",
+                             res.k_sampled)
     doc = dict(res.certificate.data)
     doc["case"] = {**dict(doc.get("case", {})), **{k: v for k, v in info.items() if v}}
     cert = Certificate(criterion=CRITERION, k=res.k, data=doc)
     out = CriterionResult(criterion=CRITERION, k_max=float(res.k), unbounded=False,
                           certificate=cert, k_optimum=res.k_sampled, backoff=None,
-                          status="verified", solve_seconds=time.perf_counter() - t0)
-    return dataclasses.replace(out, extra={"k_sampled_not_proven": res.k_sampled})
+                          status="verified", solve_seconds=spent,
+                          reason=f"one stiffness proven, not a sector{budget}")
+    return dataclasses.replace(out, extra={"k_sampled_not_proven": res.k_sampled,
+                                           "time_budget": time_budget,
+                                           "seconds": round(spent, 1)})
+
+
+def _json_entry(result: Any) -> dict[str, Any]:
+    """``certify --json`` extras: the sampled (unproven) stiffness and the time used."""
+    extra = dict(getattr(result, "extra", {}) or {})
+    return {key: extra[key] for key in ("k_sampled_not_proven", "time_budget", "seconds")
+            if key in extra}
 
 
 def _definition() -> Any:
@@ -767,8 +1048,10 @@ def _definition() -> Any:
             "this unilateral spring, for every initial state of the plant and the observer.",
         ),
         options=("k_lo", "k_hi", "steps", "n_cells", "t_max", "split", "prec", "max_depth",
-                 "max_cells"),
+                 "max_cells", "time_budget", "progress"),
         runs_by_default=False,
+        claim=registry.entry(CRITERION).claim,
+        json_entry=_json_entry,
     )
 
 

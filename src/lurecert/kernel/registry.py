@@ -57,6 +57,10 @@ class Entry:
     assumptions_odd : str
         The assumption of a certificate whose multiplier uses the nonlinearity's oddness
         (``""``: the kind never does).
+    claim : str
+        What a passing certificate of the kind proves: ``"sector"`` (every nonlinearity of
+        the stated class in ``[lower, k]``) or ``"stiffness"`` (only the one linear spring
+        ``k``; no stiffness below it is covered). See :func:`claim`.
     case_binding : str
         What ``verify --case`` compares with the rebuilt case
         (:data:`lurecert.kernel.reference.BINDINGS`): ``"closed-loop"`` (the default,
@@ -73,6 +77,9 @@ class Entry:
     describe: str | Callable[[Any], str] | None = None
     schema: str | Callable[[Mapping[str, Any]], None] | None = None
     case_binding: str = "closed-loop"
+    claim: str = "sector"
+    #: file name suffix of its certificates (``.json.xz``: compressed, read by ``verify``)
+    suffix: str = ".json"
     #: capabilities, read by the tools that would otherwise name criteria:
     #: ``certify`` (and the API) run it when no criteria are named
     default: bool = False
@@ -81,6 +88,9 @@ class Entry:
     fields: str | Mapping[str, Any] | None = None
     assumptions_odd: str = ""
 
+
+#: The two claims a criterion's proof can make (:attr:`Entry.claim`).
+CLAIMS = ("sector", "stiffness")
 
 _KYP_SCHEMA = "lurecert.kernel.schema:validate_kyp_document"
 _FIELDS = "lurecert.kernel.fields:"
@@ -102,7 +112,8 @@ BUILTIN: tuple[Entry, ...] = (
           assumptions_odd="odd, time-invariant, slope-restricted nonlinearity"),
     Entry("on-off", "lurecert.criteria.onoff:DEFINITION", "lurecert.kernel.onoff:verify_document",
           "on/off (impact maps)", "exactly this unilateral spring, time-invariant",
-          fields=_FIELDS + "ONOFF", case_binding="impedance-design"),
+          fields=_FIELDS + "ONOFF", case_binding="impedance-design",
+          describe="lurecert.kernel.onoff:describe", claim="stiffness", suffix=".json.xz"),
     Entry("periodic-orbit", None, "lurecert.kernel.orbit:verify_document",
           "periodic orbit", "exactly this unilateral spring, time-invariant",
           describe="lurecert.kernel.orbit:describe", fields=_FIELDS + "ORBIT",
@@ -175,9 +186,13 @@ def register(criterion: Criterion, *, verifier: str | Verifier,
     for opt, flag in (("default", default), ("sweepable", sweepable), ("replace", replace)):
         if not isinstance(flag, bool):
             raise ValueError(f"{opt}={flag!r} must be True or False")
+    claimed = getattr(criterion, "claim", "sector")
+    if claimed not in CLAIMS:
+        raise ValueError(f"criterion.claim={claimed!r} must be one of {', '.join(CLAIMS)}")
     _entries[name] = Entry(name, criterion, verifier, getattr(criterion, "title", name),
                            getattr(criterion, "assumptions", ""), describe=describe,
-                           schema=schema, case_binding=case_binding, default=default,
+                           schema=schema, case_binding=case_binding, claim=claimed,
+                           default=default,
                            sweepable=sweepable)
 
 
@@ -270,6 +285,18 @@ def stated_assumptions(name: str, document: Mapping[str, Any] | None) -> str:
     said = None if document is None else document.get("assumption")
     texts = (assumptions(name), assumptions(name, odd=True))
     return said if isinstance(said, str) and said in texts else texts[0]
+
+
+def claim(name: str) -> str:
+    """What a passing certificate of kind ``name`` proves: ``"sector"`` or ``"stiffness"``.
+
+    ``"sector"``: every nonlinearity of the stated class in ``[lower, k]`` (so every
+    stiffness up to ``k``); ``"stiffness"``: only the one linear spring ``k``. A sandwich
+    ``[k1, k2]`` may take ``k1`` from sector claims only. Unknown kinds claim nothing more
+    than a sector.
+    """
+    e = _entries.get(name)
+    return "sector" if e is None else e.claim
 
 
 def describe(outcome: Any) -> str | None:

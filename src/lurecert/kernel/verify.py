@@ -31,6 +31,7 @@ import dataclasses
 import gzip
 import json
 import lzma
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -93,8 +94,8 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise VerificationError(f"{p}: cannot read the certificate "
                                 f"({exc.strerror or one_line_message(exc)})") from None
-    except (UnicodeDecodeError, EOFError, lzma.LZMAError):
-        raise VerificationError(f"{p}: not UTF-8 text{_COMPRESSED_HINT.get(p.suffix, '')}") from None
+    except UnicodeDecodeError:
+        raise VerificationError(f"{p}: not UTF-8 text") from None
 
     def no_constants(name: str) -> float:
         raise VerificationError(f"{p}: {name} is not a valid JSON number")
@@ -131,20 +132,30 @@ def load_certificate(path: str | Path) -> dict[str, Any]:
     return doc
 
 
-#: Compressed certificates are read directly (large on/off and robust proofs).
-_COMPRESSED_HINT = {".gz": " (or not a valid gzip file)", ".xz": " (or not a valid xz file)"}
-#: Largest decompressed certificate read, in bytes (a zip bomb is a malformed file).
-MAX_CERTIFICATE_BYTES = 256 * 2**20
+#: The largest decompressed size of a ``.json.gz`` / ``.json.xz`` certificate.
+MAX_DECOMPRESSED = 256 * 2**20
 
 
 def _read_text(p: Path) -> str:
-    opener = {".gz": gzip.open, ".xz": lzma.open}.get(p.suffix)
-    if opener is None:
+    """The file's text; ``.gz`` and ``.xz`` files are decompressed (size-bounded)."""
+    if p.suffix not in (".gz", ".xz"):
         return p.read_text(encoding="utf-8")
-    with opener(p, "rb") as fh:
-        data = fh.read(MAX_CERTIFICATE_BYTES + 1)
-    if len(data) > MAX_CERTIFICATE_BYTES:
-        raise OSError(f"more than {MAX_CERTIFICATE_BYTES // 2**20} MiB decompressed")
+    raw = p.read_bytes()
+    try:
+        if p.suffix == ".xz":
+            dx: Any = lzma.LZMADecompressor(format=lzma.FORMAT_XZ)
+            data = dx.decompress(raw, max_length=MAX_DECOMPRESSED + 1)
+            done = dx.eof and not dx.unused_data
+        else:
+            dz = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
+            data = dz.decompress(raw, MAX_DECOMPRESSED + 1)
+            done = dz.eof and not dz.unused_data
+    except (lzma.LZMAError, zlib.error, gzip.BadGzipFile, EOFError):
+        raise VerificationError(f"{p}: not a valid {p.suffix[1:]} file") from None
+    if len(data) > MAX_DECOMPRESSED:
+        raise VerificationError(f"{p}: decompresses to more than {MAX_DECOMPRESSED} bytes")
+    if not done:
+        raise VerificationError(f"{p}: truncated or trailing data in the {p.suffix[1:]} file")
     return data.decode("utf-8")
 
 

@@ -530,7 +530,8 @@ def _row(name: str, res: CertifyResult, certificate_dir: Path | None,
     else:
         verification = "verified: exact LDL\u1d40 over \u211a (python-flint)"
     margin: float | None = None
-    if certified and stiff is not None:
+    # a margin k_max / stiffness needs a sector: one proven stiffness covers no other
+    if certified and stiff is not None and registry.claim(name) == "sector":
         if r.unbounded or stiff == 0:
             margin = math.inf
         else:
@@ -576,7 +577,7 @@ def best_certified(rows: Sequence[CriterionRow]) -> float:
     """Largest certified bound of the table (``inf`` if unbounded, 0 if none)."""
     best = 0.0
     for r in rows:
-        if r.certified:
+        if r.certified and registry.claim(r.criterion) == "sector":
             best = max(best, math.inf if r.unbounded else float(r.k_max or 0.0))
     return best
 
@@ -587,7 +588,10 @@ def _sandwich(res: CertifyResult, rows: Sequence[CriterionRow], unit: str,
     if res.stiffness is not None:
         marks.append(SandwichMark("case stiffness", float(res.stiffness), "stiffness"))
     for row in rows:
-        if row.certified:
+        if row.certified and registry.claim(row.criterion) != "sector":
+            marks.append(SandwichMark(f"{row.title} (this one stiffness proven)",
+                                      float(row.k_max or 0.0), "certified"))
+        elif row.certified:
             marks.append(SandwichMark(f"{row.title} (proven)",
                                       math.inf if row.unbounded else float(row.k_max or 0.0),
                                       "certified"))
