@@ -82,7 +82,8 @@ _SOLVER: Mapping[str, Spec] = {"name": INFO, "version": INFO, "cvxpy_version": I
 
 #: Circle and Popov certificates (:mod:`lurecert.kernel.kyp`).
 KYP: Mapping[str, Spec] = {
-    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
+    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "claim": READ,
+    "sector": _SECTOR,
     "multiplier": {"q": READ, "q_exact": READ},
     "lyapunov": {"P": READ, "P_exact": READ},
     "system": _LOOP, "lmi": _LMI, "solver": _SOLVER, "verification": _VERIFICATION,
@@ -104,7 +105,8 @@ _CELLS: Mapping[str, Spec] = {"t_max": READ, "cells": READ, "tail_tau": READ}
 
 #: On/off (impact map) certificates (:mod:`lurecert.kernel.onoff`).
 ONOFF: Mapping[str, Spec] = {
-    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "sector": _SECTOR,
+    "meta": _META, "case": _CASE, "criterion": READ, "assumption": READ, "claim": READ,
+    "sector": _SECTOR,
     "system": {
         "kind": READ,
         "impedance": {"A": READ, "B": READ, "C": READ, "L": READ, "c": READ, "Kf": READ,
@@ -114,7 +116,7 @@ ONOFF: Mapping[str, Spec] = {
     "scaling": {"state": READ, "time": READ},
     "chart": {"X": READ, "free": READ, "contact": READ},
     "lyapunov": {"P_plus": READ, "mu": READ, "s_plus": READ, "s_minus": READ},
-    "cover": {"precision_bits": READ, "free": _CELLS, "contact": _CELLS},
+    "cover": {"precision_bits": READ, "order": READ, "free": _CELLS, "contact": _CELLS},
     "sdp": {"status": INFO, "sampled_margin": INFO},
     "verification": _VERIFICATION,
 }

@@ -1231,7 +1231,7 @@ def verify_document(doc: Mapping[str, Any]) -> Any:
 
 def describe(outcome: Any) -> str:
     """The PASS line of a verified on/off certificate: one stiffness, not a sector."""
-    from lurecert.kernel.verify import format_k
+    from lurecert.kernel.formatting import format_k
 
     unit = f" {outcome.unit}" if outcome.unit else ""
     return (f"on-off: globally asymptotically stable at the one stiffness k = "
