@@ -1,6 +1,6 @@
 """TRUSTED checker of on/off (impact-map) certificates, from the file alone.
 
-This module imports only the standard library, numpy, scipy, python-flint and
+This module imports only the standard library, numpy, python-flint and
 :mod:`lurecert.kernel.exact` / :mod:`lurecert.kernel.errors`. It trusts nothing the file says
 about itself (status, margins): it rebuilds the loop from the stored design
 (exact rationals), normalises it about the in-contact equilibrium exactly, and
@@ -78,11 +78,11 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 from flint import arb, arb_mat, ctx, fmpq, fmpq_mat
 
 from lurecert.kernel import exact
 from lurecert.kernel.errors import VerificationError
+from lurecert.kernel.routh import routh_hurwitz_poly
 
 #: The criterion name of these certificates.
 CRITERION = "on-off"
@@ -207,21 +207,9 @@ class _Model:
 
 
 def _hurwitz_exact(M: fmpq_mat, what: str) -> str:
-    """Prove ``M`` Hurwitz by a rational Lyapunov matrix; returns a reason or ""."""
-    Mf = np.array([[float(Fraction(int(M[i, j].p), int(M[i, j].q))) for j in range(M.ncols())]
-                   for i in range(M.nrows())])
-    try:
-        Pf = sla.solve_continuous_lyapunov(Mf.T, -np.eye(Mf.shape[0]))
-    except (np.linalg.LinAlgError, ValueError):
-        return f"{what} is not Hurwitz (no Lyapunov matrix)"
-    if not np.all(np.isfinite(Pf)):
-        return f"{what} is not Hurwitz (no Lyapunov matrix)"
-    P = exact.symmetrize(exact.rational_matrix(np.round(Pf / np.max(np.abs(Pf)), 15)))
-    if not exact.ldl_positive_definite(P).positive_definite:
-        return f"{what} is not Hurwitz (Lyapunov matrix not positive definite)"
-    Q = exact.negate(M.transpose() * P + P * M)
-    if not exact.ldl_positive_definite(exact.symmetrize(Q)).positive_definite:
-        return f"{what} is not Hurwitz (Lyapunov decrease not proven)"
+    """Decide exactly whether ``M`` is Hurwitz (Routh over Q); returns a reason or ""."""
+    if not routh_hurwitz_poly(M.charpoly()):
+        return f"{what} is not Hurwitz (exact Routh-Hurwitz test)"
     return ""
 
 
