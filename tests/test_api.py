@@ -245,4 +245,4 @@ def test_import_is_lazy_and_public_names_exist():
     for name in ("certify", "certify_case", "hurwitz_limit", "load_case", "verify",
                  "LureSystem", "CertifyResult", "Criterion", "register"):
         assert hasattr(lurecert, name), name
-    assert callable(lurecert.kernel.verify)  # the API function; the module is lurecert.kernel.verify
+    assert callable(lurecert.verify)  # the API function; the module is lurecert.kernel.verify
