@@ -53,6 +53,9 @@ def cheap_args(command: str, case: Path, tmp: Path) -> list[str | Path]:
     """Each command with small budgets (the behaviour under test is the same)."""
     return {
         "certify": ["certify", case, "-c", "circle,popov,zames-falb", "--json", "--out", tmp],
+        # a short search budget: the behaviour under test is that every probe is handled
+        "on-off": ["certify", case, "-c", "on-off", "--time-budget", "3", "--json", "--out",
+                   tmp],
         "falsify": ["falsify", case, "--t-end", "0.5", "--rtol", "0.05", "--no-prove", "--json",
                     "--out", tmp],
         "check": ["check", case, "-n", "1", "--max-sub-boxes", "2"],
@@ -278,7 +281,7 @@ def test_falsify_cli_on_the_user_joint(tmp_path: Path):
 # ----------------------------------------------------------------------------
 
 
-COMMANDS = ("certify", "falsify", "check", "robust", "report")
+COMMANDS = ("certify", "on-off", "falsify", "check", "robust", "report")
 FULL_GRID = [(p.stem, c) for p in CORPUS for c in COMMANDS] if FULL else [
     ("user_joint_force", "certify")]
 
@@ -289,13 +292,15 @@ def test_every_command_on_the_corpus(tmp_path: Path, name: str, command: str):
     assert_no_crash(res, f"{command} {name}")
 
 
-@pytest.mark.skipif(not FULL, reason="LURECERT_USER_CORPUS=full only")
-@pytest.mark.xfail(strict=False, reason="issue 21 item 2 (the on-off engineer's): the first "
-                   "bisection probe at the Hurwitz limit is reported as an internal error, and "
-                   "there is no --k-hi or time budget yet to keep this test cheap")
 def test_on_off_on_the_user_joint(tmp_path: Path):
-    res = run("certify", USER / "user_joint.toml", "-c", "on-off", "--json", "--out", tmp_path)
+    """Issue 21 item 2: the search's first probe sat at the Hurwitz limit and ended in an
+    internal error; now a probe where the contact mode is not Hurwitz is 'not certified
+    there', and a short budget ends in exit 0 or 3 with the budget reported."""
+    res = run(*cheap_args("on-off", USER / "user_joint.toml", tmp_path))
     assert_no_crash(res, "certify -c on-off")
+    entry = json.loads(res.stdout)["criteria"]["on-off"]
+    assert entry["claim"] == "stiffness"
+    assert entry["status"] in ("verified", "not certified")
 
 
 # ----------------------------------------------------------------------------
