@@ -283,7 +283,10 @@ def test_falsify_cli_on_the_user_joint(tmp_path: Path):
 
 COMMANDS = ("certify", "on-off", "falsify", "check", "robust", "report")
 FULL_GRID = [(p.stem, c) for p in CORPUS for c in COMMANDS] if FULL else [
-    ("user_joint_force", "certify")]
+    ("user_joint_force", "certify"),
+    # a mode's float Lyapunov matrix is singular: no surface charts, 'not certified there'
+    # (was an internal error, found by the full corpus)
+    ("user_soft_slow", "on-off")]
 
 
 @pytest.mark.parametrize(("name", "command"), FULL_GRID)

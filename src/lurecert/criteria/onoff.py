@@ -750,6 +750,11 @@ class _CellFailed(Exception):
         self.j, self.t = j, t
 
 
+#: The search status of a stiffness whose modes give no float surface charts (a singular
+#: Lyapunov matrix of a mode): no candidate, so not certified there.
+NO_CHARTS = "no surface charts (a mode's Lyapunov matrix is singular)"
+
+
 def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
                   t_max: float | None = None, split: int = 1, prec: int = 128,
                   rigorous: bool = True, max_depth: int = 16, max_cells: int = 150_000,
@@ -772,6 +777,11 @@ def attempt_onoff(red: ReducedLoop, k: float, *, n_cells: int = DEFAULT_CELLS,
         S = _setup(red, float(kq))
     except SolverError:
         return OnOffAttempt(float(kq), "not Hurwitz", -math.inf, None,
+                            time.perf_counter() - t0), None
+    except np.linalg.LinAlgError:
+        # the float surface charts need a Lyapunov matrix of each mode; a (nearly)
+        # singular one gives no candidate here: not certified there, not an internal error
+        return OnOffAttempt(float(kq), NO_CHARTS, -math.inf, None,
                             time.perf_counter() - t0), None
     say = progress if progress is not None else (lambda _m: None)
     if t_max is None:
@@ -906,6 +916,7 @@ def certify_onoff(lure_or_case: ImpedanceCase | LureSystem, *, k_lo: float, k_hi
             k_samp = max(k_samp or 0.0, att.k)
         say(f"on-off: k = {att.k:.7g}: " + (
             "contact mode not Hurwitz, not certified there" if att.sdp_status == "not Hurwitz"
+            else f"{NO_CHARTS}, not certified there" if att.sdp_status == NO_CHARTS
             else f"sampled SDP margin {att.sampled_margin:.3g} (not a proof)")
             + f" [{elapsed()}]")
         return ok
