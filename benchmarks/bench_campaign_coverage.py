@@ -18,8 +18,8 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings
 from hypothesis import seed as hseed
 from hypothesis import strategies as st
 
-from lurecert.case import load_case
-from lurecert.properties import run_campaign
+from lurecert.explore.properties import run_campaign
+from lurecert.model.case import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,11 +18,11 @@ from pathlib import Path
 import cvxpy as cp
 import numpy as np
 
-from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.criteria.popov import exact_popov_check
 from lurecert.kernel import exact
-from lurecert.lure import LureSystem, assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem, assemble
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 
@@ -89,8 +89,8 @@ def main() -> None:
 NAIVE_SCRIPT = r'''
 import sys, tomllib
 import numpy as np, cvxpy as cp
-from lurecert.case import load_case
-from lurecert.lure import assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 lure = assemble(load_case(sys.argv[1])).lure
 A, B, C = (np.asarray(m) for m in (lure.A, lure.B, lure.C))
 n = A.shape[0]

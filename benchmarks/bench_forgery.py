@@ -209,7 +209,7 @@ _loops: dict[str, Any] = {}
 
 
 def case(name: str) -> Any:
-    from lurecert.case import load_case
+    from lurecert.model.case import load_case
 
     if name not in _cases:
         _cases[name] = load_case(CASES / f"{name}.toml")
@@ -217,7 +217,7 @@ def case(name: str) -> Any:
 
 
 def loop_of(name: str) -> Any:
-    from lurecert.lure import assemble
+    from lurecert.model.lure import assemble
 
     if name not in _loops:
         _loops[name] = assemble(case(name)).lure
@@ -287,7 +287,7 @@ def zf_equality_base() -> dict[str, Any]:
 def onoff_base() -> dict[str, Any]:
     """The 2-state on/off oscillator of ``tests/test_onoff.py`` at k = 1 (the solver)."""
     from lurecert.criteria.onoff import attempt_onoff, reduce_case
-    from lurecert.lure import LureSystem
+    from lurecert.model.lure import LureSystem
 
     osc = LureSystem(A=np.array([[0.0, 1.0], [-1.0, -0.5]]), B=np.array([[0.0], [1.0]]),
                      C=np.array([[1.0, 0.0]]), D=np.zeros((1, 1)), name="osc2")

@@ -23,9 +23,9 @@ import control
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from lurecert.case import load_case
 from lurecert.frequency import circle_sector, popov_sector
-from lurecert.lure import assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 

@@ -46,7 +46,6 @@ from pathlib import Path
 import numpy as np
 from flint import ctx, fmpq
 
-from lurecert.case import load_case
 from lurecert.criteria import onoff
 from lurecert.kernel.onoff import (
     check_cell,
@@ -56,7 +55,8 @@ from lurecert.kernel.onoff import (
     verify_onoff,
 )
 from lurecert.kernel.verify import load_certificate
-from lurecert.lure import LureSystem
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "tests" / "data" / "onoff" / "irb2000_joint1-on-off.json.xz"

@@ -10,7 +10,7 @@ All in one process on the same machine:
   proof redone from the file);
 - baselines: one ``simulate`` of the loop over ``falsify``'s 5 s horizon (exact integrator; the
   falsification needs dozens of them and proves nothing), and one float matrix exponential of
-  the 9 x 9 augmented contact matrix (``lurecert.simulate.expm_small``, the exact
+  the 9 x 9 augmented contact matrix (``lurecert.explore.simulate.expm_small``, the exact
   integrator's Pade-13; ``scipy.linalg.expm`` is printed too, but its BLAS threads make it
   vary 50x on a loaded machine, so it is no yardstick).
 
@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
-from lurecert.case import load_case
+from lurecert.explore.simulate import expm_small, simulate
 from lurecert.kernel.orbit import verify_periodic_orbit
-from lurecert.lure import assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 from lurecert.orbit import locate_periodic_orbit, prove_periodic_orbit
-from lurecert.simulate import expm_small, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

@@ -36,12 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from lurecert import robust as R
-from lurecert.case import load_case
 from lurecert.criteria.popov import certify_criterion
-from lurecert.design import design_controller
 from lurecert.kernel.robust import verify_robust
-from lurecert.lure import assemble, impedance_lure
-from lurecert.uncertainty import perturbed_plant
+from lurecert.model.case import load_case
+from lurecert.model.design import design_controller
+from lurecert.model.lure import assemble, impedance_lure
+from lurecert.model.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 UNCERTAIN = ROOT / "cases" / "irb2000_uncertain.toml"

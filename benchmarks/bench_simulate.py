@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lurecert.case import load_case
-from lurecert.design import design_controller
-from lurecert.lure import assemble
-from lurecert.properties import run_campaign
-from lurecert.simulate import simulate
+from lurecert.explore.properties import run_campaign
+from lurecert.explore.simulate import simulate
+from lurecert.model.case import load_case
+from lurecert.model.design import design_controller
+from lurecert.model.lure import assemble
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

@@ -34,7 +34,7 @@ from lurecert.api import as_lure_system
 from lurecert.criteria import zf_wide
 from lurecert.criteria.popov import _certify_lmi, certify_criterion
 from lurecert.criteria.zames_falb import certify_zames_falb, default_basis
-from lurecert.lure import hurwitz_limit
+from lurecert.model.lure import hurwitz_limit
 
 POLES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 GRID = np.concatenate([[0.0], np.geomspace(1e-9, 1e4, 60001)])

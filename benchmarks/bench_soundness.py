@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 import corpus  # noqa: E402
 from lurecert.criteria.popov import certify_criterion  # noqa: E402
 from lurecert.criteria.zames_falb import certify_zames_falb  # noqa: E402
-from lurecert.lure import LureSystem, hurwitz_limit  # noqa: E402
+from lurecert.model.lure import LureSystem, hurwitz_limit  # noqa: E402
 
 SOUND_RTOL = 1e-7
 TWIN_RTOL = 5e-5

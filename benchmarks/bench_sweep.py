@@ -3,7 +3,7 @@
 Sweep: 100 Popov points of the paper's case (Qc = diag(Kp, Dp, 0.01, 0.01), 10 x 10).
 The baseline is a plain loop in this process over the same points
 (``certify_case(parse_case_dict(doc), ("popov",))``, no Dask, no files). Then
-``lurecert.sweep.sweep`` on a warm ``LocalCluster`` (started and its workers' imports
+``lurecert.explore.sweep.sweep`` on a warm ``LocalCluster`` (started and its workers' imports
 done before the clock starts, as with an existing cluster) of 1 and of 2 processes,
 writing its JSONL/CSV rows (fsync per row) and no plot. Reported: the wall-time ratio
 2 workers / 1 worker (goal <= 0.6 on 2 cores) and the per-point overhead of the
@@ -33,10 +33,10 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from lurecert.case import load_case, parse_case_dict  # noqa: E402
+from lurecert.explore.properties import evaluate_draw, prepare_campaign, run_campaign  # noqa: E402
+from lurecert.explore.sweep import RUN_COLUMNS, parse_sweep, sweep, sweep_points, warm_worker  # noqa: E402
+from lurecert.model.case import load_case, parse_case_dict  # noqa: E402
 from lurecert.pipeline import certify_case  # noqa: E402
-from lurecert.properties import evaluate_draw, prepare_campaign, run_campaign  # noqa: E402
-from lurecert.sweep import RUN_COLUMNS, parse_sweep, sweep, sweep_points, warm_worker  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

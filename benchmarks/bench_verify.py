@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 from flint import fmpq
 
-from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.criteria.popov import exact_popov_check, popov_matrix_value
 from lurecert.kernel import exact
 from lurecert.kernel.verify import read_lyapunov, read_sector, read_system, verify_certificate
-from lurecert.lure import assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "cases" / "irb2000_joint1.toml"

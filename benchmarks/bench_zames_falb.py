@@ -15,10 +15,10 @@ import statistics
 import time
 from pathlib import Path
 
-from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.criteria.zames_falb import certify_zames_falb, default_basis
-from lurecert.lure import assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 #: (number of poles, chain order); basis size per side = product.

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lurecert.case import load_case, parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb, certify_zames_falb_wide
 from lurecert.criteria.zf_dual import check_dual, zames_falb_limit
-from lurecert.lure import LureSystem, assemble, hurwitz_limit
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import LureSystem, assemble, hurwitz_limit
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

@@ -22,8 +22,8 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import expm
 
-from lurecert.case import load_case
 from lurecert.criteria.onoff import reduce_case
+from lurecert.model.case import load_case
 
 
 def growth_rates(A: np.ndarray, Ac: np.ndarray, c: np.ndarray, *, starts: int = 20,

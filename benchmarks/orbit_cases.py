@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lurecert.case import load_case
-from lurecert.falsify import falsify
+from lurecert.explore.falsify import falsify
 from lurecert.kernel.orbit import verify_periodic_orbit
+from lurecert.model.case import load_case
 from lurecert.orbit import lowest_proven_orbit, prove_periodic_orbit
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -13,8 +13,8 @@ import argparse
 import time
 from pathlib import Path
 
-from lurecert.case import load_case
 from lurecert.criteria.onoff import attempt_onoff, reduce_case
+from lurecert.model.case import load_case
 
 
 def main() -> None:

@@ -17,10 +17,10 @@ import math
 import numpy as np
 from scipy.optimize import linprog
 
-from lurecert.case import parse_case
 from lurecert.criteria.zf_dual import zames_falb_limit
 from lurecert.criteria.zf_wide import frequency_grid
-from lurecert.lure import LureSystem
+from lurecert.model.case import parse_case
+from lurecert.model.lure import LureSystem
 
 
 def _comb(s: np.ndarray, a: float, b: float, r: int, phi: float) -> np.ndarray:

@@ -13,11 +13,11 @@ import argparse
 
 import numpy as np
 
-from lurecert.case import load_case, parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.criteria.zf_dual import zames_falb_limit
 from lurecert.criteria.zf_wide import LPRoute, candidate_poles, frequency_grid
-from lurecert.lure import LureSystem, assemble
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import LureSystem, assemble
 
 
 def main() -> None:

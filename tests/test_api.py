@@ -18,7 +18,7 @@ from scipy.optimize import minimize_scalar
 
 import lurecert
 from lurecert.kernel.errors import CaseError
-from lurecert.lure import LureSystem
+from lurecert.model.lure import LureSystem
 
 THIRD = ([1.0], [1.0, 3.0, 3.0, 1.0])  # 1/(s+1)^3: circle 4, Popov 8 = Hurwitz (textbook)
 INTEGRATOR = ([1.0], [1.0, 1.0, 0.0])  # 1/(s(s+1)): unstable at k = 0, fine from k1 > 0

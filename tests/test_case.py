@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import ImpedanceCase, LureCase, load_case, parse_case
 from lurecert.cli import app
 from lurecert.kernel.errors import CaseError
+from lurecert.model.case import ImpedanceCase, LureCase, load_case, parse_case
 
 PAPER_CASE = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 
@@ -35,7 +35,7 @@ def test_lure_case_tf_realisation():
     assert isinstance(c, LureCase)
     import numpy as np
 
-    from lurecert.lure import LureSystem
+    from lurecert.model.lure import LureSystem
 
     lure = LureSystem(A=c.A, B=c.B, C=c.C, D=c.D)
     for s in (0.3j, 1 + 2j, 10j):

@@ -17,12 +17,12 @@ import pytest
 import scipy.io
 
 import lurecert
-from lurecert.case import load_case, parse_case
 from lurecert.cli import app, main
 from lurecert.cli._common import resolve_criteria
 from lurecert.kernel import registry
 from lurecert.kernel.errors import CaseError
-from lurecert.lure import assemble
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import assemble
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "cases" / "irb2000_joint1.toml"
@@ -142,7 +142,7 @@ def test_x0_of_wrong_length_names_the_option(capsys, tmp_path):
     assert "simulation.x0" not in line
     code, _, err = run(capsys, ["simulate", PAPER, "--xhat0", "1", "--t-end", "0.1"])
     assert code == 2 and "--xhat0" in err
-    from lurecert.simulate import simulate
+    from lurecert.explore.simulate import simulate
 
     with pytest.raises(CaseError, match=r"^x0: must be 4 finite numbers"):
         simulate(load_case(PAPER), x0=[1.0, 2.0])

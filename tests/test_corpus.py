@@ -25,7 +25,7 @@ from corpus import (
 from lurecert.criteria.popov import certify_criterion
 from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.kernel import exact, routh
-from lurecert.lure import LureSystem, condition, hurwitz_limit
+from lurecert.model.lure import LureSystem, condition, hurwitz_limit
 
 #: A deterministic slice: every 26th system (every kind and most orders occur).
 SLICE = tuple(range(3, 210, 26))
@@ -151,7 +151,7 @@ def test_exact_limit_infinite_only_when_no_crossing_exists() -> None:
 def test_exact_limit_where_the_float_crossover_scan_said_inf() -> None:
     # Corpus system 12 (non-minimum phase, reference limit 0.34098...) rescaled by states
     # spanning 1e-5..1e5: the old floating-point crossover scan returned inf here.
-    from lurecert.lure import _float_hurwitz_limit
+    from lurecert.model.lure import _float_hurwitz_limit
 
     s = make_system(12)
     t = 10 ** np.random.default_rng(0).uniform(-5, 5, size=s.order)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lurecert.case import parse_case
 from lurecert.criteria import certify_criterion
-from lurecert.lure import LureSystem, hurwitz_limit
+from lurecert.model.case import parse_case
+from lurecert.model.lure import LureSystem, hurwitz_limit
 
 
 def tf_lure(num: list[float], den: list[float]) -> LureSystem:
@@ -125,8 +125,8 @@ def test_sector_invariant_under_bad_state_scaling():
     """k_max does not depend on state coordinates; a badly scaled realisation must agree."""
     from pathlib import Path
 
-    from lurecert.case import load_case
-    from lurecert.lure import assemble
+    from lurecert.model.case import load_case
+    from lurecert.model.lure import assemble
 
     lure = assemble(load_case(Path(__file__).resolve().parent.parent / "cases"
                               / "irb2000_joint1.toml")).lure

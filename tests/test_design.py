@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lurecert.case import load_case, parse_case
 from lurecert.criteria import certify_criterion
-from lurecert.design import (
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.design import (
     butterworth_poles,
     design_controller,
     molander_willems_gain,
     observer_gain,
 )
-from lurecert.lure import LureSystem, assemble
-from lurecert.plant import Plant
+from lurecert.model.lure import LureSystem, assemble
+from lurecert.model.plant import Plant
 
 # The paper's printed numbers.
 L_EQ10 = np.array([-0.0795, 0.0191, 0.1796, 0.0054])

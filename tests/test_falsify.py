@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.falsify import decay_ratio, falsify, is_falsifying
-from lurecert.lure import assemble
-from lurecert.simulate import simulate
+from lurecert.explore.falsify import decay_ratio, falsify, is_falsifying
+from lurecert.explore.simulate import simulate
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 PAPER = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 

@@ -23,7 +23,6 @@ import pytest
 
 import lurecert
 from lurecert.api import case_reference
-from lurecert.case import load_case
 from lurecert.cli import main
 from lurecert.kernel import admissible, exact
 from lurecert.kernel import robust as cr
@@ -31,6 +30,7 @@ from lurecert.kernel.errors import VerificationError
 from lurecert.kernel.reference import check_reference
 from lurecert.kernel.schema import CheckFailed
 from lurecert.kernel.zames_falb import exact_zames_falb_check
+from lurecert.model.case import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 CERTS = ROOT / "certificates"

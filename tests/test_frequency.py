@@ -9,7 +9,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lurecert.case import load_case
 from lurecert.criteria import certify_criterion
 from lurecert.frequency import (
     FrequencyError,
@@ -20,7 +19,8 @@ from lurecert.frequency import (
     popov_sector,
     sample_frequencies,
 )
-from lurecert.lure import LureSystem, assemble, hurwitz_limit
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem, assemble, hurwitz_limit
 
 
 def tf_lure(num: list[float], den: list[float], name: str = "tf") -> LureSystem:

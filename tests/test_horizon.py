@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lurecert.case import load_case
 from lurecert.cli import main
-from lurecert.lure import assemble
-from lurecert.simulate import simulate
+from lurecert.explore.simulate import simulate
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_TEXT = (ROOT / "cases" / "irb2000_joint1.toml").read_text()

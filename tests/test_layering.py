@@ -78,11 +78,12 @@ def test_criteria_base_imports_no_solver():
 
 
 #: The case machinery (design, assembly, the robust search): ``verify --case`` rebuilds a
-#: case with it in :mod:`lurecert.rebuild`, outside the kernel, which sees only the plain
+#: case with it in :mod:`lurecert.model.rebuild`, outside the kernel, which sees only the plain
 #: exact :class:`lurecert.kernel.reference.CaseReference`.
-CASE_MACHINERY = ("lurecert.lure", "lurecert.case", "lurecert.design", "lurecert.rebuild",
-                  "lurecert.robust", "lurecert.uncertainty", "lurecert.orbit",
-                  "lurecert.plant", "lurecert.pipeline", "lurecert.matfile")
+CASE_MACHINERY = ("lurecert.model.lure", "lurecert.model.case", "lurecert.model.design",
+                  "lurecert.model.rebuild", "lurecert.robust", "lurecert.model.uncertainty",
+                  "lurecert.orbit", "lurecert.model.plant", "lurecert.pipeline",
+                  "lurecert.model.matfile")
 
 
 def _module_name(path: Path) -> str:

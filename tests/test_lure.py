@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lurecert.case import load_case, parse_case
-from lurecert.lure import LureSystem, assemble, hurwitz_limit
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import LureSystem, assemble, hurwitz_limit
 
 PAPER = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 

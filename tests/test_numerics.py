@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from lurecert.case import load_case
 from lurecert.kernel import registry
+from lurecert.model.case import load_case
 from lurecert.pipeline import certify_case
 
 DATA = Path(__file__).parent / "data" / "numerics"
@@ -201,7 +201,7 @@ def fs57_zf():
     from lurecert.criteria import zf_wide
     from lurecert.criteria.popov import certify_criterion
     from lurecert.criteria.zames_falb import certify_zames_falb
-    from lurecert.lure import hurwitz_limit
+    from lurecert.model.lure import hurwitz_limit
 
     lure = _loop(1e-5)
     hl = hurwitz_limit(lure)
@@ -254,7 +254,7 @@ def test_zames_falb_below_a_conservative_seed_is_flagged():
 
     from lurecert.criteria.popov import certify_criterion
     from lurecert.criteria.zames_falb import certify_zames_falb
-    from lurecert.lure import hurwitz_limit
+    from lurecert.model.lure import hurwitz_limit
 
     lure = _loop(1e-2)
     hl = hurwitz_limit(lure)

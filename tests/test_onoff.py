@@ -10,11 +10,11 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from lurecert.case import load_case
 from lurecert.criteria.onoff import attempt_onoff, certify_onoff, reduce_case
 from lurecert.kernel.errors import CaseError, VerificationError
 from lurecert.kernel.onoff import ASSUMPTION, CRITERION, verify_onoff
-from lurecert.lure import LureSystem
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem
 
 # x'' + 0.5 x' + x = -F, F = k max(0, x - xc): the energy
 # V = v^2/2 + x^2/2 + (k/2) max(0, x - xc)^2 has V' = -0.5 v^2, so by LaSalle the
@@ -171,8 +171,8 @@ def test_cascade_consequences_hold_at_the_proven_stiffness() -> None:
     paper certificate (``tests/data/onoff``), from large observer errors."""
     from pathlib import Path
 
+    from lurecert.explore.simulate import simulate
     from lurecert.kernel.verify import load_certificate
-    from lurecert.simulate import simulate
 
     k = float(Fraction(load_certificate("certificates/irb2000_joint1-on-off.json.xz")
                        ["sector"]["upper_exact"]))

@@ -15,7 +15,7 @@ from flint import fmpq, fmpq_mat
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lurecert.case import load_case
+from lurecert.explore.simulate import simulate
 from lurecert.kernel.errors import VerificationError
 from lurecert.kernel.exact import to_rational
 from lurecert.kernel.orbit import (
@@ -24,8 +24,8 @@ from lurecert.kernel.orbit import (
     prove_orbit_box,
     verify_periodic_orbit,
 )
+from lurecert.model.case import load_case
 from lurecert.orbit import prove_periodic_orbit
-from lurecert.simulate import simulate
 
 PAPER = Path(__file__).resolve().parent.parent / "cases" / "irb2000_joint1.toml"
 
@@ -283,7 +283,7 @@ def test_checker_is_trusted_code():
 
 def test_bare_loop_with_a_start_state(paper_result):
     # the LureSystem path: seed from a state near the cycle, no case file
-    from lurecert.lure import assemble
+    from lurecert.model.lure import assemble
 
     lure = assemble(load_case(PAPER)).lure
     start = np.asarray(paper_result.orbit.switching_point) * (1 + 1e-4)
@@ -299,9 +299,9 @@ def test_bare_loop_with_a_start_state(paper_result):
 def test_no_orbit_from_a_start_that_settles():
     # well below the fold the trajectory from near the contact equilibrium never leaves the
     # screen: no orbit, a clean error rather than a certificate
-    from lurecert.lure import assemble
+    from lurecert.explore.simulate import contact_equilibrium
+    from lurecert.model.lure import assemble
     from lurecert.orbit import OrbitError
-    from lurecert.simulate import contact_equilibrium
 
     lure = assemble(load_case(PAPER)).lure
     eq = np.asarray(contact_equilibrium(lure, 1000.0, -0.05).z)

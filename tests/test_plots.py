@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.frequency import popov_response
-from lurecert.lure import LureSystem, assemble
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem, assemble
 from lurecert.plots import FrequencyPlot, figure_format, inverse_unit, nyquist_plot, popov_plot
 
 THIRD_ORDER = """

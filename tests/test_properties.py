@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion
-from lurecert.lure import assemble
-from lurecert.properties import Draw, replay, run_campaign
-from lurecert.simulate import contact_loop, lyapunov_values, simulate
+from lurecert.explore.properties import Draw, replay, run_campaign
+from lurecert.explore.simulate import contact_loop, lyapunov_values, simulate
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 PAPER = CASES / "irb2000_joint1.toml"

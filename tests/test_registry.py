@@ -89,7 +89,7 @@ def test_registered_criterion_everywhere(twin, tmp_path: Path):
     bad.write_text(json.dumps(d))
     assert runner.invoke(app, ["verify", str(bad)]).exit_code in (1, 3)
 
-    from lurecert.case import load_case
+    from lurecert.model.case import load_case
     from lurecert.report.data import build_report
     from lurecert.report.html import render_html
 

@@ -22,9 +22,9 @@ import pytest
 from typer.testing import CliRunner
 
 from lurecert.api import verify as _api_verify
-from lurecert.case import load_case, parse_case
 from lurecert.cli import app
 from lurecert.kernel.errors import StageError
+from lurecert.model.case import load_case, parse_case
 from lurecert.report import writer
 from lurecert.report.data import build_report
 from lurecert.report.html import render_html
@@ -263,7 +263,7 @@ def test_every_section_with_data_is_on_the_page(paper_data, paper_html):
 def test_campaign_section_follows_examples(paper_case, paper_data, paper_html):
     c = paper_data.campaign
     if c is None:
-        pytest.skip("lurecert.properties (campaigns) is not available")
+        pytest.skip("lurecert.explore.properties (campaigns) is not available")
     from lurecert.report.data import DEFAULT_EXAMPLES
 
     assert c.examples == DEFAULT_EXAMPLES and c.passed
@@ -296,7 +296,7 @@ def test_zames_falb_section_when_registered(paper_data, paper_html):
 def test_falsified_bound_is_sandwiched_and_replays_independently(paper_data, paper_html):
     fs = paper_data.falsify
     if fs is None:
-        pytest.skip("lurecert.falsify is not available")
+        pytest.skip("lurecert.explore.falsify is not available")
     r = fs.result
     if r.falsified_k is None or not fs.used:
         pytest.skip("nothing was falsified (and confirmed) for the paper's case")
@@ -685,7 +685,7 @@ def test_failing_stage_is_named(tmp_path):
 
 
 def test_any_failure_in_an_optional_stage_names_it(paper_case, tmp_path, monkeypatch):
-    sim = pytest.importorskip("lurecert.simulate")
+    sim = pytest.importorskip("lurecert.explore.simulate")
 
     def boom(*a, **k):
         raise ZeroDivisionError("injected")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lurecert.case import load_case
+from lurecert.model.case import load_case
 from lurecert.report.data import build_report
 from lurecert.report.html import render_html
 

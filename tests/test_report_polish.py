@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 from matplotlib.transforms import Bbox
 
-from lurecert.case import load_case
+from lurecert.explore.properties import run_campaign
 from lurecert.kernel import registry
-from lurecert.lure import assemble
-from lurecert.properties import run_campaign
+from lurecert.model.case import load_case
+from lurecert.model.lure import assemble
 from lurecert.report.figures import campaign_figure, svg_text
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -367,7 +367,7 @@ def test_every_k_says_which_position_it_is_per(rendered):
 
 
 def test_plots_share_one_position_unit(campaign_fig, paper):
-    from lurecert.simulate import simulate
+    from lurecert.explore.simulate import simulate
 
     _key, fig = campaign_fig
     ax = fig.axes[1]
@@ -383,8 +383,8 @@ def test_plots_share_one_position_unit(campaign_fig, paper):
 def test_falsify_plot_uses_rad_on_the_arm_side(paper):
     import types
 
+    from lurecert.explore.simulate import simulate
     from lurecert.report.figures import falsify_figure
-    from lurecert.simulate import simulate
 
     run = simulate(paper, t_end=0.3)
     fs = types.SimpleNamespace(replay=run, result=types.SimpleNamespace(falsified_k=5.0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lurecert.case import load_case
+from lurecert.model.case import load_case
 from lurecert.report.data import build_report
 from lurecert.report.html import render_html
 

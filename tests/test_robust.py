@@ -18,14 +18,14 @@ import pytest
 from typer.testing import CliRunner
 
 from lurecert import robust as R
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion, popov_matrix_value
-from lurecert.design import design_controller
 from lurecert.kernel.errors import VerificationError
 from lurecert.kernel.robust import verify_robust
-from lurecert.lure import hurwitz_limit, impedance_lure
-from lurecert.uncertainty import perturbed_plant
+from lurecert.model.case import load_case
+from lurecert.model.design import design_controller
+from lurecert.model.lure import hurwitz_limit, impedance_lure
+from lurecert.model.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 UNCERTAIN = ROOT / "cases" / "irb2000_uncertain.toml"

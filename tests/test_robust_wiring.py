@@ -14,13 +14,13 @@ import pytest
 from flint import fmpq_mat
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.popov import certify_criterion
-from lurecert.design import design_controller
-from lurecert.lure import hurwitz_limit, impedance_lure
-from lurecert.properties import campaign_robust, run_campaign
-from lurecert.uncertainty import perturbed_plant
+from lurecert.explore.properties import campaign_robust, run_campaign
+from lurecert.model.case import load_case
+from lurecert.model.design import design_controller
+from lurecert.model.lure import hurwitz_limit, impedance_lure
+from lurecert.model.uncertainty import perturbed_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 UNCERTAIN = ROOT / "cases" / "irb2000_uncertain.toml"
@@ -202,8 +202,8 @@ def test_falsify_on_a_perturbed_plant(small_case):
     """falsify(plant=...) searches the given true plant with the nominal design: its
     counterexample replays on that plant (an independent simulate call), and lies above
     the plant's own Hurwitz-limit-free Popov bound."""
-    from lurecert.falsify import falsify
-    from lurecert.simulate import simulate
+    from lurecert.explore.falsify import falsify
+    from lurecert.explore.simulate import simulate
 
     plant = perturbed_plant(small_case, {"J2": HALF})
     fr = falsify(small_case, plant=plant, proven={}, stiffness_range=(1300.0, 1500.0),

@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria.base import Criterion
 from lurecert.kernel import registry
+from lurecert.model.case import load_case
 from lurecert.pipeline import certify_case
 
 ROOT = Path(__file__).resolve().parent.parent

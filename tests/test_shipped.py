@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from lurecert.api import verify as _api_verify
-from lurecert.case import load_case
 from lurecert.kernel.verify import load_certificate
+from lurecert.model.case import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = sorted((ROOT / "cases").glob("*.toml"))

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from lurecert.case import load_case, parse_case
+from lurecert.explore.simulate import simulate
 from lurecert.kernel.errors import CaseError
-from lurecert.lure import assemble
-from lurecert.simulate import simulate
-from lurecert.uncertainty import perturbed_plant, physical_parameters
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import assemble
+from lurecert.model.uncertainty import perturbed_plant, physical_parameters
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 PAPER_CASE = CASES / "irb2000_joint1.toml"
@@ -175,7 +175,7 @@ def test_physical_parameters_of_eq15(paper):
 def test_perturbed_plant_physical_and_entries(paper):
     from dataclasses import replace
 
-    from lurecert.case import UncertaintySpec
+    from lurecert.model.case import UncertaintySpec
 
     case = replace(paper, uncertainty=UncertaintySpec(physical=(("J1", 0.2), ("k12", 0.2))))
     nom = perturbed_plant(case, {"J1": 0.0, "k12": 0.0})
@@ -247,7 +247,7 @@ def test_cli_simulate_json_csv_plot(tmp_path):
 
 
 def test_expm_small_matches_scipy():
-    from lurecert.simulate import expm_small
+    from lurecert.explore.simulate import expm_small
 
     rng = np.random.default_rng(7)
     for scale in (1e-4, 1.0, 20.0):

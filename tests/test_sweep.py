@@ -10,11 +10,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from lurecert.case import load_case
 from lurecert.cli import app
-from lurecert.pipeline import certify_case
-from lurecert.properties import run_campaign
-from lurecert.sweep import (
+from lurecert.explore.properties import run_campaign
+from lurecert.explore.sweep import (
     RUN_COLUMNS,
     SweepError,
     load_sweep,
@@ -25,6 +23,8 @@ from lurecert.sweep import (
     sweep_plot,
     sweep_points,
 )
+from lurecert.model.case import load_case
+from lurecert.pipeline import certify_case
 
 distributed = pytest.importorskip("distributed")
 
@@ -219,7 +219,7 @@ def test_plots(small_rows, tmp_path: Path):
     one = parse_sweep(SMALL.replace('"controller.Q[1]" = [0.1, 1]\n', ""), path="one.toml")
     three = parse_sweep(SMALL + '"controller.c" = [0.01, 0.02]\n', path="three.toml")
     for spec, panels in ((one, 1), (three, 2)):
-        from lurecert.sweep import SweepResult, evaluate_point
+        from lurecert.explore.sweep import SweepResult, evaluate_point
 
         rows = tuple(evaluate_point(p.doc, index=p.index, values=p.values,
                                     axis_keys=[a.key for a in spec.axes], criteria=spec.criteria)

@@ -26,8 +26,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from lurecert.case import load_case, parse_case
 from lurecert.cli import app
+from lurecert.model.case import load_case, parse_case
 
 USER = Path(__file__).resolve().parent / "data" / "user_cases"
 CORPUS = sorted(USER.glob("*.toml"))
@@ -73,7 +73,7 @@ def test_corpus_is_what_the_issue_asks_for():
     base = cases["user_joint"]
     assert base.observer.butterworth_radius == 200 and base.contact.stiffness == 2000
     assert dict(base.uncertainty.physical) == {"J2": 0.1, "k12": 0.1}
-    from lurecert.uncertainty import physical_parameters
+    from lurecert.model.uncertainty import physical_parameters
 
     pp = physical_parameters(base.plant).as_dict()
     assert pp == pytest.approx({"J1": 0.5, "J2": 2, "k12": 5000, "d12": 2, "D1": 1, "D2": 0.5})
@@ -177,7 +177,7 @@ def test_check_with_nothing_proven_on_the_box_exits_3(tmp_path: Path):
 
 
 def test_a_failed_robust_search_in_check_is_not_an_internal_error(monkeypatch):
-    import lurecert.properties as props
+    import lurecert.explore.properties as props
 
     def broken(*args, **kwargs):
         raise ArithmeticError("the search diverged")
@@ -211,8 +211,8 @@ def test_a_failed_robust_stage_leaves_the_rest_of_the_report(monkeypatch):
 
 
 def _falsify_result(**kw):
-    from lurecert.falsify import FalsifyResult
-    from lurecert.simulate import Scenario
+    from lurecert.explore.falsify import FalsifyResult
+    from lurecert.explore.simulate import Scenario
 
     base = dict(case_name="x", certified_k_max=100.0, certified_by="popov",
                 hurwitz_limit=1000.0, hurwitz_frequency=5.0, df_guess=1000.0,
@@ -224,7 +224,7 @@ def _falsify_result(**kw):
 
 
 def test_an_unconfirmed_simulation_is_not_an_upper_bound():
-    from lurecert.falsify import upper_end
+    from lurecert.explore.falsify import upper_end
 
     r = _falsify_result(confirmed=False)
     up = upper_end(r)

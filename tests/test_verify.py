@@ -23,7 +23,6 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from lurecert.api import verify as _api_verify
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.criteria import certify_criterion
 from lurecert.kernel import registry
@@ -34,7 +33,8 @@ from lurecert.kernel.verify import (
     load_certificate,
     verify_certificate,
 )
-from lurecert.lure import LureSystem, hurwitz_limit
+from lurecert.model.case import load_case
+from lurecert.model.lure import LureSystem, hurwitz_limit
 from lurecert.pipeline import certify_case
 
 ROOT = Path(__file__).resolve().parent.parent

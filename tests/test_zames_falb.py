@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
 from lurecert.api import verify as _api_verify
-from lurecert.case import load_case, parse_case
 from lurecert.criteria import CRITERIA
 from lurecert.criteria.zames_falb import (
     REL_TOL,
@@ -35,7 +34,8 @@ from lurecert.criteria.zames_falb import (
 from lurecert.kernel import exact
 from lurecert.kernel.errors import VerificationError
 from lurecert.kernel.verify import verify_certificate
-from lurecert.lure import LureSystem, assemble, hurwitz_limit
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import LureSystem, assemble, hurwitz_limit
 from lurecert.pipeline import certify_case
 
 CASES = Path(__file__).resolve().parent.parent / "cases"

@@ -13,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from lurecert.case import load_case, parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb
 from lurecert.criteria.zf_dual import (
     _real_root_count,
@@ -21,7 +20,8 @@ from lurecert.criteria.zf_dual import (
     exact_frequency_response,
     zames_falb_limit,
 )
-from lurecert.lure import LureSystem, assemble
+from lurecert.model.case import load_case, parse_case
+from lurecert.model.lure import LureSystem, assemble
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 

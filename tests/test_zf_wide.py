@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from lurecert.case import parse_case
 from lurecert.criteria.zames_falb import certify_zames_falb, certify_zames_falb_wide
 from lurecert.criteria.zf_dual import zames_falb_limit
 from lurecert.criteria.zf_wide import (
@@ -16,7 +15,8 @@ from lurecert.criteria.zf_wide import (
     frequency_grid,
 )
 from lurecert.kernel.verify import verify_certificate
-from lurecert.lure import LureSystem, hurwitz_limit
+from lurecert.model.case import parse_case
+from lurecert.model.lure import LureSystem, hurwitz_limit
 
 
 def tf_lure(num: list[float], den: list[float], *, odd: bool = False) -> LureSystem:

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from lurecert.criteria.base import Criterion, CriterionResult
     from lurecert.kernel.registry import register
     from lurecert.kernel.schema import VerifyOutcome
-    from lurecert.lure import HurwitzLimit, LureSystem
+    from lurecert.model.lure import HurwitzLimit, LureSystem
     from lurecert.pipeline import CertifyResult
 
 _LAZY = {
@@ -45,8 +45,10 @@ _LAZY = {
     "load_case": "lurecert.api",
     "as_lure_system": "lurecert.api",
     "verify": "lurecert.api",
-    "LureSystem": "lurecert.lure",
-    "HurwitzLimit": "lurecert.lure",
+    # the function; its module is lurecert.explore.sweep
+    "sweep": "lurecert.explore.sweep",
+    "LureSystem": "lurecert.model.lure",
+    "HurwitzLimit": "lurecert.model.lure",
     "CertifyResult": "lurecert.pipeline",
     "Criterion": "lurecert.criteria.base",
     "CriterionResult": "lurecert.criteria.base",
@@ -58,9 +60,6 @@ _LAZY = {
 def __getattr__(name: str) -> Any:
     import importlib
 
-    if name == "sweep":
-        # the sweep module, callable as ``lurecert.sweep(spec, *, client=None, ...)``
-        return importlib.import_module("lurecert.sweep")
     if name == "criterion_names":
         # not ``lurecert.criteria``: that name is the criteria package, and importing
         # ``lurecert.criteria.x`` would shadow a function of that name

@@ -21,10 +21,10 @@ import numpy as np
 from lurecert.kernel.errors import CaseError
 
 if TYPE_CHECKING:
-    from lurecert.case import Case
     from lurecert.kernel.reference import CaseReference
     from lurecert.kernel.schema import VerifyOutcome
-    from lurecert.lure import HurwitzLimit, LureSystem
+    from lurecert.model.case import Case
+    from lurecert.model.lure import HurwitzLimit, LureSystem
     from lurecert.pipeline import CertifyResult
 
 
@@ -82,7 +82,7 @@ def _siso_check(system: Any, name: str) -> None:
 
 def as_lure_system(system: Any, *, odd: bool = False, name: str = "",
                    argument: str = "system") -> LureSystem:
-    """Coerce a SISO linear system into a :class:`~lurecert.lure.LureSystem`.
+    """Coerce a SISO linear system into a :class:`~lurecert.model.lure.LureSystem`.
 
     Parameters
     ----------
@@ -104,8 +104,8 @@ def as_lure_system(system: Any, *, odd: bool = False, name: str = "",
         (a ``ValueError``) naming ``argument`` for anything that is not a SISO,
         continuous-time, proper linear system.
     """
-    from lurecert.case import tf_realisation
-    from lurecert.lure import LureSystem
+    from lurecert.model.case import tf_realisation
+    from lurecert.model.lure import LureSystem
 
     if not isinstance(odd, bool):
         raise _bad("odd", odd, "True or False")
@@ -260,8 +260,8 @@ def hurwitz_limit(system: Any, *, lower: float = 0.0) -> HurwitzLimit:
         ``.k`` (``math.inf`` when stable for every ``k >= lower``; ``float(limit)`` gives
         it) and ``.frequency`` of the crossing in rad/s.
     """
-    from lurecert.lure import HurwitzLimit, check_stable_at
-    from lurecert.lure import hurwitz_limit as _hl
+    from lurecert.model.lure import HurwitzLimit, check_stable_at
+    from lurecert.model.lure import hurwitz_limit as _hl
 
     lo = _check_lower(lower)
     lure = as_lure_system(system)
@@ -271,15 +271,15 @@ def hurwitz_limit(system: Any, *, lower: float = 0.0) -> HurwitzLimit:
 
 
 def load_case(path: str | Path) -> Case:
-    """Read and validate a TOML case file (:func:`lurecert.case.load_case`)."""
-    from lurecert.case import load_case as _load
+    """Read and validate a TOML case file (:func:`lurecert.model.case.load_case`)."""
+    from lurecert.model.case import load_case as _load
 
     return _load(path)
 
 
 def certify_case(case: Case | str | Path, *, criteria: Sequence[str] | None = None,
                  **options: Any) -> CertifyResult:
-    """Certify a case (a loaded :class:`~lurecert.case.Case` or a case file's path).
+    """Certify a case (a loaded :class:`~lurecert.model.case.Case` or a case file's path).
 
     The case's sector is ``[lure.lower, k]`` for plain cases and ``[0, k]`` (contact
     stiffness) for impedance cases. See :func:`certify` for the result.
@@ -325,7 +325,7 @@ def case_reference(case: Case | str | Path, *, binding: str = "closed-loop") -> 
     CaseError
         If the case cannot be read or its design fails.
     """
-    from lurecert.rebuild import reference_for
+    from lurecert.model.rebuild import reference_for
 
     if isinstance(case, str | Path):
         case = load_case(case)

@@ -24,7 +24,7 @@ from lurecert import __version__
 from lurecert._util import atomic_write_bytes, atomic_write_text
 from lurecert.kernel import exact, registry
 from lurecert.kernel.schema import FORMAT, FORMAT_VERSION
-from lurecert.lure import LureSystem
+from lurecert.model.lure import LureSystem
 
 
 @dataclass(frozen=True)

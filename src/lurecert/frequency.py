@@ -44,7 +44,7 @@ from scipy.optimize import minimize_scalar
 
 from lurecert._util import FloatArray, frozen_array
 from lurecert.kernel.errors import LurecertError
-from lurecert.lure import HurwitzLimit, LureSystem, condition, hurwitz_limit
+from lurecert.model.lure import HurwitzLimit, LureSystem, condition, hurwitz_limit
 
 if TYPE_CHECKING:
     from lurecert.criteria.base import CriterionResult

@@ -1,6 +1,6 @@
 """A proven bouncing periodic orbit of the contact loop: the upper end as a theorem.
 
-:func:`lurecert.falsify.falsify` finds a bouncing cycle by simulation. Here the
+:func:`lurecert.explore.falsify.falsify` finds a bouncing cycle by simulation. Here the
 cycle is located as the zero of the periodicity map (Newton on the switching
 point on the surface ``Cc x = xc`` and the phase durations, see
 :mod:`lurecert.kernel.orbit`), polished in high-precision ball arithmetic, and
@@ -35,8 +35,8 @@ from flint import arb, arb_mat, ctx, fmpq
 
 from lurecert import __version__
 from lurecert._util import FloatArray, frozen_array
-from lurecert.case import ImpedanceCase
 from lurecert.certificate import FORMAT, FORMAT_VERSION, Certificate, system_dict
+from lurecert.explore.simulate import expm_small
 from lurecert.kernel import exact
 from lurecert.kernel.errors import LurecertError
 from lurecert.kernel.orbit import (
@@ -50,8 +50,8 @@ from lurecert.kernel.orbit import (
     prove_orbit_box,
     screen_modes,
 )
-from lurecert.lure import LureSystem, assemble
-from lurecert.simulate import expm_small
+from lurecert.model.case import ImpedanceCase
+from lurecert.model.lure import LureSystem, assemble
 
 #: Default ball-arithmetic precision of the proof, bits.
 DEFAULT_PRECISION = 128
@@ -481,7 +481,7 @@ def locate_periodic_orbit(
     start : array or PeriodicOrbit, optional
         A loop state on or near the cycle (``2n`` states ``[x, xhat]`` for a
         case), or an orbit at a nearby stiffness (continuation). Default, for a
-        case: simulate from the starts of :func:`lurecert.falsify.falsify` at
+        case: simulate from the starts of :func:`lurecert.explore.falsify.falsify` at
         ``stiffness``; if none bounces there, at larger stiffnesses up to the
         Hurwitz limit, and continue the cycle found down to ``stiffness`` on
         the Newton system.
@@ -542,7 +542,7 @@ def _through_graze(md: _FloatModes, u0: np.ndarray, k: float, xc: float
 
 
 def _seed_case(case: ImpedanceCase, lure: LureSystem, k: float, xc: float) -> PeriodicOrbit:
-    from lurecert.simulate import (
+    from lurecert.explore.simulate import (
         SimulationError,
         contact_equilibrium,
         default_scenarios,
@@ -782,7 +782,7 @@ def prove_periodic_orbit(
     Parameters
     ----------
     case_or_lure : ImpedanceCase or LureSystem
-        An impedance case (its loop from :func:`lurecert.lure.assemble`) or a
+        An impedance case (its loop from :func:`lurecert.model.lure.assemble`) or a
         strictly proper loop ``z' = A z + B w``, ``y = C z``, ``w = -F``.
     stiffness : float
         ``k > 0``.

@@ -4,7 +4,7 @@ Multi-affine parametrisation
 ----------------------------
 The ``[uncertainty]`` table gives relative half-ranges ``h_i``; a plant of the box
 has relative changes ``r_i`` in ``[-h_i, h_i]``. :func:`multi_affine_loop` writes the
-8-state loop of :func:`lurecert.lure.impedance_lure` (true plant perturbed,
+8-state loop of :func:`lurecert.model.lure.impedance_lure` (true plant perturbed,
 controller and observer designed on the nominal model) as
 
     A(theta) = sum_S A_S prod_{i in S} theta_i,   B(theta) likewise,  C, D constant,
@@ -15,7 +15,7 @@ rational arithmetic from the case's floats (each double is a dyadic rational):
 * ``theta = 1/(1 + r)`` for ``J1`` and ``J2`` (map ``"inverse"``): eq. (14) has the
   inertias only as ``1/J1`` (row 1 of ``A`` and ``B``) and ``1/J2`` (row 3);
 * ``theta = 1 + r`` for ``k12, d12, D1, D2`` (map ``"linear"``). As in
-  :func:`lurecert.uncertainty.perturbed_plant`, each entry of (15) is scaled by the
+  :func:`lurecert.model.uncertainty.perturbed_plant`, each entry of (15) is scaled by the
   factor of the matching entry of (14): ``A[1][0], A[1][2]`` by ``k12 / J1``,
   ``A[1][3]`` by ``d12 / J1``, ``A[1][1]`` by ``(D1 + d12) / J1``, i.e. by
   ``theta_J1 ((1 - u1) theta_D1 + u1 theta_d12)`` with the exact weight
@@ -68,7 +68,6 @@ import cvxpy as cp
 import numpy as np
 from flint import fmpq, fmpq_mat
 
-from lurecert.case import ImpedanceCase
 from lurecert.criteria.popov import (
     BACKOFFS,
     DELTA_FLOOR,
@@ -80,13 +79,14 @@ from lurecert.criteria.popov import (
     sym_upper,
 )
 from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning, choose_scaling
-from lurecert.design import Design, design_controller
 from lurecert.frequency import FrequencyError, frequency_sector
 from lurecert.kernel import exact
 from lurecert.kernel import robust as cr
 from lurecert.kernel.errors import CaseError
-from lurecert.lure import LureSystem, hurwitz_limit, impedance_lure
-from lurecert.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
+from lurecert.model.case import ImpedanceCase
+from lurecert.model.design import Design, design_controller
+from lurecert.model.lure import LureSystem, hurwitz_limit, impedance_lure
+from lurecert.model.uncertainty import PHYSICAL_NAMES, parameter_ranges, physical_parameters
 
 #: Criteria with a robust (vertex) form.
 ROBUST_CRITERIA = ("circle", "popov")
@@ -195,7 +195,7 @@ class MultiAffineLoop:
     scaling : Scaling
         Power-of-two scaling of the nominal loop, used for every SDP.
     nominal : LureSystem
-        The nominal loop (floats, as :func:`lurecert.lure.impedance_lure` builds it).
+        The nominal loop (floats, as :func:`lurecert.model.lure.impedance_lure` builds it).
     """
 
     parameters: tuple[UncertainParameter, ...]
@@ -1805,11 +1805,11 @@ def check_draw(case: ImpedanceCase, model: MultiAffineLoop, bound: RobustBound, 
     """Simulate one draw with ``stiffness <= k_max`` and check convergence and the
     decrease of the sub-box certificate's Lur'e-Postnikov function ``V``.
 
-    The simulated plant is :func:`lurecert.uncertainty.perturbed_plant` (the campaign's
+    The simulated plant is :func:`lurecert.model.uncertainty.perturbed_plant` (the campaign's
     plant), so the check also ties the parametrisation to the campaign's model.
     """
-    from lurecert.simulate import contact_loop, lyapunov_values, simulate
-    from lurecert.uncertainty import perturbed_plant
+    from lurecert.explore.simulate import contact_loop, lyapunov_values, simulate
+    from lurecert.model.uncertainty import perturbed_plant
 
     if bound.k_max is None:
         raise ValueError("the robust bound proves nothing; nothing to check")

@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from lurecert.case import ImpedanceCase, load_case, other_side_stiffness, sig_down
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_ERROR,
@@ -27,6 +26,7 @@ from lurecert.cli._common import (
 )
 from lurecert.defaults import SEARCH_TIME_BUDGET
 from lurecert.kernel import registry
+from lurecert.model.case import ImpedanceCase, load_case, other_side_stiffness, sig_down
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -209,7 +209,7 @@ def certify(
     falsified: float | None = None
     falsified_proven = False
     if with_falsify:
-        from lurecert.falsify import falsify
+        from lurecert.explore.falsify import falsify
 
         assert isinstance(c, ImpedanceCase)
         fres = falsify(c, proven=res.results)
@@ -225,7 +225,7 @@ def certify(
         if r.certificate is not None:
             r.certificate.write(paths[name])
     if export_mat is not None:
-        from lurecert.matfile import loop_variables, write_mat
+        from lurecert.model.matfile import loop_variables, write_mat
 
         write_mat(export_mat, loop_variables(res))
     if as_json:

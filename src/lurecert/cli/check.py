@@ -9,14 +9,14 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_NOT_CERTIFIED, EXIT_OK, EXIT_USAGE, fail, guarded, print_json
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_SUB_BOXES, TAIL_TOLERANCE
 from lurecert.kernel.errors import CaseError, LurecertError, one_line_message
+from lurecert.model.case import ImpedanceCase, load_case
 
 if TYPE_CHECKING:
-    from lurecert.properties import CampaignResult
+    from lurecert.explore.properties import CampaignResult
 
 
 def _range(value: tuple[float, float] | None, name: str) -> tuple[float, float] | None:
@@ -77,7 +77,12 @@ def check_cmd(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from lurecert.properties import STIFFNESS_BOUNDS, campaign_robust, campaign_stiffness_bound, run_campaign
+    from lurecert.explore.properties import (
+        STIFFNESS_BOUNDS,
+        campaign_robust,
+        campaign_stiffness_bound,
+        run_campaign,
+    )
 
     if workers is not None and scheduler is not None:
         fail("give either --workers or --scheduler, not both", EXIT_USAGE)
@@ -102,14 +107,14 @@ def check_cmd(
     robust = None
     if kind == "robust":
         from lurecert.defaults import robust_sub_boxes
-        from lurecert.properties import uncertain_parameters
+        from lurecert.explore.properties import uncertain_parameters
 
         budget = (max_sub_boxes if max_sub_boxes is not None
                   else robust_sub_boxes(uncertain_parameters(c)))
         err.print(f"proving the robust k_max for every plant of the box once (sub-box budget "
                   f"{budget}) ...", markup=False)
+        from lurecert.explore.properties import robust_choice
         from lurecert.kernel.errors import StageError
-        from lurecert.properties import robust_choice
 
         failure: LurecertError | None = None
         try:

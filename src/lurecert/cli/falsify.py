@@ -9,14 +9,14 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from lurecert.case import ImpedanceCase, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded, print_json
 from lurecert.defaults import DEFAULT_RTOL
 from lurecert.kernel.errors import CaseError
+from lurecert.model.case import ImpedanceCase, load_case
 
 if TYPE_CHECKING:
-    from lurecert.falsify import FalsifyResult
+    from lurecert.explore.falsify import FalsifyResult
 
 
 def replay_command(case: Path, res: FalsifyResult) -> str:
@@ -61,7 +61,7 @@ def falsify_cmd(
     from rich.console import Console
     from rich.markup import escape
 
-    from lurecert.falsify import falsify
+    from lurecert.explore.falsify import falsify
 
     c = load_case(case)
     if not isinstance(c, ImpedanceCase):

@@ -9,9 +9,9 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert._util import atomic_write_bytes
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_OK, EXIT_USAGE, fail, guarded, output_file
+from lurecert.model.case import load_case
 
 if TYPE_CHECKING:
     from lurecert.frequency import FrequencyCheck
@@ -40,7 +40,7 @@ def plot_cmd(
     """Write the Popov and/or Nyquist plot of CASE, with the sector lines and critical points."""
     from lurecert.criteria import certify_criterion
     from lurecert.frequency import frequency_check, popov_response
-    from lurecert.lure import assemble
+    from lurecert.model.lure import assemble
     from lurecert.plots import figure_bytes, figure_format, nyquist_plot, popov_plot
 
     if popov is None and nyquist is None:
@@ -61,7 +61,7 @@ def plot_cmd(
     lure = asm.shifted
     hl = asm.hurwitz
     if asm.lower:
-        from lurecert.lure import HurwitzLimit
+        from lurecert.model.lure import HurwitzLimit
 
         hl = HurwitzLimit(k=hl.k - asm.lower, frequency=hl.frequency)
         print(f"plots of the loop transformed by the sector's lower bound {asm.lower:g}: "

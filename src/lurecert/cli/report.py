@@ -8,7 +8,6 @@ from pathlib import Path
 
 import typer
 
-from lurecert.case import load_case
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_ERROR,
@@ -23,6 +22,7 @@ from lurecert.cli._common import (
 )
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_BOX_SCALE_PARAMETERS, ROBUST_RHOS, ROBUST_SUB_BOXES
 from lurecert.kernel.errors import LurecertError, StageError
+from lurecert.model.case import load_case
 
 
 def _criteria_option(value: str | None) -> tuple[str, ...] | None:

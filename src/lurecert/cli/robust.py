@@ -64,8 +64,8 @@ def robust_cmd(
     if lyapunov not in ("constant", "affine"):
         fail(f"--lyapunov={lyapunov!r} must be constant or affine", EXIT_USAGE)
     from lurecert._util import atomic_write_text
-    from lurecert.case import ImpedanceCase, load_case
     from lurecert.kernel.errors import CaseError
+    from lurecert.model.case import ImpedanceCase, load_case
     from lurecert.robust import robust_case, robust_certificate_filename
 
     c = load_case(case)
@@ -87,8 +87,8 @@ def robust_cmd(
     doc = res.to_json(paths)
     fals = None
     if falsify_worst:
-        from lurecert.falsify import falsify
-        from lurecert.uncertainty import perturbed_plant
+        from lurecert.explore.falsify import falsify
+        from lurecert.model.uncertainty import perturbed_plant
 
         fals = falsify(c, plant=perturbed_plant(c, dict(res.worst.parameters)))
         doc["worst_plant"]["falsify"] = fals.to_json()

@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 import typer
 
 from lurecert._util import atomic_write_bytes, atomic_write_text
-from lurecert.case import ImpedanceCase, load_case, stiffness_text
 from lurecert.cli import app
 from lurecert.cli._common import (
     EXIT_NOT_CERTIFIED,
@@ -24,9 +23,10 @@ from lurecert.cli._common import (
 )
 from lurecert.defaults import TAIL_TOLERANCE
 from lurecert.kernel.errors import CaseError
+from lurecert.model.case import ImpedanceCase, load_case, stiffness_text
 
 if TYPE_CHECKING:
-    from lurecert.simulate import SimulationResult
+    from lurecert.explore.simulate import SimulationResult
 
 
 def csv_text(res: SimulationResult) -> str:
@@ -119,8 +119,8 @@ def simulate_cmd(
     from rich.console import Console
     from rich.markup import escape
 
-    from lurecert.simulate import simulate
-    from lurecert.uncertainty import perturbed_plant
+    from lurecert.explore.simulate import simulate
+    from lurecert.model.uncertainty import perturbed_plant
 
     if method not in ("exact", "ivp"):
         fail(f"--method={method!r} must be 'exact' or 'ivp'", EXIT_USAGE)

@@ -52,7 +52,7 @@ def sweep_cmd(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from lurecert.sweep import load_sweep, sweep
+    from lurecert.explore.sweep import load_sweep, sweep
 
     s = load_sweep(spec)  # validates the file and, in sweep(), every point before any work
     err = Console(stderr=True)

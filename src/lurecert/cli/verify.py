@@ -8,13 +8,13 @@ from pathlib import Path
 import typer
 
 from lurecert.api import verify as _api_verify
-from lurecert.case import Case, load_case
 from lurecert.cli import app
 from lurecert.cli._common import EXIT_ERROR, EXIT_NOT_CERTIFIED, EXIT_OK, guarded
 from lurecert.kernel import registry
 from lurecert.kernel.errors import VerificationError
 from lurecert.kernel.formatting import format_k
 from lurecert.kernel.verify import VerifyOutcome, load_certificate
+from lurecert.model.case import Case, load_case
 
 
 def outcome_line(path: Path | str, out: VerifyOutcome) -> str:

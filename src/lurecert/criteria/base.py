@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from lurecert.certificate import Certificate
-    from lurecert.lure import HurwitzLimit, LureSystem
+    from lurecert.model.lure import HurwitzLimit, LureSystem
 
 
 @dataclass(frozen=True)

@@ -113,10 +113,8 @@ import scipy.linalg as sla
 from flint import ctx, fmpq, fmpq_mat
 
 from lurecert import __version__
-from lurecert.case import ImpedanceCase
 from lurecert.certificate import Certificate
 from lurecert.defaults import SEARCH_TIME_BUDGET
-from lurecert.design import Design, design_controller
 from lurecert.kernel import exact
 from lurecert.kernel.errors import CaseError, SolverError
 from lurecert.kernel.onoff import (
@@ -130,7 +128,9 @@ from lurecert.kernel.onoff import (
     prepare_maps,
     verify_onoff,
 )
-from lurecert.lure import LureSystem
+from lurecert.model.case import ImpedanceCase
+from lurecert.model.design import Design, design_controller
+from lurecert.model.lure import LureSystem
 
 #: Default number of SDP sample cells per map.
 DEFAULT_CELLS = 60
@@ -989,8 +989,8 @@ def _certify_registered(lure: LureSystem, *, hurwitz: Any = None,
     to (no impedance case, a physical force path) is ``"not certified"`` too."""
     import dataclasses
 
-    from lurecert.case import load_case
     from lurecert.criteria.base import CriterionResult
+    from lurecert.model.case import load_case
 
     t0 = time.perf_counter()
     info = dict(case_info or {})

@@ -40,7 +40,7 @@ from lurecert.criteria.scaling import Conditioning, Scaling, choose_conditioning
 from lurecert.kernel import exact, registry
 from lurecert.kernel.errors import SolverError
 from lurecert.kernel.kyp import ExactCheck, exact_popov_check
-from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.model.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
 Criterion = Literal["circle", "popov"]
 

@@ -23,7 +23,7 @@ from flint import fmpq, fmpq_mat
 
 from lurecert._util import FloatArray, frozen_array
 from lurecert.kernel import exact
-from lurecert.lure import Conditioned, LureSystem, condition
+from lurecert.model.lure import Conditioned, LureSystem, condition
 
 
 def _pow2(x: float) -> float:
@@ -90,7 +90,7 @@ class Conditioning:
     """A conditioning similarity followed by exact power-of-two time and gain scaling.
 
     The solver sees ``As = T^-1 A T / omega``, ``Bs = g T^-1 B / omega``,
-    ``Cs = C T``, ``Ds = g D`` (``T`` from :func:`lurecert.lure.condition`, exact
+    ``Cs = C T``, ``Ds = g D`` (``T`` from :func:`lurecert.model.lure.condition`, exact
     rational; the float data are its exact products rounded). A scaled Lyapunov matrix
     ``Ps`` maps back *exactly* to ``P = (g/omega) T^-T Ps T^-1`` over the rationals, so
     the certificate is checked on the matrices the user gave.
@@ -136,11 +136,11 @@ class Conditioning:
 
 
 def choose_conditioning(lure: LureSystem, *, canonical: bool = False) -> Conditioning:
-    """Conditioning similarity (:func:`lurecert.lure.condition`), then time and gain scales.
+    """Conditioning similarity (:func:`lurecert.model.lure.condition`), then time and gain scales.
 
     The gain ``g`` (a power of two) makes ``|g G|`` about 1 at its largest probed value,
     probing ``w = 0``, every eigenvalue's magnitude and imaginary part, and the peaks of
-    lightly damped modes. ``canonical`` as for :func:`lurecert.lure.condition`.
+    lightly damped modes. ``canonical`` as for :func:`lurecert.model.lure.condition`.
     """
     c = condition(lure, canonical=canonical)
     A = np.asarray(c.A)

@@ -98,7 +98,7 @@ from lurecert.kernel.zames_falb import (
     sigma_pieces,
     verify_zames_falb,
 )
-from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.model.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
 #: Margin on ``||h||_1 <= 1 - H_MARGIN`` in the SDP (the exact check is ``< 1``).
 H_MARGIN = 1e-6

@@ -54,7 +54,7 @@ from flint import fmpq, fmpq_mat, fmpq_poly
 from scipy.optimize import minimize, minimize_scalar
 
 from lurecert.kernel import exact
-from lurecert.lure import LureSystem
+from lurecert.model.lure import LureSystem
 
 #: Relative steps above the float estimate of the limit tried in turn for the exact proof.
 BACKOFFS_UP = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 5e-2)

@@ -50,7 +50,7 @@ from scipy.optimize import linprog
 
 from lurecert.criteria.popov import CriterionResult
 from lurecert.criteria.zf_dual import ZamesFalbLimit, zames_falb_limit
-from lurecert.lure import HurwitzLimit, LureSystem, hurwitz_limit
+from lurecert.model.lure import HurwitzLimit, LureSystem, hurwitz_limit
 
 #: Default largest number of basis terms per side (the KYP LMI has n + 2 x this states).
 DEFAULT_MAX_TERMS = 16

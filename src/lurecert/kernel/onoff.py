@@ -230,7 +230,7 @@ def _reduced_system(doc: Mapping[str, Any]) -> tuple[fmpq_mat, fmpq_mat, fmpq_ma
         Kf = _rat_mat(_get(d, "Kf"), "system.impedance.Kf", rows=n, cols=C.nrows())
         out = _rat_vec(_get(d, "output"), "system.impedance.output", n)
         xc = _rat(_get(d, "location"), "system.impedance.location")
-        # The nominal 8-state loop [x, xhat] (as lurecert.lure.impedance_lure), in the
+        # The nominal 8-state loop [x, xhat] (as lurecert.model.lure.impedance_lure), in the
         # coordinates [x, e = x - xhat]: its e-block must be autonomous (checked exactly).
         Z = fmpq_mat(n, n)
         A8 = _block([[A, -B * L], [Kf * C, A - B * L - Kf * C]])

@@ -2,7 +2,7 @@
 
 ``verify --case`` must check that a certificate is about the case it names. The case's
 model, design, contact and uncertainty box are rebuilt from the case file by
-:mod:`lurecert.rebuild` (not trusted code: it runs the controller design) into a
+:mod:`lurecert.model.rebuild` (not trusted code: it runs the controller design) into a
 :class:`CaseReference` of exact rationals; :func:`check_reference` (trusted) compares
 that reference with the certificate, field by field and exactly, before the kind's own
 verifier runs. The kernel never imports the case machinery: it sees only this data.
@@ -60,7 +60,7 @@ MAX_CHARS = 20000
 @dataclass(frozen=True)
 class LoopReference:
     """The case's closed loop ``x' = A x + B w, y = C x + D w`` (the exact rationals of the
-    floats :func:`lurecert.lure.assemble` builds), its oddness, unit and lower bound."""
+    floats :func:`lurecert.model.lure.assemble` builds), its oddness, unit and lower bound."""
 
     A: Matrix
     B: Matrix
@@ -324,7 +324,7 @@ def check_reference(doc: Mapping[str, Any], ref: CaseReference, *, binding: str)
     doc : Mapping
         The certificate document.
     ref : CaseReference
-        The case, rebuilt (:func:`lurecert.rebuild.case_reference`).
+        The case, rebuilt (:func:`lurecert.model.rebuild.case_reference`).
     binding : str
         What the kind's certificates must match, one of :data:`BINDINGS`.
 

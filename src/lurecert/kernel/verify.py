@@ -9,7 +9,7 @@ about itself (``verification.status``, margins, back-off and solver status are i
    :class:`~lurecert.kernel.errors.VerificationError` naming the field;
 2. internal consistency: exact values must round to the stored floats beside them;
 3. with a case: what the certificate's kind depends on, rebuilt from the case file
-   (:mod:`lurecert.rebuild`, outside the kernel) into plain exact data
+   (:mod:`lurecert.model.rebuild`, outside the kernel) into plain exact data
    (:class:`~lurecert.kernel.reference.CaseReference`), must equal the certificate's
    fields exactly (:func:`~lurecert.kernel.reference.check_reference`: the closed loop,
    the contact, the design, the uncertainty box and its parametrisation, by kind), and
@@ -207,7 +207,7 @@ def verify_certificate(doc: Mapping[str, Any], *,
         A certificate document (e.g. from :func:`load_certificate`).
     reference : CaseReference, optional
         The case the certificate must be about, rebuilt into exact data
-        (:func:`lurecert.rebuild.case_reference`): what the kind depends on must equal
+        (:func:`lurecert.model.rebuild.case_reference`): what the kind depends on must equal
         the certificate's fields exactly, and the case's SHA-256 must match.
 
     Returns

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import importlib
-import importlib.util
 import json
 import math
 import os
@@ -31,7 +29,6 @@ import numpy as np
 from lurecert import __version__
 from lurecert._util import FloatArray, frozen_array
 from lurecert.api import verify as _api_verify
-from lurecert.case import Case, ImpedanceCase
 from lurecert.certificate import Certificate, certificate_filename
 from lurecert.criteria.base import ReportSection
 from lurecert.defaults import (
@@ -43,6 +40,7 @@ from lurecert.defaults import (
 )
 from lurecert.kernel import registry
 from lurecert.kernel.errors import LurecertError, StageError, one_line_message
+from lurecert.model.case import Case, ImpedanceCase
 from lurecert.pipeline import CertifyResult, certify_case, frequency_entry
 from lurecert.report import format as fmt
 
@@ -242,7 +240,7 @@ class FrequencySection:
 
 @dataclass(frozen=True)
 class SimulationRun:
-    """One simulated contact transient (:func:`lurecert.simulate.simulate`).
+    """One simulated contact transient (:func:`lurecert.explore.simulate.simulate`).
 
     Attributes
     ----------
@@ -250,7 +248,7 @@ class SimulationRun:
         ``"case"`` (the case's stiffness) or ``"limit"`` (the best certified bound).
     label : str
     stiffness : float
-    result : lurecert.simulate.SimulationResult
+    result : lurecert.explore.simulate.SimulationResult
     """
 
     key: str
@@ -261,17 +259,17 @@ class SimulationRun:
 
 @dataclass(frozen=True)
 class FalsifySection:
-    """The falsification search of :mod:`lurecert.falsify` and its counterexample replayed.
+    """The falsification search of :mod:`lurecert.explore.falsify` and its counterexample replayed.
 
     Attributes
     ----------
-    result : lurecert.falsify.FalsifyResult
-    replay : lurecert.simulate.SimulationResult or None
+    result : lurecert.explore.falsify.FalsifyResult
+    replay : lurecert.explore.simulate.SimulationResult or None
         The counterexample re-simulated (``None`` unless it is ``used``).
     used : bool
         Whether ``result.falsified_k`` is on the sandwich chart: only when a periodic
         orbit there is proven or the counterexample was confirmed over the longer
-        horizon (:func:`lurecert.falsify.upper_end`, the one rule).
+        horizon (:func:`lurecert.explore.falsify.upper_end`, the one rule).
     """
 
     result: Any
@@ -289,7 +287,7 @@ class RobustOptions:
         Run the robust section at all (only cases with an ``[uncertainty]`` table have one).
     criteria : tuple of str or None
         Criteria with a robust form to run (default: the strongest one,
-        :func:`lurecert.properties.robust_criteria`).
+        :func:`lurecert.explore.properties.robust_criteria`).
     max_sub_boxes : int or None
         Sub-box budget of each search (``k_max``, ``box_scale``, each trade-off point);
         default :func:`lurecert.defaults.robust_sub_boxes` of the number of parameters.
@@ -466,16 +464,6 @@ def _output_label(row: np.ndarray, names: Sequence[str]) -> str:
     return ""
 
 
-def _optional(module: str) -> Any | None:
-    """Import an optional lurecert module; ``None`` when it does not exist (yet)."""
-    try:
-        return importlib.import_module(f"lurecert.{module}")
-    except ModuleNotFoundError as exc:
-        if exc.name is not None and exc.name.startswith(f"lurecert.{module}"):
-            return None
-        raise
-
-
 def shipped_certificate(case: Case, name: str, k_max: float | None, unbounded: bool,
                         folders: Sequence[Path]) -> str | None:
     """A stored certificate file of ``case`` and criterion ``name`` that proves the same bound.
@@ -484,15 +472,14 @@ def shipped_certificate(case: Case, name: str, k_max: float | None, unbounded: b
     whose case SHA-256 equals the case file's, whose bound equals the one just certified
     and that the trusted verifier accepts against the case; ``None`` otherwise.
     """
-    verify = _optional("verify")
-    if verify is None:
-        return None
+    from lurecert.kernel.verify import load_certificate
+
     for folder in folders:
         path = folder / certificate_filename(case.name, name)
         if not path.is_file():
             continue
         try:
-            doc = verify.load_certificate(path)
+            doc = load_certificate(path)
             sector = doc.get("sector", {})
             if (doc.get("case", {}).get("sha256") != case.sha256 or doc.get("criterion") != name
                     or bool(sector.get("unbounded")) != unbounded
@@ -630,7 +617,7 @@ def build_report(
     Parameters
     ----------
     case : ImpedanceCase or LureCase
-        A loaded case (:func:`lurecert.case.load_case`).
+        A loaded case (:func:`lurecert.model.case.load_case`).
     criteria : sequence of str, optional
         Criteria to certify; default: every registered criterion
         (:data:`lurecert.criteria.CRITERIA`).
@@ -756,9 +743,6 @@ def build_report(
 
 def _verifier(case: Case) -> Callable[[Certificate], tuple[bool, str]] | None:
     """Re-check each certificate from its JSON document with :mod:`lurecert.kernel.verify`."""
-    mod = _optional("verify")
-    if mod is None:
-        return None
 
     def run(cert: Certificate) -> tuple[bool, str]:
         out = _api_verify(json.loads(cert.to_json()), case=case)
@@ -825,8 +809,9 @@ def _criterion_sections(res: CertifyResult, rows: Sequence[CriterionRow],
 def _simulations(case: Case, best: float, progress: Progress | None = None
                  ) -> tuple[SimulationRun, ...]:
     """Transients at the case's stiffness and at the best certified bound (impedance only)."""
-    sim = _optional("simulate")
-    if sim is None or not isinstance(case, ImpedanceCase):
+    from lurecert.explore import simulate as sim
+
+    if not isinstance(case, ImpedanceCase):
         return ()
     runs: list[tuple[str, str, float]] = []
     if case.stiffness is not None:
@@ -850,13 +835,14 @@ def _proven(res: CertifyResult, rows: Sequence[CriterionRow]) -> dict[str, Any]:
 def _campaign(case: Case, res: CertifyResult, rows: Sequence[CriterionRow], examples: int,
               progress: Progress | None = None, robust: RobustSection | None = None,
               ) -> Any | None:
-    """The property campaign of :mod:`lurecert.properties` up to the best proven bound
+    """The property campaign of :mod:`lurecert.explore.properties` up to the best proven bound
     (impedance cases with a bounded certificate; ``examples = 0`` turns it off). With a
     robust section that proves a ``k_max``, up to that robust bound, each draw checked
     against its sub-box's certificate; otherwise up to the nominal bound, re-certified."""
-    props = _optional("properties")
+    from lurecert.explore import properties as props
+
     best = best_certified(rows)
-    if (props is None or examples == 0 or not isinstance(case, ImpedanceCase)
+    if (examples == 0 or not isinstance(case, ImpedanceCase)
             or not 0 < best < math.inf):
         return None
     with stage("campaign", progress):
@@ -872,11 +858,10 @@ def _campaign(case: Case, res: CertifyResult, rows: Sequence[CriterionRow], exam
 def _robust_section(case: Case, opts: RobustOptions, progress: Progress | None = None,
                     ) -> RobustSection | None:
     """Robust ``k_max``, ``box_scale``, worst plant and trade-off of an uncertain case."""
-    if (not opts.enabled or not isinstance(case, ImpedanceCase) or case.uncertainty.empty
-            or _optional("robust") is None):
+    if not opts.enabled or not isinstance(case, ImpedanceCase) or case.uncertainty.empty:
         return None
     from lurecert import robust as rb
-    from lurecert.properties import robust_criteria, uncertain_parameters
+    from lurecert.explore.properties import robust_criteria, uncertain_parameters
 
     with stage("robust", progress):
         t0 = time.perf_counter()
@@ -933,8 +918,8 @@ def _partition_axes(result: Any, best: str | None) -> tuple[int, int]:
 
 
 def _sweep_section(path: Path, unit: str) -> ReportSection:
-    """The map of a design sweep, from its JSONL rows alone (:func:`lurecert.sweep.sweep_map`)."""
-    from lurecert.sweep import sweep_map
+    """The map of a design sweep, from its JSONL rows alone (:func:`lurecert.explore.sweep.sweep_map`)."""
+    from lurecert.explore.sweep import sweep_map
 
     rows = []
     for line in path.read_text(encoding="utf-8").splitlines():
@@ -964,10 +949,11 @@ def _sweep_section(path: Path, unit: str) -> ReportSection:
 
 def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],
              progress: Progress | None = None) -> FalsifySection | None:
-    """Search a counterexample stiffness (impedance cases, when :mod:`lurecert.falsify` exists)."""
-    mod = _optional("falsify")
-    sim = _optional("simulate")
-    if mod is None or sim is None or not isinstance(case, ImpedanceCase):
+    """Search a counterexample stiffness (impedance cases, :mod:`lurecert.explore.falsify`)."""
+    from lurecert.explore import falsify as mod
+    from lurecert.explore import simulate as sim
+
+    if not isinstance(case, ImpedanceCase):
         return None
     with stage("falsify", progress):
         r = mod.falsify(case, proven=_proven(res, rows))
@@ -978,5 +964,5 @@ def _falsify(case: Case, res: CertifyResult, rows: Sequence[CriterionRow],
                                   x0=list(cx.x0),
                                   xhat0=None if cx.xhat0 is None else list(cx.xhat0),
                                   t_end=r.t_end)
-    # one rule (lurecert.falsify.upper_end): proven orbit or confirmed simulation only
+    # one rule (lurecert.explore.falsify.upper_end): proven orbit or confirmed simulation only
     return FalsifySection(result=r, replay=replay, used=mod.upper_end(r).falsified)

@@ -171,7 +171,7 @@ def sandwich_figure(sw: Sandwich, *, side: str = "") -> Figure:
 
 
 def simulation_figure(run: SimulationRun) -> Figure:
-    """Position (screen dashed) and contact force against time, via :mod:`lurecert.simulate`."""
+    """Position (screen dashed) and contact force against time, via :mod:`lurecert.explore.simulate`."""
     with mpl.rc_context(_RC):
         fig = Figure(figsize=(6.4, 4.0))
         FigureCanvasSVG(fig)

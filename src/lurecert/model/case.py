@@ -25,7 +25,7 @@ import numpy as np
 
 from lurecert._util import FloatArray, frozen_array, sha256_bytes
 from lurecert.kernel.errors import CaseError
-from lurecert.plant import Plant
+from lurecert.model.plant import Plant
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
 
@@ -477,7 +477,7 @@ def _mat_file(t: dict[str, Any], table: str, path: str, roles: tuple[str, ...]
 
 
 def _mat_plant(pt: dict[str, Any], path: str) -> Plant:
-    from lurecert.matfile import read_mat_plant
+    from lurecert.model.matfile import read_mat_plant
 
     file, names = _mat_file(pt, "plant", path, ("A", "B", "C"))
     m = read_mat_plant(file, key="plant.mat", **names)
@@ -704,7 +704,7 @@ def _parse_lure(doc: dict, name: str, title: str, path: str, digest: str) -> Lur
 
 
 def _mat_system(t: dict, path: str) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    from lurecert.matfile import read_mat_system
+    from lurecert.model.matfile import read_mat_system
 
     file, names = _mat_file(t, "lure", path, ("A", "B", "C", "D"))
     m = read_mat_system(file, key="lure.mat", **names)

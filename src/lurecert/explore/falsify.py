@@ -44,7 +44,7 @@ Search
    (``confirmed``).
 
 The counterexample (stiffness, ``xc``, ``x0``, ``xhat0``, horizon) replays with
-:func:`lurecert.simulate.simulate`.
+:func:`lurecert.explore.simulate.simulate`.
 """
 
 from __future__ import annotations
@@ -57,14 +57,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_RTOL
-from lurecert.design import design_controller
-from lurecert.kernel import registry
-from lurecert.kernel.errors import CaseError, one_line_message
-from lurecert.lure import assemble, hurwitz_limit, impedance_lure
-from lurecert.simulate import (
+from lurecert.explore.simulate import (
     DEFAULT_T_END,
     Scenario,
     SimulationResult,
@@ -73,6 +68,11 @@ from lurecert.simulate import (
     simulate,
     still_bouncing,
 )
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError, one_line_message
+from lurecert.model.case import ImpedanceCase
+from lurecert.model.design import design_controller
+from lurecert.model.lure import assemble, hurwitz_limit, impedance_lure
 
 #: A falsifying trajectory's late peak deviation is at least (1 - this) times the earlier one.
 DECAY_TOLERANCE = 1e-3
@@ -296,9 +296,9 @@ def falsify(
         Try to prove the found bouncing cycle as a periodic orbit (interval arithmetic).
     progress : callable, optional
         Called with a short message after each tested stiffness.
-    plant : lurecert.plant.Plant, optional
+    plant : lurecert.model.plant.Plant, optional
         A true plant other than the case's (e.g. the worst plant of an uncertainty box,
-        :func:`lurecert.uncertainty.perturbed_plant`); controller and observer stay
+        :func:`lurecert.model.uncertainty.perturbed_plant`); controller and observer stay
         designed on the case's model, as in campaigns. ``proven`` then refers to that loop.
     """
     if not isinstance(case, ImpedanceCase):

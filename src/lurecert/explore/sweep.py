@@ -41,10 +41,8 @@ import json
 import math
 import os
 import re
-import sys
 import time
 import tomllib
-import types
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,9 +51,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lurecert._util import atomic_write_text, parse_choices
-from lurecert.case import NAME_RE, ImpedanceCase, parse_case_dict
 from lurecert.kernel import registry
 from lurecert.kernel.errors import CaseError, LurecertError
+from lurecert.model.case import NAME_RE, ImpedanceCase, parse_case_dict
 
 if TYPE_CHECKING:  # heavy imports only where used
     from distributed import Client
@@ -378,7 +376,7 @@ def evaluate_point(doc: Mapping[str, Any], *, index: int, values: Sequence[Any],
             row["best_criterion"] = best[1]
         row["certified"] = res.certified
         if falsify:
-            from lurecert.falsify import falsify as run_falsify
+            from lurecert.explore.falsify import falsify as run_falsify
 
             assert isinstance(case, ImpedanceCase)
             row["falsified"] = _num(run_falsify(case).falsified_k)
@@ -912,12 +910,3 @@ __all__ = ["MAX_POINTS", "RUN_COLUMNS", "Axis", "SweepError", "SweepPlot", "Swee
            "read_rows", "run_chunk", "sweep", "sweep_map", "sweep_plot", "sweep_points"]
 
 
-class _CallableModule(types.ModuleType):
-    """``lurecert.sweep(spec, client=...)`` is :func:`sweep`, while ``lurecert.sweep`` stays
-    this module (``from lurecert.sweep import sweep_points`` works too)."""
-
-    def __call__(self, spec: Any, **kwargs: Any) -> SweepResult:
-        return sweep(spec, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule

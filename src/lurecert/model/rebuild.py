@@ -17,8 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from lurecert.case import Case, ImpedanceCase, LureCase
-from lurecert.design import design_controller
 from lurecert.kernel.reference import (
     BIND_BOX,
     BINDINGS,
@@ -29,7 +27,9 @@ from lurecert.kernel.reference import (
     matrix,
     vector,
 )
-from lurecert.lure import LureSystem, impedance_lure
+from lurecert.model.case import Case, ImpedanceCase, LureCase
+from lurecert.model.design import design_controller
+from lurecert.model.lure import LureSystem, impedance_lure
 
 #: The last few references built, by case object (the CLI verifies many files per case).
 _CACHE: dict[tuple[int, bool], tuple[Case, CaseReference]] = {}
@@ -63,7 +63,7 @@ def case_reference(case: Case, *, box: bool = False) -> CaseReference:
     Parameters
     ----------
     case : ImpedanceCase or LureCase
-        A loaded case (:func:`lurecert.case.load_case`).
+        A loaded case (:func:`lurecert.model.case.load_case`).
     box : bool
         Also rebuild the uncertainty box and its parametrisation (needed for robust
         certificates only; it loads the robust search code).
@@ -99,7 +99,7 @@ def _build(case: Case, *, box: bool) -> CaseReference:
         return CaseReference(name=case.name, sha256=case.sha256, kind=case.kind, loop=loop,
                              box_reason="it is a plain Lur'e case without an [uncertainty] "
                                         "table")
-    # As lurecert.lure.assemble builds it (without the Hurwitz limit, not compared).
+    # As lurecert.model.lure.assemble builds it (without the Hurwitz limit, not compared).
     design = design_controller(case)
     lure = impedance_lure(case.plant, case.plant, design, case.contact, name=case.name)
     loop = LoopReference(A=_m(lure.A), B=_m(lure.B), C=_m(lure.C), D=_m(lure.D), odd=lure.odd,

@@ -2,7 +2,7 @@
 
 The controller and the observer stay designed on the nominal (identified) model;
 only the plant that the loop runs on is perturbed, so the observer mismatch is
-part of the loop (see :func:`lurecert.lure.impedance_lure`).
+part of the loop (see :func:`lurecert.model.lure.impedance_lure`).
 
 Two parameterisations exist (never both in one case):
 
@@ -40,9 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from lurecert._util import frozen_array
-from lurecert.case import ImpedanceCase, UncertaintySpec
 from lurecert.kernel.errors import CaseError
-from lurecert.plant import Plant
+from lurecert.model.case import ImpedanceCase, UncertaintySpec
+from lurecert.model.plant import Plant
 
 PHYSICAL_NAMES = ("J1", "J2", "k12", "d12", "D1", "D2")
 

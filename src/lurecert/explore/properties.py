@@ -22,7 +22,7 @@ the range ends depends on the stiffness bound (``stiffness_bound``):
 If ``k`` lies in the certified sector, two properties must hold:
 
 1. the simulation converges to the predicted equilibrium
-   (:attr:`lurecert.simulate.SimulationResult.converged`);
+   (:attr:`lurecert.explore.simulate.SimulationResult.converged`);
 2. the certificate's Lur'e-Postnikov function, in the certificate's (original)
    coordinates relative to the equilibrium,
 
@@ -63,14 +63,9 @@ from hypothesis import HealthCheck, Phase, Verbosity, given, settings
 from hypothesis import seed as hseed
 from hypothesis import strategies as st
 
-from lurecert.case import ImpedanceCase
 from lurecert.criteria.base import CriterionResult
 from lurecert.defaults import DEFAULT_EXAMPLES, ROBUST_TOLERANCE, robust_sub_boxes
-from lurecert.design import design_controller
-from lurecert.kernel import registry
-from lurecert.kernel.errors import CaseError
-from lurecert.lure import assemble, hurwitz_limit
-from lurecert.simulate import (
+from lurecert.explore.simulate import (
     DEFAULT_T_END,
     TAIL_TOLERANCE,
     SimulationResult,
@@ -79,7 +74,12 @@ from lurecert.simulate import (
     lyapunov_values,
     simulate,
 )
-from lurecert.uncertainty import parameter_ranges, perturbed_plant
+from lurecert.kernel import registry
+from lurecert.kernel.errors import CaseError
+from lurecert.model.case import ImpedanceCase
+from lurecert.model.design import design_controller
+from lurecert.model.lure import assemble, hurwitz_limit
+from lurecert.model.uncertainty import parameter_ranges, perturbed_plant
 
 #: Allowed increase of V per output step, relative to V(0) (rounding of the exact integrator).
 V_TOLERANCE = 1e-9
@@ -652,7 +652,7 @@ def _run_dask(setup: CampaignSetup, plan: Sequence[Draw], *, client: Any, worker
               progress: Callable[[int, int], None] | None) -> list[Outcome]:
     """The Dask executor: chunks of draws on the cluster, read back in draw order, so the
     result is that of :func:`_run_serial` for any worker count and completion order."""
-    from lurecert.sweep import open_client, warm_workers
+    from lurecert.explore.sweep import open_client, warm_workers
 
     examples = len(plan)
     outcomes: dict[int, Outcome] = {}
@@ -817,7 +817,7 @@ def run_campaign(
         Horizon; at least the case's ``t_end`` (or the default) and 14 time
         constants of the slower linear mode of each draw.
     tail_tolerance : float
-        Convergence tolerance passed to :func:`lurecert.simulate.simulate`.
+        Convergence tolerance passed to :func:`lurecert.explore.simulate.simulate`.
     progress : callable, optional
         Called as ``progress(done, total)`` as examples finish.
     criteria : sequence of str, optional
@@ -853,7 +853,7 @@ def run_campaign(
         draw order); ``violations`` holds that one and the violating shrink steps;
         ``counterexample`` is the shrunk draw.
     """
-    from lurecert.sweep import check_positive_int
+    from lurecert.explore.sweep import check_positive_int
 
     check_positive_int(chunk_size, "chunk_size")
     if shrink_budget is not None and not (isinstance(shrink_budget, int)

@@ -9,9 +9,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from lurecert._util import FloatArray, frozen_array
-from lurecert.case import ControllerSpec, ImpedanceCase, ObserverSpec
 from lurecert.kernel.errors import CaseError
-from lurecert.plant import Plant
+from lurecert.model.case import ControllerSpec, ImpedanceCase, ObserverSpec
+from lurecert.model.plant import Plant
 
 
 @dataclass(frozen=True)

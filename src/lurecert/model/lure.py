@@ -15,10 +15,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from lurecert._util import FloatArray, frozen_array
-from lurecert.case import Case, ContactSpec, ImpedanceCase, LureCase
-from lurecert.design import Design, design_controller
 from lurecert.kernel.errors import CaseError
-from lurecert.plant import Plant
+from lurecert.model.case import Case, ContactSpec, ImpedanceCase, LureCase
+from lurecert.model.design import Design, design_controller
+from lurecert.model.plant import Plant
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class LureSystem:
         CaseError
             Naming ``path`` and the variable when it is missing or not SISO.
         """
-        from lurecert.matfile import read_mat_system
+        from lurecert.model.matfile import read_mat_system
 
         m = read_mat_system(path, key="path", A=A, B=B, C=C, D=D)
         return cls(A=m.A, B=m.B, C=m.C, D=m.D, name=name, kind="lure", odd=odd)

@@ -1,6 +1,6 @@
 """Nonlinear closed-loop simulation of a robot touching a unilateral spring.
 
-The loop is the one that is certified (:func:`lurecert.lure.impedance_lure`):
+The loop is the one that is certified (:func:`lurecert.model.lure.impedance_lure`):
 plant ``x' = A x + B u (+ input F)``, observer (5), controller
 ``u = -L xhat - c F`` and the screen ``F = k max(0, Cc x - xc)`` (eq. 12). With
 ``z = [x, xhat]`` it reads ``z' = A_l z - B_l F``, ``y = Cc x``.
@@ -45,12 +45,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from lurecert._util import FloatArray, frozen_array
-from lurecert.case import Case, ImpedanceCase
 from lurecert.defaults import TAIL_TOLERANCE
-from lurecert.design import Design, design_controller
 from lurecert.kernel.errors import CaseError, LurecertError
-from lurecert.lure import LureSystem, impedance_lure
-from lurecert.plant import Plant
+from lurecert.model.case import Case, ImpedanceCase
+from lurecert.model.design import Design, design_controller
+from lurecert.model.lure import LureSystem, impedance_lure
+from lurecert.model.plant import Plant
 
 #: Fraction of the horizon that forms the final window.
 TAIL_FRACTION = 0.2
@@ -206,7 +206,7 @@ def contact_loop(
     location : float, optional
         ``xc``; default ``[contact] location``.
     plant : Plant, optional
-        The true plant (e.g. from :func:`lurecert.uncertainty.perturbed_plant`);
+        The true plant (e.g. from :func:`lurecert.model.uncertainty.perturbed_plant`);
         default the nominal model. The controller and observer are always
         designed on the nominal model.
     design : Design, optional
