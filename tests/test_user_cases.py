@@ -365,6 +365,14 @@ def test_no_command_crashes_on_a_drawn_joint(tmp_path_factory, J1, ratio, wn, d1
     tmp = tmp_path_factory.mktemp("drawn")
     path = tmp / "drawn.toml"
     path.write_text(text)
+    # every command but report (15-40 s a case: it runs on the fixed corpus above with
+    # LURECERT_USER_CORPUS=full) and on-off (a minutes-long search: its probes are tested on
+    # the corpus), each with a small budget; check gets an explicit range, which it needs
+    # when the proven sector is unbounded (a physical force path)
+    k_range = ["--stiffness-range", "0", repr(float(stiffness))]
     for args in (["certify", path, "-c", "circle,popov", "--json", "--out", tmp],
-                 ["robust", path, "--max-sub-boxes", "1", "--no-box-scale", "--json"]):
-        assert_no_crash(run(*args), f"{args[0]} on\n{text}")
+                 ["robust", path, "--max-sub-boxes", "1", "--no-box-scale", "--json"],
+                 ["falsify", path, "--t-end", "0.3", "--rtol", "0.1", "--no-prove", "--json",
+                  "--out", tmp],
+                 ["check", path, "-n", "1", "--bound", "nominal", *k_range]):
+        assert_no_crash(run(*args), f"{' '.join(str(a) for a in args[:3])} on\n{text}")
