@@ -20,14 +20,9 @@ package :mod:`lurecert.kernel`::
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
-try:
-    __version__ = version("lurecert")
-except PackageNotFoundError:  # running from a source tree without install
-    __version__ = "0.0.0+unknown"
-
+from lurecert._version import __version__
 from lurecert.kernel.errors import CaseError, LurecertError, SolverError, VerificationError
 
 if TYPE_CHECKING:

@@ -40,7 +40,6 @@ from fractions import Fraction
 from typing import Any
 
 from lurecert.kernel.errors import VerificationError
-from lurecert.kernel.robust import read_parametrisation
 from lurecert.kernel.schema import CheckFailed, read_sector, read_system
 
 #: The bindings a certificate kind may declare (``registry.Entry.case_binding``).
@@ -274,6 +273,8 @@ def _check_box(doc: Mapping[str, Any], ref: CaseReference) -> None:
     if box is None:
         raise CheckFailed(f"the case {ref.name!r} gives no uncertainty box ({ref.box_reason}), "
                           "so a robust certificate cannot be about it")
+    from lurecert.kernel.robust import read_parametrisation  # only robust kinds need it
+
     model = read_parametrisation(doc)
     mine_params = tuple(zip(model.names, model.maps, model.half, strict=True))
     if len(mine_params) != len(box.parameters):
