@@ -276,9 +276,10 @@ def test_checker_is_trusted_code():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     assert out[0] == "[]"
-    assert set(eval(out[1])) == {"lurecert", "lurecert.kernel", "lurecert.kernel.orbit",
-                                 "lurecert.kernel.schema", "lurecert.kernel.errors",
-                                 "lurecert.kernel.exact"}
+    # the package itself (its version constant), then kernel modules only
+    assert set(eval(out[1])) == {"lurecert", "lurecert._version", "lurecert.kernel",
+                                 "lurecert.kernel.orbit", "lurecert.kernel.schema",
+                                 "lurecert.kernel.errors", "lurecert.kernel.exact"}
 
 
 def test_bare_loop_with_a_start_state(paper_result):
