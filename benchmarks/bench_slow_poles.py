@@ -25,57 +25,20 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
-from scipy.optimize import minimize_scalar
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from lurecert.api import as_lure_system
-from lurecert.criteria import zf_wide
-from lurecert.criteria.popov import _certify_lmi, certify_criterion
-from lurecert.criteria.zames_falb import certify_zames_falb, default_basis
-from lurecert.model.lure import hurwitz_limit
+from corpus import circle_optimum, fs57, popov_optimum  # noqa: E402
+from lurecert.api import as_lure_system  # noqa: E402
+from lurecert.criteria import zf_wide  # noqa: E402
+from lurecert.criteria.popov import _certify_lmi, certify_criterion  # noqa: E402
+from lurecert.criteria.zames_falb import certify_zames_falb, default_basis  # noqa: E402
+from lurecert.model.lure import hurwitz_limit  # noqa: E402
 
 POLES = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
-GRID = np.concatenate([[0.0], np.geomspace(1e-9, 1e4, 60001)])
-
-
-def fs57(a: float) -> tuple[np.ndarray, np.ndarray]:
-    return np.array([40.0]), np.polymul(np.polymul([1.0, a], [1.0, 1.0]), [1.0, 0.8, 16.0])
-
-
-def _tf(num: np.ndarray, den: np.ndarray, w: np.ndarray) -> np.ndarray:
-    s = 1j * w
-    return np.polyval(num, s) / np.polyval(den, s)
-
-
-def _max_refined(f, w: np.ndarray) -> float:  # type: ignore[no-untyped-def]
-    v = f(w)
-    i = int(np.argmax(v))
-    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    r = minimize_scalar(lambda x: -float(f(np.array([x]))[0]), bounds=(lo, hi),
-                        method="bounded", options={"xatol": 1e-14 * hi})
-    return max(float(v[i]), -float(r.fun))
-
-
-def circle_optimum(num: np.ndarray, den: np.ndarray) -> float:
-    return 1.0 / _max_refined(lambda w: -_tf(num, den, w).real, GRID)
-
-
-def popov_optimum(num: np.ndarray, den: np.ndarray) -> float:
-    G = _tf(num, den, GRID)
-
-    def g(q: float) -> float:
-        return _max_refined(lambda w: -(_tf(num, den, w) * (1 + 1j * w * q)).real, GRID)
-
-    qs = np.linspace(0.0, 4.0, 81)
-    vals = [float(np.max(-(G * (1 + 1j * GRID * q)).real)) for q in qs]
-    j = int(np.argmin(vals))
-    r = minimize_scalar(g, bounds=(qs[max(j - 1, 0)], qs[min(j + 1, qs.size - 1)]),
-                        method="bounded", options={"xatol": 1e-10})
-    return 1.0 / min(float(r.fun), g(qs[j]))
-
-
 def _k(r) -> float:  # type: ignore[no-untyped-def]
     if not r.certified:
         return math.nan

@@ -1,11 +1,12 @@
 """A seeded corpus of random SISO Lur'e loops and independent frequency-domain references.
 
 Used by ``tests/test_corpus.py`` (a small slice) and ``benchmarks/bench_soundness.py``
-(the full corpus). Nothing here imports lurecert's frequency or criteria code: each
-system is drawn as poles, zeros and a gain; its references are computed from the
-rational function ``G(s) = D + K prod(s - z) / prod(s - p)`` evaluated directly
-(dense log grid plus local refinement), and its Hurwitz limit from the real roots of
-the crossing polynomial ``Im[N(jw) conj(Den(jw))]`` with a root-locus check by
+(the full corpus); the slow-pole references at the end (Fetzer & Scherer 2017, Ex. 5.7)
+by ``tests/test_numerics.py`` and ``benchmarks/bench_slow_poles.py``. Nothing here
+imports lurecert's frequency or criteria code: each system is drawn as poles, zeros and a
+gain; its references are computed from the rational function
+``G(s) = D + K prod(s - z) / prod(s - p)`` evaluated directly (dense log grid plus local
+refinement), and its Hurwitz limit from the real roots of the crossing polynomial ``Im[N(jw) conj(Den(jw))]`` with a root-locus check by
 ``numpy.roots`` of ``Den + k N``.
 
 Each system comes in two realisations with the same transfer function: a modal one
@@ -357,3 +358,52 @@ def reference_hurwitz(sys_: CorpusSystem) -> float:
     if not stable(k * (1 - 1e-6)):
         raise RuntimeError(f"corpus system {sys_.index}: Hurwitz reference does not check out")
     return k
+
+
+# ----------------------------------------------------------------------------
+# Slow poles: Fetzer & Scherer (IJRNC 2017), Ex. 5.7, from its polynomials
+# ----------------------------------------------------------------------------
+
+
+def fs57(a: float) -> tuple[np.ndarray, np.ndarray]:
+    """``40 / ((s + a)(s + 1)(s^2 + 0.8 s + 16))`` as (num, den); fastest pole |s| = 4."""
+    return np.array([40.0]), np.polymul(np.polymul([1.0, a], [1.0, 1.0]), [1.0, 0.8, 16.0])
+
+
+def _tf(num: np.ndarray, den: np.ndarray, w: np.ndarray) -> np.ndarray:
+    s = 1j * w
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def _max_refined(f, w: np.ndarray) -> float:
+    """``max f`` over a dense grid, refined around the best grid point (bounded search)."""
+    v = f(w)
+    i = int(np.argmax(v))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    r = minimize_scalar(lambda x: -float(f(np.array([x]))[0]), bounds=(lo, hi),
+                        method="bounded", options={"xatol": 1e-14 * hi})
+    return max(float(v[i]), -float(r.fun))
+
+
+GRID = np.concatenate([[0.0], np.geomspace(1e-9, 1e4, 60001)])
+
+
+def circle_optimum(num: np.ndarray, den: np.ndarray) -> float:
+    """``-1 / min_w Re G(jw)`` (grid + refinement, straight from the polynomials)."""
+    return 1.0 / _max_refined(lambda w: -_tf(num, den, w).real, GRID)
+
+
+def popov_optimum(num: np.ndarray, den: np.ndarray) -> float:
+    """``1 / min_q max_w [-Re G + q w Im G]``: convex in ``q``, minimised by a bounded
+    scalar search around its grid minimum."""
+    G = _tf(num, den, GRID)
+
+    def g(q: float) -> float:
+        return _max_refined(lambda w: -(_tf(num, den, w) * (1 + 1j * w * q)).real, GRID)
+
+    qs = np.linspace(0.0, 4.0, 81)
+    vals = [float(np.max(-(G * (1 + 1j * GRID * q)).real)) for q in qs]
+    j = int(np.argmin(vals))
+    r = minimize_scalar(g, bounds=(qs[max(j - 1, 0)], qs[min(j + 1, qs.size - 1)]),
+                        method="bounded", options={"xatol": 1e-10})
+    return 1.0 / min(float(r.fun), g(qs[j]))

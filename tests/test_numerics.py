@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize_scalar
 
+from corpus import circle_optimum, fs57, popov_optimum
 from lurecert.kernel import registry
 from lurecert.model.case import load_case
 from lurecert.pipeline import certify_case
@@ -82,50 +82,6 @@ def test_force_path_cli_table_shows_inf(tmp_path):
 
 # ----------------------------------------------------------------------------
 # Item 10: slow poles (Fetzer & Scherer 2017, Ex. 5.7)
-
-
-def fs57(a: float) -> tuple[np.ndarray, np.ndarray]:
-    """``40 / ((s + a)(s + 1)(s^2 + 0.8 s + 16))`` as (num, den); fastest pole |s| = 4."""
-    return np.array([40.0]), np.polymul(np.polymul([1.0, a], [1.0, 1.0]), [1.0, 0.8, 16.0])
-
-
-def _tf(num: np.ndarray, den: np.ndarray, w: np.ndarray) -> np.ndarray:
-    s = 1j * w
-    return np.polyval(num, s) / np.polyval(den, s)
-
-
-def _max_refined(f, w: np.ndarray) -> float:
-    """``max f`` over a dense grid, refined around the best grid point (bounded search)."""
-    v = f(w)
-    i = int(np.argmax(v))
-    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    r = minimize_scalar(lambda x: -float(f(np.array([x]))[0]), bounds=(lo, hi),
-                        method="bounded", options={"xatol": 1e-14 * hi})
-    return max(float(v[i]), -float(r.fun))
-
-
-GRID = np.concatenate([[0.0], np.geomspace(1e-9, 1e4, 60001)])
-
-
-def circle_optimum(num: np.ndarray, den: np.ndarray) -> float:
-    """``-1 / min_w Re G(jw)`` (grid + refinement, straight from the polynomials)."""
-    return 1.0 / _max_refined(lambda w: -_tf(num, den, w).real, GRID)
-
-
-def popov_optimum(num: np.ndarray, den: np.ndarray) -> float:
-    """``1 / min_q max_w [-Re G + q w Im G]``: convex in ``q``, minimised by a bounded
-    scalar search around its grid minimum."""
-    G = _tf(num, den, GRID)
-
-    def g(q: float) -> float:
-        return _max_refined(lambda w: -(_tf(num, den, w) * (1 + 1j * w * q)).real, GRID)
-
-    qs = np.linspace(0.0, 4.0, 81)
-    vals = [float(np.max(-(G * (1 + 1j * GRID * q)).real)) for q in qs]
-    j = int(np.argmin(vals))
-    r = minimize_scalar(g, bounds=(qs[max(j - 1, 0)], qs[min(j + 1, qs.size - 1)]),
-                        method="bounded", options={"xatol": 1e-10})
-    return 1.0 / min(float(r.fun), g(qs[j]))
 
 
 def _loop(a: float):
