@@ -6,8 +6,8 @@ by ``tests/test_numerics.py`` and ``benchmarks/bench_slow_poles.py``. Nothing he
 imports lurecert's frequency or criteria code: each system is drawn as poles, zeros and a
 gain; its references are computed from the rational function
 ``G(s) = D + K prod(s - z) / prod(s - p)`` evaluated directly (dense log grid plus local
-refinement), and its Hurwitz limit from the real roots of the crossing polynomial ``Im[N(jw) conj(Den(jw))]`` with a root-locus check by
-``numpy.roots`` of ``Den + k N``.
+refinement), and its Hurwitz limit from the real roots of the crossing polynomial
+``Im[N(jw) conj(Den(jw))]`` with a root-locus check by ``numpy.roots`` of ``Den + k N``.
 
 Each system comes in two realisations with the same transfer function: a modal one
 (real 2x2 blocks) and a twin ``x = T z`` with a dense ``T`` of condition number up to
